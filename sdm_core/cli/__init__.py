@@ -1,0 +1,1 @@
+"""The `sdm` command line."""

@@ -1,0 +1,93 @@
+"""PNG previews of layouts: boxes drawn in 3D (matplotlib, no display needed)."""
+
+from __future__ import annotations
+
+import io as _io
+from collections.abc import Sequence
+from os import PathLike
+from pathlib import Path
+
+import numpy as np
+
+from ..exceptions import InvalidInputError
+from ..structures import Layout
+from ._atomic import atomic_write_bytes
+
+__all__ = ["render_layouts_png"]
+
+# box corner index = 4*x + 2*y + z bits; faces as corner quadruples
+_FACES = ((0, 1, 3, 2), (4, 5, 7, 6), (0, 1, 5, 4), (2, 3, 7, 6), (0, 2, 6, 4), (1, 3, 7, 5))
+
+
+# our (x, y, z) with y up -> matplotlib's (X, Y, Z) with Z up, as a rotation (no mirror): X=x, Y=-z, Z=y
+_TO_PLOT = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
+
+
+def _corners(center, half) -> np.ndarray:
+    bits = np.array([[(k >> 2) & 1, (k >> 1) & 1, k & 1] for k in range(8)], dtype=float)
+    return center + (2.0 * bits - 1.0) * half
+
+
+def render_layouts_png(layouts: Sequence[Layout], path: str | PathLike, *, titles: Sequence[str] | None = None,
+                       columns: int = 4, dpi: int = 90) -> Path:
+    """Draw each layout's boxes (coloured by label, y up, seen from the front left) into one PNG sheet.
+
+    Parameters
+    ----------
+    layouts : sequence of Layout
+    path : path
+        Written atomically.
+    titles : sequence of str, optional
+        One per layout; default: category and variant.
+    columns : int, default=4
+    dpi : int, default=90
+    """
+    layouts = list(layouts)
+    if not layouts:
+        raise InvalidInputError("`layouts` must hold at least one layout; got none")
+    if titles is not None and len(titles) != len(layouts):
+        raise InvalidInputError(f"`titles` must have one entry per layout ({len(layouts)}); got {len(titles)}")
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    columns = max(1, min(columns, len(layouts)))
+    rows = -(-len(layouts) // columns)
+    fig = plt.figure(figsize=(3.2 * columns, 3.2 * rows))
+    cmap = matplotlib.colormaps["tab20"]
+    try:
+        for k, layout in enumerate(layouts):
+            ax = fig.add_subplot(rows, columns, k + 1, projection="3d")
+            labels = sorted({p.label for p in layout.parts})
+            for part in layout.parts:
+                corners = _corners(part.center, part.half_size) @ _TO_PLOT
+                faces = [[corners[i] for i in face] for face in _FACES]
+                colour = cmap(labels.index(part.label) % 20)
+                ax.add_collection3d(Poly3DCollection(faces, facecolor=colour, edgecolor="k", linewidths=0.3,
+                                                     alpha=0.85))
+            lo, hi = layout.bounds
+            mid, span = (lo + hi) / 2.0, float(np.max(hi - lo)) / 2.0
+            ax.set_xlim(mid[0] - span, mid[0] + span)
+            ax.set_ylim(-mid[2] - span, -mid[2] + span)
+            ax.set_zlim(mid[1] - span, mid[1] + span)
+            ax.view_init(elev=20, azim=-60)
+            ax.set_box_aspect((1, 1, 1))
+            ax.set_axis_off()
+            title = titles[k] if titles is not None else _title(layout)
+            ax.set_title(title, fontsize=8)
+        fig.tight_layout()
+        buffer = _io.BytesIO()
+        fig.savefig(buffer, format="png", dpi=dpi)
+    finally:
+        plt.close(fig)
+    return atomic_write_bytes(path, buffer.getvalue())
+
+
+def _title(layout: Layout) -> str:
+    variant = layout.extra.get("procedural")
+    text = layout.category or "layout"
+    if variant:
+        text += " " + " ".join(f"{k}={v}" for k, v in variant.items() if k != "seed")
+    return text

@@ -1,0 +1,24 @@
+"""Frozen data classes of sdm_core: boxes, parts, relations, layouts, category specifications."""
+
+from .box import GROUND, Box, Part
+from .category import CategorySpec, SupportRule
+from .checks import check_layout_labels
+from .layout import FIXABLE, Layout
+from .relations import AXES, EqualLength, Support, SupportKind, Symmetry, axis_index
+
+__all__ = [
+    "AXES",
+    "FIXABLE",
+    "GROUND",
+    "Box",
+    "CategorySpec",
+    "EqualLength",
+    "Layout",
+    "Part",
+    "Support",
+    "SupportKind",
+    "SupportRule",
+    "Symmetry",
+    "axis_index",
+    "check_layout_labels",
+]

@@ -1,0 +1,142 @@
+"""Axis-aligned part boxes and parts."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+
+from .._validation import check_array, check_name
+from ..exceptions import InvalidInputError
+
+__all__ = ["Box", "Part", "GROUND"]
+
+GROUND = "ground"
+"""Reserved name of the virtual part that supports everything standing on the floor."""
+
+
+def _frozen_mapping(value, name: str, error) -> Mapping[str, Any]:
+    if value is None:
+        return MappingProxyType({})
+    if not isinstance(value, Mapping):
+        raise error(f"`{name}` must be a mapping of extra fields; got {type(value).__name__}")
+    import copy
+
+    return MappingProxyType(copy.deepcopy(dict(value)))
+
+
+@dataclass(frozen=True, eq=False)  # eq=False: arrays have no truth value
+class Box:
+    """Axis-aligned box of one part (y up).
+
+    Parameters
+    ----------
+    center : (3,) float
+    half_size : (3,) float
+        Strictly positive half lengths along x, y, z.
+
+    Examples
+    --------
+    >>> box = Box([0, 0.45, 0], [0.25, 0.03, 0.25])
+    >>> box.lower.tolist(), box.upper.tolist()
+    ([-0.25, 0.42, -0.25], [0.25, 0.48, 0.25])
+    """
+
+    center: np.ndarray
+    half_size: np.ndarray
+
+    def __post_init__(self):
+        self._check("center", "half_size", InvalidInputError)
+
+    def _check(self, center_name: str, half_name: str, error) -> None:
+        object.__setattr__(self, "center", check_array(self.center, center_name, shape=(3,), error=error))
+        half = check_array(self.half_size, half_name, shape=(3,), error=error)
+        if np.any(half <= 0):
+            raise error(f"`{half_name}` must be > 0 on every axis; got {half.tolist()}. "
+                        "Give a strictly positive half length (a flat part still needs a small thickness)")
+        object.__setattr__(self, "half_size", half)
+
+    @classmethod
+    def checked(cls, center, half_size, *, path: str, error=InvalidInputError) -> Box:
+        """Build a box whose errors name `path` (``parts[2]``) and raise `error`."""
+        box = object.__new__(cls)
+        object.__setattr__(box, "center", center)
+        object.__setattr__(box, "half_size", half_size)
+        box._check(f"{path}.center", f"{path}.half_size", error)
+        return box
+
+    @classmethod
+    def from_bounds(cls, lower, upper) -> Box:
+        """Box spanning the corners `lower` and `upper` ((3,) float each, ``lower < upper``)."""
+        lower = check_array(lower, "lower", shape=(3,))
+        upper = check_array(upper, "upper", shape=(3,))
+        return cls((lower + upper) / 2.0, (upper - lower) / 2.0)
+
+    @property
+    def lower(self) -> np.ndarray:
+        """(3,) float: the corner with the smallest coordinates."""
+        return self.center - self.half_size
+
+    @property
+    def upper(self) -> np.ndarray:
+        """(3,) float: the corner with the largest coordinates."""
+        return self.center + self.half_size
+
+    @property
+    def volume(self) -> float:
+        return float(np.prod(2.0 * self.half_size))
+
+    def __repr__(self) -> str:
+        return f"Box(center={self.center.tolist()}, half_size={self.half_size.tolist()})"
+
+
+@dataclass(frozen=True, eq=False)
+class Part:
+    """One part of a shape: a unique `name`, a semantic `label` from the category, its box.
+
+    Parameters
+    ----------
+    name : str
+        Unique within a layout; ``"ground"`` is reserved.
+    label : str
+        The semantic part type (``"leg_front_left"``); several parts may share one.
+    box : Box
+    mesh : object, optional
+        The part's surface (a ``trimesh.Trimesh``); kept as given and never written to sdm-layout.
+    extra : mapping, optional
+        Unknown fields of the part's JSON object, preserved on round trip.
+    """
+
+    name: str
+    label: str
+    box: Box
+    mesh: Any = None
+    extra: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self):
+        check_name(self.name, "name")
+        if self.name == GROUND:
+            raise InvalidInputError(f"`name` must not be {GROUND!r}, the reserved virtual floor part; "
+                                    "rename the part")
+        check_name(self.label, "label")
+        if not isinstance(self.box, Box):
+            raise InvalidInputError(f"`box` must be a Box; got {type(self.box).__name__}")
+        object.__setattr__(self, "extra", _frozen_mapping(self.extra, "extra", InvalidInputError))
+
+    @property
+    def center(self) -> np.ndarray:
+        return self.box.center
+
+    @property
+    def half_size(self) -> np.ndarray:
+        return self.box.half_size
+
+    def with_box(self, box: Box) -> Part:
+        """The same part with another box (mesh and extra fields kept)."""
+        return Part(self.name, self.label, box, self.mesh, self.extra)
+
+    def __repr__(self) -> str:
+        return f"Part({self.name!r}, {self.label!r}, {self.box!r})"

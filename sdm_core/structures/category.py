@@ -1,0 +1,159 @@
+"""Category specifications: labels, symmetric partners, the support look-up table, slot counts."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from types import MappingProxyType
+
+from .._validation import check_name
+from ..exceptions import CategoryError
+from .box import GROUND
+from .relations import SupportKind
+
+__all__ = ["CategorySpec", "SupportRule"]
+
+
+@dataclass(frozen=True)
+class SupportRule:
+    """The sub-structure kind the look-up table fixes for a (supporter label, supported label) pair.
+
+    `axis` is set for ``side`` rules whose axis is fixed by the labels; None lets geometry decide.
+    """
+
+    kind: SupportKind
+    axis: str | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class CategorySpec:
+    """Everything a category fixes as data (no code per category).
+
+    Parameters
+    ----------
+    name : str
+    labels : sequence of str
+        The category's part types in their fixed order (part ``k`` of the representation vector is
+        always ``labels[k]``'s slot).
+    partners : mapping of str to str
+        Symmetric partner of each label that has one (``arm_left`` <-> ``arm_right``); made mutual.
+    support : mapping of (str, str) to SupportRule
+        The paper's look-up table: (supporter label, supported label) -> sub-structure kind. The
+        supporter may be ``"ground"``.
+    max_count : mapping of str to int
+        Most parts a shape may have of a label (default 1); the networks give each (label, index) pair
+        its own slot.
+
+    Examples
+    --------
+    >>> from sdm_core.categories import get_category
+    >>> chair = get_category("chair")
+    >>> chair.n_labels, chair.partner("arm_left"), chair.support_rule("leg_front_left", "seat").kind.value
+    (10, 'arm_right', 'below')
+    """
+
+    name: str
+    labels: tuple[str, ...]
+    partners: Mapping[str, str] = field(default_factory=dict)
+    support: Mapping[tuple[str, str], SupportRule] = field(default_factory=dict)
+    max_count: Mapping[str, int] = field(default_factory=dict)
+    description: str = ""
+
+    def __post_init__(self):
+        put = object.__setattr__
+        check_name(self.name, "name", error=CategoryError)
+        labels = tuple(self.labels)
+        if not labels:
+            raise CategoryError(f"category {self.name!r}: `labels` must list at least one label; got none")
+        for k, label in enumerate(labels):
+            check_name(label, f"labels[{k}]", error=CategoryError)
+            if label == GROUND:
+                raise CategoryError(f"category {self.name!r}: `labels[{k}]` must not be {GROUND!r} (reserved)")
+        if len(set(labels)) != len(labels):
+            dup = sorted({x for x in labels if labels.count(x) > 1})
+            raise CategoryError(f"category {self.name!r}: `labels` must be unique; got {dup} more than once")
+        put(self, "labels", labels)
+        known = set(labels)
+
+        partners: dict[str, str] = {}
+        for a, b in dict(self.partners).items():
+            for label in (a, b):
+                if label not in known:
+                    raise CategoryError(f"category {self.name!r}: `partners` names unknown label {label!r}; "
+                                        f"labels are {list(labels)}")
+            if a == b:
+                raise CategoryError(f"category {self.name!r}: `partners.{a}` must be another label; got itself")
+            for x, y in ((a, b), (b, a)):
+                if partners.get(x, y) != y:
+                    raise CategoryError(f"category {self.name!r}: `partners.{x}` is both {partners[x]!r} and "
+                                        f"{y!r}; a label has at most one partner")
+                partners[x] = y
+        put(self, "partners", MappingProxyType(partners))
+
+        rules: dict[tuple[str, str], SupportRule] = {}
+        for key, rule in dict(self.support).items():
+            if not (isinstance(key, tuple) and len(key) == 2):
+                raise CategoryError(f"category {self.name!r}: `support` keys must be (supporter, supported) "
+                                    f"label pairs; got {key!r}")
+            supporter, supported = key
+            if supporter not in known and supporter != GROUND:
+                raise CategoryError(f"category {self.name!r}: `support` supporter {supporter!r} is not a label")
+            if supported not in known:
+                raise CategoryError(f"category {self.name!r}: `support` supported {supported!r} is not a label")
+            if not isinstance(rule, SupportRule):
+                raise CategoryError(f"category {self.name!r}: `support[{supporter}, {supported}]` must be a "
+                                    f"SupportRule; got {rule!r}")
+            if supporter == GROUND and rule.kind is not SupportKind.BELOW:
+                raise CategoryError(f"category {self.name!r}: the ground supports only from 'below'; got "
+                                    f"{rule.kind.value!r} for {supported!r}")
+            rules[(supporter, supported)] = rule
+        put(self, "support", MappingProxyType(rules))
+
+        counts = {label: 1 for label in labels}
+        for label, count in dict(self.max_count).items():
+            if label not in known:
+                raise CategoryError(f"category {self.name!r}: `max_count` names unknown label {label!r}")
+            if isinstance(count, bool) or not isinstance(count, int) or count < 1:
+                raise CategoryError(f"category {self.name!r}: `max_count.{label}` must be an integer >= 1; "
+                                    f"got {count!r}")
+            counts[label] = count
+        put(self, "max_count", MappingProxyType(counts))
+
+    @property
+    def n_labels(self) -> int:
+        return len(self.labels)
+
+    def label_index(self, label: str) -> int:
+        try:
+            return self.labels.index(label)
+        except ValueError:
+            raise CategoryError(f"label {label!r} is not in category {self.name!r}; "
+                                f"labels are {list(self.labels)}") from None
+
+    def has_label(self, label: str) -> bool:
+        return label in self.labels
+
+    @property
+    def slots(self) -> tuple[tuple[str, int], ...]:
+        """(label, index) pairs in representation order: each label's slots in a row.
+
+        >>> from sdm_core.categories import get_category
+        >>> get_category("mug").slots
+        (('body', 0), ('handle', 0))
+        """
+        return tuple((label, k) for label in self.labels for k in range(self.max_count[label]))
+
+    @property
+    def n_slots(self) -> int:
+        return len(self.slots)
+
+    def partner(self, label: str) -> str | None:
+        """The symmetric partner label, or None."""
+        return self.partners.get(label)
+
+    def support_rule(self, supporter_label: str, supported_label: str) -> SupportRule | None:
+        """The look-up table's rule for the pair, or None when the table has none."""
+        return self.support.get((supporter_label, supported_label))
+
+    def __repr__(self) -> str:
+        return f"CategorySpec({self.name!r}, n_labels={self.n_labels}, n_slots={self.n_slots})"

@@ -1,0 +1,174 @@
+"""Relations between parts: support edges, symmetry pairs, equal-length groups."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from enum import Enum
+from typing import Any
+
+import numpy as np
+
+from .._validation import check_array, check_in, check_name
+from ..exceptions import InvalidInputError
+from .box import _frozen_mapping
+
+__all__ = ["AXES", "SupportKind", "Support", "Symmetry", "EqualLength", "axis_index"]
+
+AXES = ("x", "y", "z")
+
+
+def axis_index(axis: str) -> int:
+    """Index of ``"x"``, ``"y"`` or ``"z"``.
+
+    >>> axis_index("z")
+    2
+    """
+    return AXES.index(axis)
+
+
+class SupportKind(str, Enum):
+    """Huang et al. 2016's three support sub-structures."""
+
+    BELOW = "below"  # the supporter is underneath (the usual case)
+    ABOVE = "above"  # the supported part hangs under the supporter
+    SIDE = "side"  # held from the side along x or z
+
+
+@dataclass(frozen=True)
+class Support:
+    """`supporter` holds `supported` (part names; the supporter may be ``"ground"``).
+
+    Parameters
+    ----------
+    supporter, supported : str
+    kind : SupportKind or {"below", "above", "side"}
+    axis : {"x", "z"}, optional
+        Required for ``side``; ``below``/``above`` act along y (``axis="y"`` or None).
+    extra : mapping, optional
+        Unknown JSON fields, preserved.
+    """
+
+    supporter: str
+    supported: str
+    kind: SupportKind = SupportKind.BELOW
+    axis: str | None = None
+    extra: Mapping[str, Any] = field(default_factory=dict, compare=False)
+
+    def __post_init__(self):
+        self._check("", InvalidInputError)
+
+    def _check(self, path: str, error) -> None:
+        check_name(self.supporter, f"{path}supporter", error=error)
+        check_name(self.supported, f"{path}supported", error=error)
+        kind = check_in(self.kind, f"{path}kind", options=[k.value for k in SupportKind], error=error)
+        object.__setattr__(self, "kind", SupportKind(kind))
+        if self.kind is SupportKind.SIDE:
+            if self.axis is None:
+                raise error(f"`{path}axis` must be given for a 'side' support; got nothing. "
+                            "Add \"axis\": \"x\" or \"axis\": \"z\"")
+            check_in(self.axis, f"{path}axis", options=("x", "z"), error=error)
+        elif self.axis is not None:
+            check_in(self.axis, f"{path}axis", options=("y",), error=error)
+        object.__setattr__(self, "extra", _frozen_mapping(self.extra, f"{path}extra", error))
+
+    @classmethod
+    def checked(cls, supporter, supported, kind, axis, extra, *, path: str, error) -> Support:
+        obj = object.__new__(cls)
+        for key, value in zip(("supporter", "supported", "kind", "axis", "extra"),
+                              (supporter, supported, kind, axis, extra)):
+            object.__setattr__(obj, key, value)
+        obj._check(f"{path}.", error)
+        return obj
+
+    @property
+    def axis_name(self) -> str:
+        """The axis the support acts along: y for below/above, `axis` for side."""
+        return "y" if self.kind is not SupportKind.SIDE else self.axis
+
+
+@dataclass(frozen=True, eq=False)
+class Symmetry:
+    """Reflection pair: `parts` mirror each other across ``plane`` (a x + b y + c z + d = 0).
+
+    The plane is normalized on construction (unit normal).
+
+    >>> Symmetry(("arm_l", "arm_r"), [2, 0, 0, 0]).plane.tolist()
+    [1.0, 0.0, 0.0, 0.0]
+    """
+
+    parts: tuple[str, str]
+    plane: np.ndarray
+    extra: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self):
+        self._check("", InvalidInputError)
+
+    def _check(self, path: str, error) -> None:
+        parts = self.parts
+        if isinstance(parts, str) or not hasattr(parts, "__len__") or len(parts) != 2:
+            raise error(f"`{path}parts` must list exactly two part names; got {parts!r}")
+        parts = tuple(check_name(p, f"{path}parts[{k}]", error=error) for k, p in enumerate(parts))
+        if parts[0] == parts[1]:
+            raise error(f"`{path}parts` must name two different parts; got {list(parts)!r}. "
+                        "A self-symmetric part is not a pair: leave it out")
+        object.__setattr__(self, "parts", parts)
+        plane = np.array(check_array(self.plane, f"{path}plane", shape=(4,), error=error))
+        norm = float(np.linalg.norm(plane[:3]))
+        if norm <= 1e-12:
+            raise error(f"`{path}plane` must have a non-zero normal (a, b, c); got {plane.tolist()}")
+        plane /= norm
+        plane.flags.writeable = False
+        object.__setattr__(self, "plane", plane)
+        object.__setattr__(self, "extra", _frozen_mapping(self.extra, f"{path}extra", error))
+
+    @classmethod
+    def checked(cls, parts, plane, extra, *, path: str, error) -> Symmetry:
+        obj = object.__new__(cls)
+        for key, value in zip(("parts", "plane", "extra"), (parts, plane, extra)):
+            object.__setattr__(obj, key, value)
+        obj._check(f"{path}.", error)
+        return obj
+
+    @property
+    def normal(self) -> np.ndarray:
+        """(3,) float, unit length."""
+        return self.plane[:3]
+
+    @property
+    def offset(self) -> float:
+        return float(self.plane[3])
+
+    def __repr__(self) -> str:
+        return f"Symmetry({self.parts!r}, plane={self.plane.tolist()})"
+
+
+@dataclass(frozen=True)
+class EqualLength:
+    """Parts whose half sizes along `axis` must be equal (the legs of a table)."""
+
+    parts: tuple[str, ...]
+    axis: str = "y"
+    extra: Mapping[str, Any] = field(default_factory=dict, compare=False)
+
+    def __post_init__(self):
+        self._check("", InvalidInputError)
+
+    def _check(self, path: str, error) -> None:
+        parts = self.parts
+        if isinstance(parts, str) or not hasattr(parts, "__len__") or len(parts) < 2:
+            raise error(f"`{path}parts` must list at least two part names; got {parts!r}")
+        parts = tuple(check_name(p, f"{path}parts[{k}]", error=error) for k, p in enumerate(parts))
+        if len(set(parts)) != len(parts):
+            raise error(f"`{path}parts` must not repeat a part; got {list(parts)!r}")
+        object.__setattr__(self, "parts", parts)
+        check_in(self.axis, f"{path}axis", options=AXES, error=error)
+        object.__setattr__(self, "extra", _frozen_mapping(self.extra, f"{path}extra", error))
+
+    @classmethod
+    def checked(cls, parts, axis, extra, *, path: str, error) -> EqualLength:
+        obj = object.__new__(cls)
+        for key, value in zip(("parts", "axis", "extra"), (parts, axis, extra)):
+            object.__setattr__(obj, key, value)
+        obj._check(f"{path}.", error)
+        return obj

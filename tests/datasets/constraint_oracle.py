@@ -1,0 +1,69 @@
+"""A direct, loop-by-loop reading of REFINEMENT.md's constraint families, used as a test oracle.
+
+Deliberately naive and independent of any formulation code: it looks at the boxes only.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+AX = {"x": 0, "y": 1, "z": 2}
+
+
+def direction(layout, edge):
+    if edge.kind.value == "below":
+        return 1, 1
+    if edge.kind.value == "above":
+        return 1, -1
+    t = AX[edge.axis]
+    return t, (1 if layout.part(edge.supporter).center[t] < layout.part(edge.supported).center[t] else -1)
+
+
+def violations(layout, *, eps=0.1, ground_y=None):
+    """Largest violation per family (0.0 for an empty family)."""
+    out = dict.fromkeys(("symmetry", "equal_length", "support", "ground", "containment", "stable"), 0.0)
+    if ground_y is None:
+        ground_y = min(p.center[1] - p.half_size[1] for p in layout.parts)
+    for sym in layout.symmetry:
+        a, b = layout.part(sym.parts[0]), layout.part(sym.parts[1])
+        n, d = sym.normal, sym.offset
+        diff = a.center - b.center
+        out["symmetry"] = max(out["symmetry"], abs(((a.center + b.center) / 2) @ n + d),
+                              float(np.linalg.norm(diff - (diff @ n) * n)),
+                              float(np.abs(a.half_size - b.half_size).max()))
+    for group in layout.equal_length_groups():
+        t = AX[group.axis]
+        first = layout.part(group.parts[0]).half_size[t]
+        for name in group.parts:
+            out["equal_length"] = max(out["equal_length"], abs(layout.part(name).half_size[t] - first))
+    below: dict[str, list] = {}
+    for edge in layout.support:
+        j = layout.part(edge.supported)
+        if edge.supporter == "ground":
+            out["ground"] = max(out["ground"], abs(j.center[1] - j.half_size[1] - ground_y))
+            continue
+        i = layout.part(edge.supporter)
+        t, s = direction(layout, edge)
+        f = i.center[t] + s * i.half_size[t]
+        g = j.center[t] - s * j.half_size[t]
+        pen = s * (f - g)
+        out["support"] = max(out["support"], eps * j.half_size[t] - pen, pen - 2 * eps * j.half_size[t])
+        worst = []
+        for inner, outer in ((i, j), (j, i)):
+            v = 0.0
+            for a in range(3):
+                if a != t:
+                    v = max(v, (outer.center[a] - outer.half_size[a]) - (inner.center[a] - inner.half_size[a]),
+                            (inner.center[a] + inner.half_size[a]) - (outer.center[a] + outer.half_size[a]))
+            worst.append(v)
+        out["containment"] = max(out["containment"], min(worst))
+        if edge.kind.value == "below":
+            below.setdefault(edge.supported, []).append(i)
+    for name, supporters in below.items():
+        j = layout.part(name)
+        for a in (0, 2):
+            low = min(supporters, key=lambda p: p.center[a] - p.half_size[a])
+            high = max(supporters, key=lambda p: p.center[a] + p.half_size[a])
+            out["stable"] = max(out["stable"], (low.center[a] - low.half_size[a]) - j.center[a],
+                                j.center[a] - (high.center[a] + high.half_size[a]))
+    return {k: max(0.0, float(v)) for k, v in out.items()}
