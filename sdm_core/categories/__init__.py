@@ -16,7 +16,7 @@ The file format (``"format": "sdm-category", "version": 1``)::
 from __future__ import annotations
 
 import json
-from functools import lru_cache
+from functools import cache
 from importlib import resources
 from os import PathLike
 from pathlib import Path
@@ -39,7 +39,7 @@ def builtin_categories() -> tuple[str, ...]:
     return tuple(sorted(f.name[:-5] for f in files if f.name.endswith(".json")))
 
 
-@lru_cache(maxsize=None)
+@cache
 def get_category(name: str) -> CategorySpec:
     """The built-in category `name` (cached).
 

@@ -7,7 +7,8 @@ axis 2 (3); axis 3 is their cross product.
 
 What the import does:
 
-- every leaf becomes a part with an axis-aligned box: each box axis is matched to its nearest world axis
+- every leaf becomes a part named after its label (``label_0``, ``label_1``, ... when the label occurs
+  more than once) with an axis-aligned box: each box axis is matched to its nearest world axis
   (an optimal assignment on the direction cosines) and its size re-expressed along it; a box more than
   `max_axis_angle` degrees off the world axes gets a warning;
 - with a `category` that has a PartNet label map (chair, table), leaves get sdm_core labels
@@ -111,8 +112,6 @@ def import_structurenet(source, *, category: str | CategorySpec | None = None,
     sym_edges: list[tuple[list[int], list[int]]] = []
     ignored = Counter()
     _walk(root, "$", "", leaves, adj, sym_edges, ignored, warnings, max_axis_angle)
-    if not leaves:
-        raise LayoutError("`$` has no leaf with a box; a StructureNet hierarchy needs at least one part")
     for kind, count in sorted(ignored.items()):
         warnings.append(f"{count} {kind} edge(s) not encoded (sdm_core encodes reflection symmetry only)")
 
@@ -131,12 +130,13 @@ def import_structurenet(source, *, category: str | CategorySpec | None = None,
     parts: list[Part] = []
     sources: dict[str, tuple[str, ...]] = {}
     used = Counter()
+    total = Counter(labels[members[0]] for members in groups)
     for g, members in enumerate(groups):
         part_of[members] = g
         label = labels[members[0]]
         lower = (centers[members] - halves[members]).min(0)
         upper = (centers[members] + halves[members]).max(0)
-        name = label if (spec and spec.max_count.get(label, 1) == 1 and used[label] == 0) else f"{label}_{used[label]}"
+        name = label if total[label] == 1 else f"{label}_{used[label]}"
         used[label] += 1
         parts.append(Part(name, label, Box.from_bounds(lower, upper)))
         sources[name] = tuple(leaves[m].path for m in members)
@@ -199,7 +199,8 @@ def _walk(node, json_path, parent_path, leaves, adj, sym_edges, ignored, warning
         return [len(leaves) - 1]
     below = [_walk(child, f"{json_path}.children[{k}]", sem, leaves, adj, sym_edges, ignored, warnings,
                    max_angle) for k, child in enumerate(children)]
-    edges = node.get("edges") or []
+    edges = node.get("edges")
+    edges = [] if edges is None else edges
     if not isinstance(edges, list):
         raise LayoutError(f"`{json_path}.edges` must be a list; got {type(edges).__name__}")
     for k, edge in enumerate(edges):

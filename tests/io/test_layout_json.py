@@ -6,7 +6,14 @@ import pytest
 
 from sdm_core.datasets import make_chair_layout, make_table_layout, perturb
 from sdm_core.exceptions import LayoutError
-from sdm_core.io import layout_from_dict, layout_from_json, layout_to_dict, layout_to_json, read_layout, write_layout
+from sdm_core.io import (
+    layout_from_dict,
+    layout_from_json,
+    layout_to_dict,
+    layout_to_json,
+    read_layout,
+    write_layout,
+)
 
 
 def test_round_trip_is_exact_for_procedural_layouts(tmp_path):

@@ -3,8 +3,7 @@ import pytest
 from sdm_core.categories import get_category
 from sdm_core.datasets import make_chair_layout
 from sdm_core.exceptions import CategoryError, LayoutError
-from sdm_core.structures import CategorySpec, SupportKind, SupportRule, check_layout_labels
-from sdm_core.structures import Box, Layout, Part
+from sdm_core.structures import Box, CategorySpec, Layout, Part, SupportKind, SupportRule, check_layout_labels
 
 
 def test_spec_defaults_partners_and_slots():
