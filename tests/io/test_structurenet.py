@@ -142,3 +142,15 @@ def test_bad_sources_and_parameters(tmp_path):
         import_structurenet(DATA, contact_tolerance=2)
     with pytest.raises(LayoutError, match=r"`ground_tolerance` must be a float in the range"):
         import_structurenet(DATA, ground_tolerance=-1)
+
+
+def test_unmatched_leaf_is_kept_with_a_warning_and_specs_are_accepted(doc):
+    from sdm_core.categories import get_category
+
+    doc["children"][1]["children"][0]["label"] = "headrest"  # no rule; "chair_back" still matches it
+    doc["children"][2]["children"][0]["children"][4]["label"] = "footrest"
+    doc["children"][2]["label"] = "chair_support"
+    doc["children"][2]["children"][0]["label"] = "frame"
+    result = import_structurenet(doc, category=get_category("chair"))
+    assert "footrest" in [p.label for p in result.layout.parts]
+    assert any("'chair/chair_support/frame/footrest' matches no chair label" in w for w in result.warnings)
