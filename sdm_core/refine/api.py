@@ -1,0 +1,173 @@
+"""The refinement entry points: `refine` (a layout), `refine_boxes` (numpy arrays), `refine_many`."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterable, Sequence
+
+import numpy as np
+
+from .._validation import check_array, check_positive
+from ..exceptions import InfeasibleError, InvalidInputError, RefinementFailedError, SolverTimeout
+from ..structures import Box, EqualLength, Layout, Part, Support, Symmetry
+from .backends import get_backend
+from .finalize import finalize
+from .problem import build_problem
+from .result import RefineResult, Status
+
+__all__ = ["refine", "refine_boxes", "refine_many"]
+
+
+def refine(layout: Layout, *, backend="auto", alpha: float = 10.0, eps: float = 0.1, ground_y: float | None = None,
+           time_limit: float = 60.0, strict: bool = False, bound_pad: float = 0.25, options=None) -> RefineResult:
+    """Adjust part boxes so that support, symmetry, equal-length and stability hold (the paper's MIQP).
+
+    Parameters
+    ----------
+    layout : Layout
+    backend : str or SolverBackend, default="auto"
+        ``"auto"`` picks the fastest exact backend installed; a name never falls back silently.
+    alpha : float, default=10.0
+        Weight of size changes against position changes.
+    eps : float, default=0.1
+        Contact depth band, in units of the supported part's half size.
+    ground_y : float, optional
+        Floor height (default: the lowest bottom face of the input).
+    time_limit : float, default=60.0
+        Seconds per solve; reaching it is the status ``time_limit``, not an error.
+    strict : bool, default=False
+        Raise InfeasibleError / SolverTimeout / RefinementFailedError instead of returning those statuses.
+    bound_pad : float, default=0.25
+        Variable bounds: the input's bounding box padded by this many D.
+    options : mapping, optional
+        Passed to the backend (e.g. SCIP parameters).
+
+    Returns
+    -------
+    RefineResult
+
+    Examples
+    --------
+    >>> from sdm_core.datasets import make_chair_layout, perturb
+    >>> result = refine(perturb(make_chair_layout(0), seed=0))
+    >>> result.status.value, result.max_violation_after < 1e-9
+    ('optimal', True)
+    >>> refine(make_chair_layout(0)).objective   # a clean layout refines to itself
+    0.0
+    """
+    clock = time.perf_counter
+    started = clock()
+    time_limit = check_positive(time_limit, "time_limit")
+    problem = build_problem(layout, alpha=alpha, eps=eps, ground_y=ground_y, bound_pad=bound_pad)
+    solver = get_backend(backend, problem)
+    outcome = solver.solve(problem, time_limit=time_limit, options=options or {})
+    result = finalize(problem, outcome, solver.name, started=started, clock=clock)
+    if strict:
+        _raise_unless_solved(result)
+    return result
+
+
+def _raise_unless_solved(result: RefineResult) -> None:
+    if result.status is Status.OPTIMAL:
+        return
+    if result.status is Status.INFEASIBLE:
+        raise InfeasibleError(f"{result.message}; drop or relax one of them")
+    if result.status is Status.TIME_LIMIT:
+        raise SolverTimeout(f"{result.backend} reached the time limit after {result.solve_time:.1f}s "
+                            f"(gap {result.gap:.3g}); raise time_limit or choose another backend")
+    raise RefinementFailedError(f"{result.backend} failed: {result.message}")
+
+
+def refine_boxes(centers, half_sizes, *, supports: Sequence = (), symmetries: Sequence = (),
+                 equal_length: Sequence | None = None, fixed: dict | None = None, labels: Sequence[str] | None = None,
+                 **kwargs) -> RefineResult:
+    """`refine` for pipelines that hold numpy boxes: parts are referred to by index.
+
+    Parameters
+    ----------
+    centers, half_sizes : (n, 3) float
+    supports : sequence of (i, j, kind) or (i, j, kind, axis)
+        ``i`` supports ``j``; ``i`` may be ``"ground"``.
+    symmetries : sequence of (i, j, plane)
+        ``plane`` = (a, b, c, d).
+    equal_length : sequence of (indices, axis), optional
+        Replaces the groups derived from the support graph.
+    fixed : dict of int to sequence of {"center", "half_size"}, optional
+    labels : sequence of str, optional
+        Part labels (default ``part_<i>``).
+    **kwargs
+        Passed to :func:`refine` (backend, alpha, eps, ...).
+
+    Returns
+    -------
+    RefineResult
+        Its ``layout`` names parts ``p0, p1, ...`` in input order; ``result.layout.centers`` and
+        ``result.layout.half_sizes`` are the refined arrays.
+
+    Examples
+    --------
+    >>> r = refine_boxes([[0, 0.5, 0], [0, 1.2, 0]], [[0.1, 0.5, 0.1], [0.4, 0.1, 0.4]],
+    ...                  supports=[("ground", 0, "below"), (0, 1, "below")])
+    >>> r.status.value, round(float(r.layout.centers[1, 1] - r.layout.half_sizes[1, 1]), 4)
+    ('optimal', 0.985)
+    """
+    centers = check_array(centers, "centers", shape=(-1, 3))
+    half_sizes = check_array(half_sizes, "half_sizes", shape=(centers.shape[0], 3))
+    n = centers.shape[0]
+    names = [f"p{k}" for k in range(n)]
+    if labels is not None and len(labels) != n:
+        raise InvalidInputError(f"`labels` must have one entry per part ({n}); got {len(labels)}")
+
+    def name(i, where):
+        if i == "ground":
+            return "ground"
+        if isinstance(i, bool) or not isinstance(i, (int, np.integer)) or not 0 <= i < n:
+            raise InvalidInputError(f"`{where}` must be a part index in [0, {n}) or 'ground'; got {i!r}")
+        return names[int(i)]
+
+    parts = [Part(names[k], labels[k] if labels is not None else f"part_{k}",
+                  Box.checked(centers[k], half_sizes[k], path=f"parts[{k}]", error=InvalidInputError))
+             for k in range(n)]
+    support = []
+    for k, row in enumerate(supports):
+        if len(row) not in (3, 4):
+            raise InvalidInputError(f"`supports[{k}]` must be (i, j, kind) or (i, j, kind, axis); got {row!r}")
+        support.append(Support(name(row[0], f"supports[{k}][0]"), name(row[1], f"supports[{k}][1]"), row[2],
+                               row[3] if len(row) == 4 else None))
+    symmetry = []
+    for k, row in enumerate(symmetries):
+        if len(row) != 3:
+            raise InvalidInputError(f"`symmetries[{k}]` must be (i, j, plane); got {row!r}")
+        symmetry.append(Symmetry((name(row[0], f"symmetries[{k}][0]"), name(row[1], f"symmetries[{k}][1]")), row[2]))
+    groups = None
+    if equal_length is not None:
+        groups = [EqualLength(tuple(name(i, f"equal_length[{k}]") for i in members), axis)
+                  for k, (members, axis) in enumerate(equal_length)]
+    fixed_names = {name(i, "fixed"): list(attrs) for i, attrs in (fixed or {}).items()}
+    layout = Layout(parts, support, symmetry, equal_length=groups, fixed=fixed_names)
+    return refine(layout, **kwargs)
+
+
+def _refine_one(args):
+    layout, kwargs = args
+    return refine(layout, **kwargs)
+
+
+def refine_many(layouts: Iterable[Layout], *, workers: int = 1, chunksize: int = 16, **kwargs) -> list[RefineResult]:
+    """Refine many layouts, over a process pool when ``workers > 1`` (results in input order).
+
+    Each worker keeps its own solver state; problem construction is per layout. `kwargs` go to
+    :func:`refine` (``strict`` is not allowed here: statuses are returned per layout).
+    """
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise InvalidInputError(f"`workers` must be an integer >= 1; got {workers!r}")
+    if kwargs.get("strict"):
+        raise InvalidInputError("`strict` must be False in refine_many; check each result's status instead")
+    layouts = list(layouts)
+    if workers == 1 or len(layouts) < 2:
+        return [refine(layout, **kwargs) for layout in layouts]
+    import multiprocessing as mp
+
+    context = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context()
+    with context.Pool(processes=workers) as pool:
+        return pool.map(_refine_one, [(layout, kwargs) for layout in layouts], chunksize=chunksize)

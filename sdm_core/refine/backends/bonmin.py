@@ -1,0 +1,90 @@
+"""Bonmin's B-BB through CasADi.
+
+Settings measured on these problems (REFINEMENT.md): B-BB (B-Hyb returned "success" far above the
+optimum, B-OA overruns its time limit from 20 parts), Ipopt's ``compl_inf_tol`` at 1e-12 (the default
+leaves objectives up to 4e-7 above the optimum), dependent equalities dropped before the solve, and all
+output silenced at the file-descriptor level.
+"""
+
+from __future__ import annotations
+
+import time
+from functools import cache
+
+import numpy as np
+
+from ..problem import RefinementProblem
+from ..qp import reduce_equalities
+from ..result import BackendOutcome, Status
+from ._silence import silenced
+from .base import SolverBackend, register_backend
+
+OBJECTIVE_SCALE = 1e4
+
+
+@cache
+def _has_bonmin() -> bool:
+    import casadi
+
+    with silenced():
+        return bool(casadi.has_nlpsol("bonmin"))
+
+
+@register_backend("bonmin")
+class BonminBackend(SolverBackend):
+    requires = ("casadi",)
+    description = "Bonmin B-BB through CasADi (the paper-era reference MINLP solver)"
+
+    @classmethod
+    def is_available(cls) -> bool:
+        return super().is_available() and _has_bonmin()
+
+    def solve(self, problem: RefinementProblem, *, time_limit: float = 60.0, options=None) -> BackendOutcome:
+        import casadi as ca
+
+        from .common import bounds_all, mixed_integer_rows
+
+        start = time.perf_counter()
+        A_eq, b_eq, A_ub, b_ub = mixed_integer_rows(problem)
+        keep, _ = reduce_equalities(A_eq.toarray(), b_eq)
+        A_eq, b_eq = A_eq[keep], b_eq[keep]
+        n_all, n = problem.n_variables, problem.n_continuous
+        x = ca.SX.sym("x", n_all)
+        w = ca.DM(problem.weights * OBJECTIVE_SCALE)
+        diff = x[:n] - ca.DM(problem.x0)
+        f = ca.sum1(w * diff * diff)
+        g = ca.vertcat(ca.mtimes(ca.DM(A_eq.tocsc()), x), ca.mtimes(ca.DM(A_ub.tocsc()), x))
+        lbg = np.concatenate([b_eq, -np.inf * np.ones(A_ub.shape[0])])
+        ubg = np.concatenate([b_eq, b_ub])
+        lbx, ubx = bounds_all(problem)
+        opts = {"discrete": problem.integer.tolist(), "print_time": False,
+                "bonmin.algorithm": "B-BB", "bonmin.time_limit": float(time_limit),
+                "bonmin.print_level": 0, "bonmin.bb_log_level": 0, "bonmin.nlp_log_level": 0,
+                "bonmin.fp_log_level": 0, "bonmin.lp_log_level": 0, "bonmin.milp_log_level": 0,
+                "bonmin.oa_log_level": 0, "bonmin.sb": "yes", "bonmin.compl_inf_tol": 1e-12,
+                "bonmin.tol": 1e-10}  # Ipopt's options go through the same "bonmin." dictionary
+        opts.update(dict(options or {}))
+        x_start = np.concatenate([problem.x0, np.zeros(problem.n_binary)])
+        with silenced():
+            solver = ca.nlpsol("refine", "bonmin", {"x": x, "f": f, "g": g}, opts)
+            sol = solver(x0=x_start, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+            stats = solver.stats()
+        native = str(stats.get("return_status", ""))
+        v = np.array(sol["x"]).ravel()
+        objective = float(sol["f"]) / OBJECTIVE_SCALE
+        if native == "SUCCESS" or stats.get("success"):
+            status = Status.OPTIMAL
+        elif "INFEASIBLE" in native.upper():
+            status = Status.INFEASIBLE
+        elif "LIMIT" in native.upper() or "TIME" in native.upper():
+            status = Status.TIME_LIMIT
+        else:
+            status = Status.ERROR
+        has_point = status in (Status.OPTIMAL, Status.TIME_LIMIT) and np.all(np.isfinite(v))
+        branches = None
+        if has_point and problem.n_edges:
+            delta = np.round(v[n:]).reshape(-1, 2)
+            branches = np.where(delta[:, 0] < 0.5, 0, 1).astype(np.int64)
+        return BackendOutcome(status, v=v[:n] if has_point else None, objective=objective if has_point else np.inf,
+                              bound=objective if status is Status.OPTIMAL else -np.inf, nodes=None,
+                              branches=branches, native=native, solve_time=time.perf_counter() - start)

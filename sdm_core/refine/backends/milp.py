@@ -1,0 +1,115 @@
+"""Outer approximation: a HiGHS MILP master (``scipy.optimize.milp``) with linear cuts of the separable
+quadratic objective, and an exact convex QP for each integer assignment the master proposes.
+
+The master has one epigraph variable per continuous variable, ``eta_k >= w_k (v_k - x0_k)^2``, replaced
+by tangent cuts. Its optimum is a lower bound; the exact QP of its containment assignment gives a feasible
+point and an upper bound; cuts are added at both points and the loop runs until the certified gap is at
+most 1e-9 relative. Because a cut at the QP optimum of an assignment makes the master's value for that
+assignment at least the QP optimum (first-order optimality), the loop ends after finitely many masters.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..problem import ProblemKind, RefinementProblem
+from ..qp import reduce_equalities
+from ..result import BackendOutcome, Status
+from .base import SolverBackend, register_backend
+from .common import bounds_all, exact_qp, mixed_integer_rows
+
+GAP = 1e-9
+
+
+@register_backend("milp")
+class MilpBackend(SolverBackend):
+    requires = ("scipy", "quadprog")
+    kinds = frozenset({ProblemKind.QP, ProblemKind.MIQP})
+    description = "outer approximation: HiGHS MILP master (scipy.optimize.milp) + exact QP per assignment"
+
+    def solve(self, problem: RefinementProblem, *, time_limit: float = 60.0, options=None) -> BackendOutcome:
+        from scipy.optimize import Bounds, LinearConstraint, milp
+
+        start = time.perf_counter()
+        options = dict(options or {})
+        max_rounds = int(options.get("max_rounds", 200))
+        qp = exact_qp(problem)
+        if not qp.consistent:
+            return BackendOutcome(Status.INFEASIBLE, nodes=0, native="equalities inconsistent",
+                                  solve_time=time.perf_counter() - start)
+        n, E = problem.n_continuous, problem.n_edges
+        n_all = n + 2 * E
+        A_eq, b_eq, A_ub, b_ub = mixed_integer_rows(problem)
+        keep, _ = reduce_equalities(A_eq.toarray(), b_eq)
+        A_eq, b_eq = A_eq[keep], b_eq[keep]
+        w, x0 = problem.weights, problem.x0
+        lb, ub = bounds_all(problem)
+        eta_ub = w * np.maximum((problem.ub - x0) ** 2, (problem.lb - x0) ** 2)
+        lb_all = np.concatenate([lb, np.zeros(n)])
+        ub_all = np.concatenate([ub, eta_ub])
+        integrality = np.concatenate([problem.integer.astype(int), np.zeros(n, dtype=int)])
+        cost = np.concatenate([np.zeros(n_all), np.ones(n)])
+        A_eq_all = sp.hstack([A_eq, sp.csr_array((A_eq.shape[0], n))], format="csr")
+        A_ub_all = sp.hstack([A_ub, sp.csr_array((A_ub.shape[0], n))], format="csr")
+        cut_rows: list[sp.csr_array] = []
+        cut_rhs: list[np.ndarray] = []
+        eye_eta = sp.eye_array(n, format="csr")
+
+        def add_cuts(a: np.ndarray) -> None:
+            slope = 2.0 * w * (a - x0)
+            left = sp.hstack([sp.diags_array(slope, format="csr"), sp.csr_array((n, 2 * E)), -eye_eta], format="csr")
+            cut_rows.append(left)
+            cut_rhs.append(w * (a * a - x0 * x0))
+
+        add_cuts(x0.copy())
+        relaxation = qp.solve(np.full(E, -1, dtype=np.int64))
+        if not relaxation.feasible:
+            return BackendOutcome(Status.INFEASIBLE, nodes=1, native="continuous relaxation infeasible",
+                                  solve_time=time.perf_counter() - start)
+        add_cuts(relaxation.v)
+        best, best_v, best_b = np.inf, None, None
+        lower = relaxation.objective
+        rounds = 0
+        seen: set[bytes] = set()
+        while rounds < max_rounds:
+            remaining = time_limit - (time.perf_counter() - start)
+            if remaining <= 0:
+                break
+            rounds += 1
+            constraints = [LinearConstraint(sp.vstack([A_ub_all, *cut_rows], format="csr"), -np.inf,
+                                            np.concatenate([b_ub, *cut_rhs]))]
+            if A_eq_all.shape[0]:
+                constraints.append(LinearConstraint(A_eq_all, b_eq, b_eq))
+            master = milp(cost, constraints=constraints, integrality=integrality, bounds=Bounds(lb_all, ub_all),
+                          options={"time_limit": remaining, "mip_rel_gap": 1e-12, "presolve": True})
+            if master.status == 2 and best_v is None:
+                return BackendOutcome(Status.INFEASIBLE, nodes=rounds, native="master infeasible",
+                                      solve_time=time.perf_counter() - start)
+            if master.x is None:
+                break
+            bound = getattr(master, "mip_dual_bound", None)
+            lower = max(lower, float(bound) if bound is not None and np.isfinite(bound) else float(master.fun))
+            delta = np.round(master.x[n:n_all]).astype(int).reshape(-1, 2) if E else np.zeros((0, 2), int)
+            branches = np.where(delta[:, 0] == 0, 0, 1).astype(np.int64)
+            key = branches.tobytes()
+            sol = qp.solve(branches)
+            if sol.feasible and sol.objective < best:
+                best, best_v, best_b = sol.objective, sol.v, branches
+            if best - lower <= GAP * max(abs(best), 1e-12) or (key in seen and best - lower <= 1e-8 * max(best, 1e-9)):
+                break
+            seen.add(key)
+            if sol.feasible:
+                add_cuts(sol.v)
+            add_cuts(master.x[:n])
+        elapsed = time.perf_counter() - start
+        if best_v is None:
+            return BackendOutcome(Status.TIME_LIMIT, nodes=rounds, bound=lower, native="no assignment solved",
+                                  solve_time=elapsed)
+        gap_ok = best - lower <= GAP * max(abs(best), 1e-12) or best - lower <= 1e-14
+        status = Status.OPTIMAL if gap_ok else Status.TIME_LIMIT
+        return BackendOutcome(status, v=best_v, objective=best, bound=min(lower, best), nodes=rounds,
+                              branches=best_b, native=f"{rounds} master(s)", solve_time=elapsed,
+                              message="" if gap_ok else f"stopped after {rounds} masters with gap {best - lower:.3g}")

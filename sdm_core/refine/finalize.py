@@ -1,0 +1,117 @@
+"""From a backend's raw outcome to a verified :class:`RefineResult`: polish, check, report."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..exceptions import LayoutError
+from .backends.common import exact_qp
+from .conflict import find_conflict
+from .problem import RefinementProblem
+from .result import BRANCH_NAMES, BackendOutcome, RefineResult, Status
+from .violations import compute_violations, max_violation
+
+__all__ = ["finalize", "VERIFY_TOL"]
+
+VERIFY_TOL = 1e-6
+"""A solution is reported optimal only if every family holds to VERIFY_TOL * D on the boxes."""
+
+
+def _gap(objective: float, bound: float) -> float:
+    if not (np.isfinite(objective) and np.isfinite(bound)):
+        return float("nan")
+    diff = objective - bound
+    if diff <= 1e-14:
+        return 0.0
+    return float(diff / max(abs(objective), 1e-12))
+
+
+def _branch_names(problem: RefinementProblem, v: np.ndarray) -> dict[str, str]:
+    viol = problem.containment_violation(v)
+    tol = 1e-9
+    names = {}
+    for e, edge in enumerate(problem.edges):
+        support = problem.layout.support[edge.support_index]
+        ok = viol[e] <= tol
+        if ok.all():
+            which = BRANCH_NAMES[2]
+        elif ok[0]:
+            which = BRANCH_NAMES[0]
+        elif ok[1]:
+            which = BRANCH_NAMES[1]
+        else:
+            which = "violated"
+        names[f"{support.supporter}->{support.supported}"] = which
+    return names
+
+
+def _bound_active(problem: RefinementProblem, v: np.ndarray) -> tuple[str, ...]:
+    names = problem.layout.names
+    active = []
+    for k in np.flatnonzero((v <= problem.lb + 1e-9) | (v >= problem.ub - 1e-9)):
+        part, slot = divmod(int(k), 6)
+        attr = "center" if slot < 3 else "half_size"
+        side = "lower" if v[k] <= problem.lb[k] + 1e-9 else "upper"
+        active.append(f"{names[part]}.{attr}.{'xyz'[slot % 3]} {side}")
+    return tuple(active)
+
+
+def finalize(problem: RefinementProblem, outcome: BackendOutcome, backend: str, *, started: float,
+             clock) -> RefineResult:
+    """Polish the backend's point (exact QP on its branches), verify it on the boxes, build the result."""
+    layout = problem.layout
+    params = {"alpha": problem.alpha, "eps": problem.eps, "ground_y": problem.ground_y,
+              "bound_pad": problem.bound_pad}
+    before = compute_violations(layout, eps=problem.eps, ground_y=problem.ground_y)
+    scale2 = problem.scale**2
+    report = {"status": outcome.native, "objective": outcome.objective * scale2, "bound": outcome.bound * scale2,
+              "message": outcome.message}
+    common = dict(input_layout=layout, violations_before=before, backend=backend, solve_time=outcome.solve_time,
+                  nodes=outcome.nodes, backend_report=report, params=params)
+
+    if outcome.status is Status.INFEASIBLE:
+        conflict = find_conflict(problem)
+        text = "; ".join(r.describe() for r in conflict)
+        return RefineResult(status=Status.INFEASIBLE, layout=None, objective=float("nan"), bound=float("inf"),
+                            gap=float("nan"), branch={}, violations_after={}, bound_active=(), conflict=conflict,
+                            message=f"infeasible: these relations cannot hold together: {text}" if conflict
+                            else "infeasible (the conflict search found every relation jointly feasible; the "
+                            "backend's verdict may be numerical)",
+                            total_time=clock() - started, **common)
+    if outcome.v is None:
+        return RefineResult(status=outcome.status if outcome.status is not Status.OPTIMAL else Status.ERROR,
+                            layout=None, objective=float("nan"), bound=outcome.bound * scale2, gap=float("nan"),
+                            branch={}, violations_after={}, bound_active=(),
+                            message=outcome.message or f"{backend} returned no solution ({outcome.native})",
+                            total_time=clock() - started, **common)
+
+    v = np.asarray(outcome.v, dtype=float)
+    branches = outcome.branches
+    if problem.n_edges:
+        if branches is None:
+            branches = np.argmin(problem.containment_violation(v), axis=1)
+        polished = exact_qp(problem).solve(np.asarray(branches, dtype=np.int64))
+        if polished.feasible:
+            v = polished.v
+    objective = problem.objective(v)
+    centers, halves = problem.to_boxes(v)
+    status, message = outcome.status, outcome.message
+    try:
+        refined = layout.with_boxes(centers, halves)
+    except LayoutError as err:
+        return RefineResult(status=Status.ERROR, layout=None, objective=objective, bound=outcome.bound * scale2,
+                            gap=float("nan"), branch={}, violations_after={}, bound_active=_bound_active(problem, v),
+                            message=f"{backend}'s solution has no valid boxes: {err}",
+                            total_time=clock() - started, **common)
+    after = compute_violations(refined, eps=problem.eps, ground_y=problem.ground_y, reference=layout)
+    worst = max_violation(after)
+    if status is Status.OPTIMAL and worst > VERIFY_TOL * problem.scale:
+        family = max(after, key=after.get)
+        status = Status.ERROR
+        message = (f"{backend} reported optimal but the boxes violate {family} by {worst:.3g} "
+                   f"(> {VERIFY_TOL:g} * D); the backend's report is attached")
+    bound = min(outcome.bound, problem.normalized_objective(v)) if np.isfinite(outcome.bound) else outcome.bound
+    return RefineResult(status=status, layout=refined, objective=objective, bound=bound * scale2,
+                        gap=_gap(outcome.objective, outcome.bound), branch=_branch_names(problem, v),
+                        violations_after=after, bound_active=_bound_active(problem, v), message=message,
+                        total_time=clock() - started, **common)

@@ -1,0 +1,131 @@
+"""Exact convex QPs of a refinement problem with a fixed choice of containment branches.
+
+The equalities are reduced once per problem: linearly dependent rows are dropped by a pivoted QR (with a
+consistency check), then eliminated through a null-space basis ``v = v_p + N z``. The reduced objective
+is strictly convex (diagonal positive weights, N of full column rank), so each QP is solved exactly by
+the Goldfarb-Idnani dual active-set method (quadprog) with the Cholesky factor computed once. Bounds
+are added only when the unbounded solution leaves them (a relaxation whose solution is feasible is
+optimal).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as la
+
+from .problem import RefinementProblem
+
+__all__ = ["ExactQP", "QPSolution", "reduce_equalities"]
+
+_RANK_TOL = 1e-10
+_FEAS_TOL = 1e-9  # normalized units
+
+
+@dataclass(frozen=True)
+class QPSolution:
+    """A node QP's outcome: `feasible`, the normalized continuous values `v` and the objective."""
+
+    feasible: bool
+    v: np.ndarray | None
+    objective: float  # normalized; inf when infeasible
+
+
+def reduce_equalities(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, bool]:
+    """Indices of a maximal independent subset of the rows of ``A v = b`` and whether all rows agree.
+
+    Pivoted QR of ``A.T``; a dropped row is consistent when the kept rows' least-squares solution
+    satisfies it to 1e-9.
+    """
+    if A.shape[0] == 0:
+        return np.zeros(0, dtype=np.int64), True
+    _, R, piv = la.qr(A.T, mode="economic", pivoting=True)
+    diag = np.abs(np.diag(R))
+    rank = int(np.sum(diag > _RANK_TOL * max(diag[0], 1.0)))
+    keep = np.sort(piv[:rank])
+    if rank == A.shape[0]:
+        return keep, True
+    x, *_ = la.lstsq(A[keep], b[keep])
+    residual = np.abs(A @ x - b)
+    return keep, bool(residual.max() <= _FEAS_TOL)
+
+
+class ExactQP:
+    """Reduced, factorized data of one problem; :meth:`solve` takes a branch per containment edge."""
+
+    def __init__(self, problem: RefinementProblem):
+        self.problem = problem
+        n = problem.n_continuous
+        A = problem.A_eq.toarray()
+        keep, self.consistent = reduce_equalities(A, problem.b_eq)
+        self.kept_rows = keep
+        Ak, bk = A[keep], problem.b_eq[keep]
+        r = len(keep)
+        if r:
+            Q, R = la.qr(Ak.T, mode="full")
+            self.vp = Q[:, :r] @ la.solve_triangular(R[:r, :r].T, bk, lower=True)
+            self.N = Q[:, r:]
+        else:
+            self.vp = np.zeros(n)
+            self.N = np.eye(n)
+        w = problem.weights
+        self.dim = self.N.shape[1]
+        if self.dim:
+            G = 2.0 * (self.N.T * w) @ self.N
+            U = la.cholesky(G, lower=False)  # G = U^T U
+            self.Rinv = la.solve_triangular(U, np.eye(self.dim), lower=False)
+            self.a = -2.0 * self.N.T @ (w * (self.vp - problem.x0))
+        self.ub_C = problem.A_ub @ self.N if problem.A_ub.shape[0] else np.zeros((0, self.dim))
+        self.ub_d = problem.b_ub - problem.A_ub @ self.vp
+        self.cont_C = problem.A_cont @ self.N if problem.A_cont.shape[0] else np.zeros((0, self.dim))
+        self.cont_d = -(problem.A_cont @ self.vp)
+        self.bound_C = np.vstack([self.N, -self.N])
+        self.bound_d = np.concatenate([problem.ub - self.vp, self.vp - problem.lb])
+        self.n_solves = 0
+
+    def rows_for(self, branches) -> tuple[np.ndarray, np.ndarray]:
+        """(C, d) of ``C z <= d``: the inequalities plus the chosen branch of every decided edge.
+
+        `branches` is a sequence with one entry per edge: 0, 1, or -1 (undecided: dropped).
+        """
+        sel = [np.arange(8 * e + 4 * b, 8 * e + 4 * b + 4) for e, b in enumerate(branches) if b >= 0]
+        if not sel:
+            return self.ub_C, self.ub_d
+        rows = np.concatenate(sel)
+        return np.vstack([self.ub_C, self.cont_C[rows]]), np.concatenate([self.ub_d, self.cont_d[rows]])
+
+    def solve(self, branches) -> QPSolution:
+        """The exact optimum with the given branches (normalized units)."""
+        if not self.consistent:
+            return QPSolution(False, None, np.inf)
+        C, d = self.rows_for(branches)
+        self.n_solves += 1
+        z = self._solve(C, d)
+        if z is not None:
+            v = self.vp + self.N @ z
+            if np.all(v <= self.problem.ub + _FEAS_TOL) and np.all(v >= self.problem.lb - _FEAS_TOL):
+                return QPSolution(True, v, self.problem.normalized_objective(v))
+        # infeasible without bounds is infeasible with them; otherwise the bounds are needed
+        if z is None:
+            return QPSolution(False, None, np.inf)
+        z = self._solve(np.vstack([C, self.bound_C]), np.concatenate([d, self.bound_d]))
+        if z is None:
+            return QPSolution(False, None, np.inf)
+        v = self.vp + self.N @ z
+        return QPSolution(True, v, self.problem.normalized_objective(v))
+
+    def _solve(self, C: np.ndarray, d: np.ndarray) -> np.ndarray | None:
+        if self.dim == 0:
+            return np.zeros(0) if np.all(d >= -_FEAS_TOL) else None
+        if C.shape[0] == 0:
+            return self.Rinv @ (self.Rinv.T @ self.a)  # unconstrained minimizer G^-1 a
+        import quadprog
+
+        try:
+            z = quadprog.solve_qp(self.Rinv, self.a, -C.T, -d, 0, factorized=True)[0]
+        except ValueError:  # "constraints are inconsistent, no solution"
+            return None
+        if np.max(C @ z - d) > 1e-7:  # numerical failure: treat as not solved
+            return None
+        return z
