@@ -33,6 +33,19 @@ from .structures import (
 
 __version__ = "0.1.0"
 
+_LAZY = {"refine": "sdm_core.refine", "refine_boxes": "sdm_core.refine.api", "refine_many": "sdm_core.refine.api",
+         "RefineResult": "sdm_core.refine.result", "Status": "sdm_core.refine.result"}
+
+
+def __getattr__(name):
+    """Load the refinement on first use: ``sdm_core.refine(layout)`` works without an explicit import."""
+    if name in _LAZY:
+        import importlib
+
+        module = importlib.import_module(_LAZY[name])
+        return module if name == "refine" else getattr(module, name)
+    raise AttributeError(f"module 'sdm_core' has no attribute {name!r}")
+
 __all__ = [
     "GROUND",
     "BackendCapabilityError",
@@ -47,9 +60,11 @@ __all__ = [
     "LayoutError",
     "MeshError",
     "Part",
+    "RefineResult",
     "RefinementFailedError",
     "SdmError",
     "SolverTimeout",
+    "Status",
     "Support",
     "SupportKind",
     "SupportRule",
@@ -59,5 +74,8 @@ __all__ = [
     "import_structurenet",
     "load_category",
     "read_layout",
+    "refine",
+    "refine_boxes",
+    "refine_many",
     "write_layout",
 ]

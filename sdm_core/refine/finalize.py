@@ -87,17 +87,21 @@ def finalize(problem: RefinementProblem, outcome: BackendOutcome, backend: str, 
 
     v = np.asarray(outcome.v, dtype=float)
     branches = outcome.branches
-    if problem.n_edges:
-        if branches is None:
-            branches = np.argmin(problem.containment_violation(v), axis=1)
-        polished = exact_qp(problem).solve(np.asarray(branches, dtype=np.int64))
-        if polished.feasible:
-            v = polished.v
+    if branches is None:
+        branches = np.argmin(problem.containment_violation(v), axis=1)
+    polished = exact_qp(problem).solve(np.asarray(branches, dtype=np.int64))  # also without edges: exact QP
+    if polished.feasible:
+        v = polished.v
+    v = np.clip(v, problem.lb, problem.ub)  # solver noise of order 1e-15 outside the bounds
     objective = problem.objective(v)
     centers, halves = problem.to_boxes(v)
     status, message = outcome.status, outcome.message
+    collapsed = sorted({layout.names[k] for k in np.flatnonzero((halves <= 0).any(axis=1))})
+    if collapsed:
+        message = (f"{', '.join(collapsed)} collapsed to zero size: the relations force it (see bound_active); "
+                   "check them")
     try:
-        refined = layout.with_boxes(centers, halves)
+        refined = layout.with_boxes(centers, halves, allow_degenerate=True)
     except LayoutError as err:
         return RefineResult(status=Status.ERROR, layout=None, objective=objective, bound=outcome.bound * scale2,
                             gap=float("nan"), branch={}, violations_after={}, bound_active=_bound_active(problem, v),

@@ -65,7 +65,7 @@ def compute_violations(layout: Layout, *, eps: float = 0.1, ground_y: float | No
     for group in layout.equal_length_groups():
         t = _AX[group.axis]
         values = h[[idx[p] for p in group.parts], t]
-        worse("equal_length", values.max() - values.min())
+        worse("equal_length", np.max(np.abs(values - values[0])))  # rows q_k[t] = q_g0[t]
     below: dict[int, list[int]] = {}
     for edge in layout.support:
         j = idx[edge.supported]

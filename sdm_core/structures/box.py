@@ -51,21 +51,25 @@ class Box:
     def __post_init__(self):
         self._check("center", "half_size", InvalidInputError)
 
-    def _check(self, center_name: str, half_name: str, error) -> None:
+    def _check(self, center_name: str, half_name: str, error, allow_zero: bool = False) -> None:
         object.__setattr__(self, "center", check_array(self.center, center_name, shape=(3,), error=error))
         half = check_array(self.half_size, half_name, shape=(3,), error=error)
-        if np.any(half <= 0):
+        if np.any(half < 0) or (not allow_zero and np.any(half == 0)):
             raise error(f"`{half_name}` must be > 0 on every axis; got {half.tolist()}. "
                         "Give a strictly positive half length (a flat part still needs a small thickness)")
         object.__setattr__(self, "half_size", half)
 
     @classmethod
-    def checked(cls, center, half_size, *, path: str, error=InvalidInputError) -> Box:
-        """Build a box whose errors name `path` (``parts[2]``) and raise `error`."""
+    def checked(cls, center, half_size, *, path: str, error=InvalidInputError, allow_zero: bool = False) -> Box:
+        """Build a box whose errors name `path` (``parts[2]``) and raise `error`.
+
+        ``allow_zero=True`` admits zero half sizes: only refinement results use it, for parts that the
+        relations collapse (reported, and rejected again when such a document is read back).
+        """
         box = object.__new__(cls)
         object.__setattr__(box, "center", center)
         object.__setattr__(box, "half_size", half_size)
-        box._check(f"{path}.center", f"{path}.half_size", error)
+        box._check(f"{path}.center", f"{path}.half_size", error, allow_zero)
         return box
 
     @classmethod

@@ -279,17 +279,19 @@ class Layout:
         """A validated copy with some fields changed (``layout.replace(support=[])``)."""
         return dataclasses.replace(self, **changes)
 
-    def with_boxes(self, centers, half_sizes) -> Layout:
+    def with_boxes(self, centers, half_sizes, *, allow_degenerate: bool = False) -> Layout:
         """The same layout with new boxes ((n, 3) float each, part order).
 
         Parts keep their names, labels, meshes and extra fields; relations are re-validated.
+        ``allow_degenerate=True`` admits zero half sizes (refinement results whose relations collapse a
+        part); such a layout can be written but not read back.
         """
         centers = np.asarray(centers, dtype=float)
         half_sizes = np.asarray(half_sizes, dtype=float)
         if centers.shape != (self.n_parts, 3) or half_sizes.shape != (self.n_parts, 3):
             raise LayoutError(f"`centers` and `half_sizes` must have shape ({self.n_parts}, 3); "
                               f"got {centers.shape} and {half_sizes.shape}")
-        parts = [p.with_box(Box.checked(c, h, path=f"parts[{k}]", error=LayoutError))
+        parts = [p.with_box(Box.checked(c, h, path=f"parts[{k}]", error=LayoutError, allow_zero=allow_degenerate))
                  for k, (p, c, h) in enumerate(zip(self.parts, centers, half_sizes))]
         return self.replace(parts=parts)
 

@@ -1,4 +1,5 @@
-"""Silence native solver output at the file-descriptor level (Python-level redirection misses C code)."""
+"""Silence solver output at both levels: file descriptors 1 and 2 (C/C++ code writing to stdout/stderr)
+and Python's ``sys.stdout``/``sys.stderr`` (CasADi routes its C++ messages through Python's streams)."""
 
 from __future__ import annotations
 
@@ -28,6 +29,7 @@ def silenced():
     _flush_c_stdio()
     saved = []
     devnull = os.open(os.devnull, os.O_WRONLY)
+    sink = open(os.devnull, "w")  # noqa: SIM115 - closed below
     try:
         for fd in (1, 2):
             try:
@@ -35,8 +37,10 @@ def silenced():
                 os.dup2(devnull, fd)
             except OSError:  # pragma: no cover - fd closed
                 pass
-        yield
+        with contextlib.redirect_stdout(sink), contextlib.redirect_stderr(sink):
+            yield
     finally:
+        sink.close()
         _flush_c_stdio()
         for fd, copy in saved:
             os.dup2(copy, fd)

@@ -46,7 +46,10 @@ class BonminBackend(SolverBackend):
 
         start = time.perf_counter()
         A_eq, b_eq, A_ub, b_ub = mixed_integer_rows(problem)
-        keep, _ = reduce_equalities(A_eq.toarray(), b_eq)
+        keep, consistent = reduce_equalities(A_eq.toarray(), b_eq)
+        if not consistent:
+            return BackendOutcome(Status.INFEASIBLE, nodes=0, native="equalities inconsistent",
+                                  solve_time=time.perf_counter() - start)
         A_eq, b_eq = A_eq[keep], b_eq[keep]
         n_all, n = problem.n_variables, problem.n_continuous
         x = ca.SX.sym("x", n_all)
@@ -69,9 +72,10 @@ class BonminBackend(SolverBackend):
             solver = ca.nlpsol("refine", "bonmin", {"x": x, "f": f, "g": g}, opts)
             sol = solver(x0=x_start, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
             stats = solver.stats()
+            v = np.array(sol["x"]).ravel()
+            objective = float(sol["f"]) / OBJECTIVE_SCALE
+            del solver, sol  # Bonmin's message handlers write when destroyed: keep that inside the silence
         native = str(stats.get("return_status", ""))
-        v = np.array(sol["x"]).ravel()
-        objective = float(sol["f"]) / OBJECTIVE_SCALE
         if native == "SUCCESS" or stats.get("success"):
             status = Status.OPTIMAL
         elif "INFEASIBLE" in native.upper():

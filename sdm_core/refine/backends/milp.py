@@ -35,7 +35,7 @@ class MilpBackend(SolverBackend):
 
         start = time.perf_counter()
         options = dict(options or {})
-        max_rounds = int(options.get("max_rounds", 200))
+        max_rounds = int(options.get("max_rounds", 100))
         qp = exact_qp(problem)
         if not qp.consistent:
             return BackendOutcome(Status.INFEASIBLE, nodes=0, native="equalities inconsistent",
@@ -47,28 +47,38 @@ class MilpBackend(SolverBackend):
         A_eq, b_eq = A_eq[keep], b_eq[keep]
         w, x0 = problem.weights, problem.x0
         lb, ub = bounds_all(problem)
-        eta_ub = w * np.maximum((problem.ub - x0) ** 2, (problem.lb - x0) ** 2)
-        lb_all = np.concatenate([lb, np.zeros(n)])
-        ub_all = np.concatenate([ub, eta_ub])
-        integrality = np.concatenate([problem.integer.astype(int), np.zeros(n, dtype=int)])
-        cost = np.concatenate([np.zeros(n_all), np.ones(n)])
-        A_eq_all = sp.hstack([A_eq, sp.csr_array((A_eq.shape[0], n))], format="csr")
-        A_ub_all = sp.hstack([A_ub, sp.csr_array((A_ub.shape[0], n))], format="csr")
-        cut_rows: list[sp.csr_array] = []
-        cut_rhs: list[np.ndarray] = []
-        eye_eta = sp.eye_array(n, format="csr")
-
-        def add_cuts(a: np.ndarray) -> None:
-            slope = 2.0 * w * (a - x0)
-            left = sp.hstack([sp.diags_array(slope, format="csr"), sp.csr_array((n, 2 * E)), -eye_eta], format="csr")
-            cut_rows.append(left)
-            cut_rhs.append(w * (a * a - x0 * x0))
-
-        add_cuts(x0.copy())
         relaxation = qp.solve(np.full(E, -1, dtype=np.int64))
         if not relaxation.feasible:
             return BackendOutcome(Status.INFEASIBLE, nodes=1, native="continuous relaxation infeasible",
                                   solve_time=time.perf_counter() - start)
+        # objective scaled so that HiGHS's absolute feasibility tolerance (1e-7) is far below the gap target
+        S = 1e2 / max(relaxation.objective, 1e-6)
+        eta_ub = S * w * np.maximum((problem.ub - x0) ** 2, (problem.lb - x0) ** 2)
+        n_ext = n_all + n + 1  # [v, delta, eta (per variable), theta (total)]
+        lb_all = np.concatenate([lb, np.zeros(n + 1)])
+        ub_all = np.concatenate([ub, eta_ub, [eta_ub.sum()]])
+        integrality = np.concatenate([problem.integer.astype(int), np.zeros(n + 1, dtype=int)])
+        cost = np.zeros(n_ext)
+        cost[-1] = 1.0
+        A_eq_all = sp.hstack([A_eq, sp.csr_array((A_eq.shape[0], n + 1))], format="csr")
+        A_ub_all = sp.hstack([A_ub, sp.csr_array((A_ub.shape[0], n + 1))], format="csr")
+        # theta >= sum(eta)
+        total = sp.csr_array(np.concatenate([np.zeros(n_all), np.ones(n), [-1.0]])[None, :])
+        cut_rows: list[sp.csr_array] = [total]
+        cut_rhs: list[np.ndarray] = [np.zeros(1)]
+        eye_eta = sp.eye_array(n, format="csr")
+
+        def add_cuts(a: np.ndarray) -> None:
+            """Tangents of each term (eta_k) and of the whole objective (theta) at `a`."""
+            slope = S * 2.0 * w * (a - x0)
+            rhs = S * w * (a * a - x0 * x0)
+            cut_rows.append(sp.hstack([sp.diags_array(slope, format="csr"), sp.csr_array((n, 2 * E)), -eye_eta,
+                                       sp.csr_array((n, 1))], format="csr"))
+            cut_rhs.append(rhs)
+            cut_rows.append(sp.csr_array(np.concatenate([slope, np.zeros(2 * E + n), [-1.0]])[None, :]))
+            cut_rhs.append(np.array([rhs.sum()]))
+
+        add_cuts(x0.copy())
         add_cuts(relaxation.v)
         best, best_v, best_b = np.inf, None, None
         lower = relaxation.objective
@@ -91,7 +101,8 @@ class MilpBackend(SolverBackend):
             if master.x is None:
                 break
             bound = getattr(master, "mip_dual_bound", None)
-            lower = max(lower, float(bound) if bound is not None and np.isfinite(bound) else float(master.fun))
+            value = float(bound) if bound is not None and np.isfinite(bound) else float(master.fun)
+            lower = max(lower, value / S)
             delta = np.round(master.x[n:n_all]).astype(int).reshape(-1, 2) if E else np.zeros((0, 2), int)
             branches = np.where(delta[:, 0] == 0, 0, 1).astype(np.int64)
             key = branches.tobytes()

@@ -1,8 +1,11 @@
 """SCIP (pyscipopt): the MIQP with the quadratic objective in one epigraph constraint.
 
 Measured on these problems (REFINEMENT.md): ``limits/gap 0`` does not terminate, and default tolerances
-can accept a point 1e-3 above the optimum, so the objective is scaled to order 1, ``numerics/feastol`` is
-1e-9 and the relative gap 1e-4; the result is then polished (exact QP on SCIP's branches) by `refine`.
+can accept a point 1e-3 above the optimum, so the objective is scaled (x 1e4, i.e. divided by
+``D^2 * 1e-4``), ``numerics/feastol`` is 1e-9, the relative gap 1e-4 and the absolute gap 1e-3 in scaled
+units, 1e-7 D^2 (measured here: with a fixed seat SCIP's bound stalled at a 3e-4 relative gap for 60 s, 500k nodes);
+the result is then polished (exact QP on SCIP's branches) by `refine`. SCIP's "error in LP solver" on
+numerically hard nodes becomes the status ``error``, never an exception.
 """
 
 from __future__ import annotations
@@ -41,7 +44,7 @@ class ScipBackend(SolverBackend):
     description = "SCIP through pyscipopt; quadratic objective as one epigraph constraint"
 
     def build_model(self, problem: RefinementProblem):
-        """The pyscipopt Model of `problem` and its variable list (used for solving and for export)."""
+        """The pyscipopt Model of `problem` and its variables; (None, None) when its equalities contradict."""
         import pyscipopt
         from pyscipopt import quicksum
 
@@ -54,7 +57,9 @@ class ScipBackend(SolverBackend):
         x = [model.addVar(name=f"x{k}", lb=float(lb[k]), ub=float(ub[k]), vtype="B" if integer[k] else "C")
              for k in range(problem.n_variables)]
         A_eq, b_eq, A_ub, b_ub = mixed_integer_rows(problem)
-        keep, _ = reduce_equalities(A_eq.toarray(), b_eq)
+        keep, consistent = reduce_equalities(A_eq.toarray(), b_eq)
+        if not consistent:
+            return None, None
         _rows(model, A_eq[keep], b_eq[keep], x, "==")
         _rows(model, A_ub, b_ub, x, "<=")
         t = model.addVar(name="objective", lb=0.0, ub=None)
@@ -68,13 +73,24 @@ class ScipBackend(SolverBackend):
         start = time.perf_counter()
         with silenced():
             model, x = self.build_model(problem)
+        if model is None:
+            return BackendOutcome(Status.INFEASIBLE, nodes=0, native="equalities inconsistent",
+                                  solve_time=time.perf_counter() - start)
+        with silenced():
             model.setParam("limits/time", float(time_limit))
             model.setParam("numerics/feastol", 1e-9)
             model.setParam("limits/gap", 1e-4)
+            # SCIP's bound stalls near a 1e-4 relative gap on some layouts (the outer approximation of the
+            # epigraph); an absolute gap of 1e-3 in scaled units is 1e-7 D^2 in the user units
+            model.setParam("limits/absgap", 1e-3)
             model.setParam("display/verblevel", 0)
             for key, value in dict(options or {}).items():
                 model.setParam(key, value)
-            model.optimize()
+            try:
+                model.optimize()
+            except Exception as err:  # SCIP raises a bare Exception on LP numerical trouble
+                return BackendOutcome(Status.ERROR, native="error", message=f"SCIP failed: {err}",
+                                      solve_time=time.perf_counter() - start)
             native = model.getStatus()
             n_sols = model.getNSols()
             v = np.array([model.getVal(var) for var in x]) if n_sols else None

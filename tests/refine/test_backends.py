@@ -1,0 +1,130 @@
+"""Every backend against the conformance check and against enumeration on random small layouts."""
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+
+from sdm_core.datasets import make_chair_layout, make_table_layout, perturb
+from sdm_core.exceptions import BackendCapabilityError, BackendUnavailableError
+from sdm_core.refine import Status, build_problem, get_backend, refine, registered_backends
+from sdm_core.refine.backends.base import PREFERENCE, SolverBackend, backend_table
+from sdm_core.refine.backends.testing import check_backend
+from sdm_core.refine.conflict import is_feasible
+from tests.datasets.constraint_oracle import violations as oracle
+from tests.refine.conftest import small_layouts
+
+FAST = {"disjunctive", "enumerate", "milp"}
+
+
+def test_registry():
+    assert registered_backends() == ["bonmin", "disjunctive", "enumerate", "gurobi", "milp", "scip"]
+    assert PREFERENCE[0] == "disjunctive"
+    table = {row["name"]: row for row in backend_table()}
+    assert table["disjunctive"]["installed"] and table["gurobi"]["extra"] == "gurobi"
+
+
+def test_backend_conformance(backend):
+    check_backend(backend)
+
+
+def test_every_backend_matches_enumeration_on_procedural_layouts(backend):
+    truth = get_backend("enumerate")
+    for seed in range(3):
+        layout = perturb(make_table_layout(seed, base="legs", stretchers="none"), seed)
+        expected = refine(layout, backend=truth)
+        got = refine(layout, backend=backend)
+        assert got.status is Status.OPTIMAL, got.message
+        assert got.objective == pytest.approx(expected.objective, rel=1e-6, abs=1e-12)
+        assert max(oracle(got.layout).values()) <= 1e-6 * layout.size  # independent geometric check
+
+
+def _examples(name):
+    return {"disjunctive": 200, "enumerate": 20, "milp": 60}.get(name, 40)
+
+
+UNCERTIFIED_OK = {"milp", "scip", "bonmin"}  # may stop on the time limit on degenerate random layouts
+
+
+@pytest.mark.parametrize("name", registered_backends())
+def test_agrees_with_enumeration_on_random_small_layouts(name):
+    try:
+        solver = get_backend(name)
+    except BackendUnavailableError as err:
+        pytest.skip(str(err))
+    truth = get_backend("enumerate")
+
+    @settings(max_examples=_examples(name), deadline=None, derandomize=True,
+              suppress_health_check=[HealthCheck.filter_too_much, HealthCheck.too_slow])
+    @given(small_layouts())
+    def check(layout):
+        expected = refine(layout, backend=truth)
+        got = refine(layout, backend=solver, time_limit=8.0)
+        if expected.status is Status.INFEASIBLE:
+            assert got.status is Status.INFEASIBLE
+            return
+        assert expected.status is Status.OPTIMAL
+        if got.status is Status.TIME_LIMIT and name in UNCERTIFIED_OK:
+            # not certified in time: its (polished) incumbent must still be the optimum
+            assert got.objective == pytest.approx(expected.objective, rel=1e-6, abs=1e-9 * layout.size**2)
+            return
+        assert got.status is Status.OPTIMAL, (got.status, got.message)
+        assert got.objective == pytest.approx(expected.objective, rel=1e-6, abs=1e-9 * layout.size**2)
+        assert got.max_violation_after <= 1e-6 * layout.size
+
+    check()
+
+
+def test_clean_layouts_refine_to_themselves(backend):
+    for layout in (make_chair_layout(1, base="legs", arms=True, stretchers="none"), make_table_layout(0)):
+        result = refine(layout, backend=backend)
+        assert result.status is Status.OPTIMAL
+        assert result.objective <= 1e-12
+        assert np.allclose(result.layout.centers, layout.centers, atol=1e-9)
+
+
+def test_no_backend_prints(backend, capfd):
+    refine(perturb(make_chair_layout(2), 2), backend=backend)
+    refine(perturb(make_chair_layout(2), 2).replace(fixed={"seat": ["center"]}), backend=backend)
+    out, err = capfd.readouterr()
+    assert out == "" and err == ""
+
+
+def test_infeasible_conflicts_are_minimal():
+    seat_fixed = perturb(make_chair_layout(0, base="legs", arms=False, stretchers="none"), 0)
+    # a leg fixed far longer than the fixed seat allows
+    idx = seat_fixed.index("leg_front_left")
+    h = seat_fixed.half_sizes.copy()
+    h[idx, 1] *= 1.6
+    layout = seat_fixed.with_boxes(seat_fixed.centers, h).replace(
+        fixed={"seat": ["center", "half_size"], "leg_front_left": ["half_size"]})
+    result = refine(layout)
+    assert result.status is Status.INFEASIBLE and result.layout is None
+    families = {r.family for r in result.conflict}
+    assert "fixed" in families and result.conflict
+    problem = build_problem(layout)
+    members = {problem.relations.index(r) for r in result.conflict}
+    assert not is_feasible(problem, members)
+    for r in members:
+        assert is_feasible(problem, members - {r}), f"dropping {problem.relations[r].describe()} stays infeasible"
+    assert "cannot hold together" in result.message
+
+
+def test_backend_errors():
+    with pytest.raises(ValueError, match=r"unknown backend 'cplex'; registered: \['bonmin', 'disjunctive'"):
+        get_backend("cplex")
+    with pytest.raises(BackendUnavailableError, match=r"backend 'gurobi' needs gurobipy: pip install 'sdm_core\[gurobi\]'"):
+        get_backend("gurobi")
+    big = build_problem(make_chair_layout(4, base="legs", arms=True, stretchers="box"))
+    assert big.n_edges > 16
+    with pytest.raises(BackendCapabilityError, match=r"backend 'enumerate' refuses 19 containment edges"):
+        refine(big.layout, backend="enumerate")
+
+    class QPOnly(SolverBackend):
+        name = "qp-only"
+        kinds = frozenset({"QP"})
+
+        def solve(self, problem, *, time_limit=60.0, options=None):
+            raise AssertionError
+
+    with pytest.raises(BackendCapabilityError, match=r"backend 'qp-only' cannot solve MIQP problems"):
+        get_backend(QPOnly(), big)

@@ -1,0 +1,82 @@
+"""The exact QP layer against an independent solver (HiGHS's QP through highspy) on fixed branches."""
+
+import numpy as np
+import pytest
+
+from sdm_core.datasets import make_chair_layout, make_table_layout, perturb
+from sdm_core.refine import build_problem
+from sdm_core.refine.backends.common import exact_qp
+
+
+def highs_qp(problem, branches):
+    highspy = pytest.importorskip("highspy")
+    import scipy.sparse as sp
+
+    rows = [problem.A_ub]
+    rhs = [problem.b_ub]
+    for e, b in enumerate(branches):
+        if b >= 0:
+            sl = problem.branch_rows(e, b)
+            rows.append(problem.A_cont[sl])
+            rhs.append(np.zeros(4))
+    A = sp.vstack([problem.A_eq, *rows], format="csc")
+    lo = np.concatenate([problem.b_eq, -np.inf * np.ones(sum(r.shape[0] for r in rows))])
+    hi = np.concatenate([problem.b_eq, *rhs])
+    h = highspy.Highs()
+    h.setOptionValue("output_flag", False)
+    h.setOptionValue("primal_feasibility_tolerance", 1e-10)
+    h.setOptionValue("dual_feasibility_tolerance", 1e-10)
+    lp = highspy.HighsLp()
+    n = problem.n_continuous
+    lp.num_col_, lp.num_row_ = n, A.shape[0]
+    lp.col_cost_ = -2.0 * problem.weights * problem.x0
+    lp.col_lower_, lp.col_upper_ = problem.lb, problem.ub
+    lp.row_lower_, lp.row_upper_ = lo, hi
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+    lp.a_matrix_.start_, lp.a_matrix_.index_, lp.a_matrix_.value_ = A.indptr, A.indices, A.data
+    hessian = highspy.HighsHessian()
+    hessian.dim_ = n
+    hessian.format_ = highspy.HessianFormat.kTriangular
+    hessian.start_ = np.arange(n + 1)
+    hessian.index_ = np.arange(n)
+    hessian.value_ = 2.0 * problem.weights
+    model = highspy.HighsModel()
+    model.lp_, model.hessian_ = lp, hessian
+    h.passModel(model)
+    h.run()
+    if h.getModelStatus() != highspy.HighsModelStatus.kOptimal:
+        return None
+    x = np.array(h.getSolution().col_value)
+    return problem.normalized_objective(x)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_matches_highs_qp_on_every_branch_choice(seed):
+    layout = perturb(make_table_layout(seed, base="legs", stretchers="none"), seed)
+    problem = build_problem(layout)
+    qp = exact_qp(problem)
+    rng = np.random.default_rng(seed)
+    for _ in range(6):
+        branches = rng.integers(-1, 2, problem.n_edges)
+        ours = qp.solve(branches)
+        theirs = highs_qp(problem, branches)
+        if theirs is None:
+            assert not ours.feasible
+        else:
+            assert ours.feasible and ours.objective == pytest.approx(theirs, rel=1e-7, abs=1e-12)
+
+
+def test_bounds_are_enforced_when_active():
+    layout = perturb(make_chair_layout(1), 1)
+    problem = build_problem(layout, bound_pad=0.0)
+    # force the bound to matter: tight box on one variable
+    lb = problem.lb.copy()
+    ub = problem.ub.copy()
+    ub[3] = problem.x0[3] * 0.5  # seat half size x capped at half its input
+    tight = type(problem)(**{**problem.__dict__, "ub": ub, "lb": lb, "_cache": {}})
+    sol = exact_qp(tight).solve(np.zeros(tight.n_edges, dtype=int))
+    theirs = highs_qp(tight, np.zeros(tight.n_edges, dtype=int))
+    if theirs is None:
+        assert not sol.feasible
+    else:
+        assert sol.v[3] <= ub[3] + 1e-9 and sol.objective == pytest.approx(theirs, rel=1e-7)

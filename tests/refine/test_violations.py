@@ -1,0 +1,32 @@
+import pytest
+from hypothesis import given, settings
+
+from sdm_core.datasets import make_chair_layout, make_table_layout, perturb
+from sdm_core.refine import compute_violations
+from tests.datasets.constraint_oracle import violations as oracle
+from tests.refine.conftest import small_layouts
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_agrees_with_the_test_oracle_on_perturbed_layouts(seed):
+    for layout in (perturb(make_chair_layout(seed), seed), perturb(make_table_layout(seed), seed, strength=2.0)):
+        ours = compute_violations(layout)
+        theirs = oracle(layout)
+        for family, value in theirs.items():
+            assert ours[family] == pytest.approx(value, abs=1e-12), family
+        assert ours["fixed"] == 0.0
+
+
+@settings(max_examples=100, deadline=None, derandomize=True)
+@given(small_layouts())
+def test_agrees_with_the_oracle_on_random_layouts(layout):
+    ours, theirs = compute_violations(layout, eps=0.15), oracle(layout, eps=0.15)
+    for family, value in theirs.items():
+        assert ours[family] == pytest.approx(value, abs=1e-12), family
+
+
+def test_fixed_is_measured_against_the_reference():
+    layout = make_chair_layout(0).replace(fixed={"seat": ["center"]})
+    moved = layout.with_boxes(layout.centers + [[0.0, 0.01, 0.0]] * layout.n_parts, layout.half_sizes)
+    assert compute_violations(moved, reference=layout)["fixed"] == pytest.approx(0.01)
+    assert compute_violations(moved)["fixed"] == 0.0
