@@ -6,6 +6,7 @@ from .procedural_layouts import (
     make_chair_layout,
     make_layout,
     make_layouts,
+    make_stack_layout,
     make_table_layout,
     perturb,
 )
@@ -16,6 +17,7 @@ __all__ = [
     "make_chair_layout",
     "make_layout",
     "make_layouts",
+    "make_stack_layout",
     "make_table_layout",
     "perturb",
 ]

@@ -18,8 +18,8 @@ from ..categories import builtin_categories
 from ..exceptions import InvalidInputError
 from ..structures import GROUND, Box, Layout, Part, Support, Symmetry
 
-__all__ = ["CHAIR_VARIANTS", "TABLE_VARIANTS", "make_chair_layout", "make_table_layout", "make_layout",
-           "make_layouts", "perturb"]
+__all__ = ["CHAIR_VARIANTS", "TABLE_VARIANTS", "make_chair_layout", "make_table_layout", "make_stack_layout",
+           "make_layout", "make_layouts", "perturb"]
 
 CHAIR_BASES = ("legs", "swivel")
 STRETCHERS = ("none", "h", "box")
@@ -242,6 +242,55 @@ def make_table_layout(seed: int = 0, *, base: str | None = None, shelf: bool | N
     b.add("top", "top", [0.0, b.above(height, ht), 0.0], [hw, ht, hd])
     b.parts.sort(key=lambda p: _ORDER["table"].index(p.label))
     return b.layout("table", {"base": base, "shelf": bool(shelf), "stretchers": stretchers, "seed": int(seed)})
+
+
+def make_stack_layout(n_parts: int, seed: int = 0, *, eps: float = 0.1) -> Layout:
+    """A clean stack of posts and slabs (a benchmark family that scales): ``n_parts >= 2`` boxes.
+
+    Levels of posts (4, or 2 when fewer parts remain) each carrying a slab, stacked on the previous slab;
+    the first posts stand on the floor. Posts of a level mirror across x = 0 and share their length.
+    Labels ``post`` and ``slab``; category ``"stack"`` (not a built-in category).
+
+    >>> [make_stack_layout(n).n_parts for n in (2, 6, 10, 30)]
+    [2, 6, 10, 30]
+    """
+    if isinstance(n_parts, bool) or not isinstance(n_parts, int) or n_parts < 2:
+        raise InvalidInputError(f"`n_parts` must be an integer >= 2; got {n_parts!r}")
+    eps = check_open_interval(eps, "eps", 0.0, 0.5)
+    rng = np.random.default_rng(seed)
+    b = _Builder(eps)
+    top, below, remaining, level = 0.0, None, n_parts, 0
+    while remaining > 0:
+        n_posts = 4 if remaining >= 5 else max(1, min(2, remaining - 1))
+        if remaining == 1:  # a last slab on the previous one
+            n_posts = 0
+        hw, hd = rng.uniform(0.3, 0.5), rng.uniform(0.25, 0.4)
+        post_t, post_h = rng.uniform(0.02, 0.04), rng.uniform(0.15, 0.3)
+        slab_h = rng.uniform(0.015, 0.03)
+        if below is not None:
+            hw = min(hw, below.half_size[0])
+            hd = min(hd, below.half_size[2])
+        names = []
+        spots = {4: [(-1, 1), (1, 1), (-1, -1), (1, -1)], 2: [(-1, 0), (1, 0)], 1: [(0, 0)], 0: []}[n_posts]
+        post_y = b.above(top, post_h) if below is not None else post_h
+        for k, (sx, sz) in enumerate(spots):
+            name = f"post_{level}_{k}"
+            b.add(name, "post", [sx * (hw - post_t), post_y, sz * (hd - post_t)],
+                  [post_t, post_h, post_t] if n_posts > 1 else [hw * 0.3, post_h, hd * 0.3])
+            b.edge(below.name if below is not None else GROUND, name)
+            names.append(name)
+        for left, right in ((0, 1), (2, 3))[: len(names) // 2]:
+            b.mirror(names[left], names[right])
+        post_top = post_y + post_h if names else top
+        slab = b.add(f"slab_{level}", "slab", [0.0, b.above(post_top, slab_h) if (names or below) else slab_h, 0.0],
+                     [hw, slab_h, hd])
+        for name in names:
+            b.edge(name, slab.name)
+        if not names:
+            b.edge(below.name if below is not None else GROUND, slab.name)
+        remaining -= len(names) + 1
+        top, below, level = slab.center[1] + slab.half_size[1], slab, level + 1
+    return b.layout("stack", {"n_parts": n_parts, "seed": int(seed)})
 
 
 _ORDER = {

@@ -8,6 +8,7 @@ from sdm_core.datasets import (
     make_chair_layout,
     make_layout,
     make_layouts,
+    make_stack_layout,
     make_table_layout,
     perturb,
 )
@@ -119,3 +120,15 @@ def test_perturb_keeps_side_supports_on_their_side():
 def test_errors(call, match):
     with pytest.raises(InvalidInputError, match=match):
         call()
+
+
+@pytest.mark.parametrize("n", [2, 3, 5, 6, 7, 10, 14, 20, 30])
+def test_stacks_are_clean_and_sized(n):
+    layout = make_stack_layout(n, seed=n)
+    assert layout.n_parts == n and max(violations(layout).values()) < 1e-12
+    assert {p.label for p in layout.parts} <= {"post", "slab"}
+
+
+def test_stack_errors():
+    with pytest.raises(InvalidInputError, match=r"`n_parts` must be an integer >= 2; got 1"):
+        make_stack_layout(1)

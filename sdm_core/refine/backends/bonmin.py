@@ -70,7 +70,11 @@ class BonminBackend(SolverBackend):
         x_start = np.concatenate([problem.x0, np.zeros(problem.n_binary)])
         with silenced():
             solver = ca.nlpsol("refine", "bonmin", {"x": x, "f": f, "g": g}, opts)
-            sol = solver(x0=x_start, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+            try:
+                sol = solver(x0=x_start, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+            except RuntimeError as err:  # "Uncaught error in Bonmin" on numerically hard problems
+                return BackendOutcome(Status.ERROR, native="error", message=f"Bonmin failed: {str(err)[-120:]}",
+                                      solve_time=time.perf_counter() - start)
             stats = solver.stats()
             v = np.array(sol["x"]).ravel()
             objective = float(sol["f"]) / OBJECTIVE_SCALE
