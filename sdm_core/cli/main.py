@@ -7,11 +7,11 @@ import logging
 import sys
 
 from ..exceptions import SdmError
-from . import convert, demo, validate
+from . import bench, convert, demo, refine, validate
 
 __all__ = ["main", "build_parser"]
 
-_COMMANDS = (validate, convert, demo)
+_COMMANDS = (validate, convert, refine, bench, demo)
 
 
 def build_parser() -> argparse.ArgumentParser:

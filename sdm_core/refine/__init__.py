@@ -9,7 +9,14 @@ import sys as _sys
 import types as _types
 
 from .api import refine, refine_boxes, refine_many
-from .backends import PREFERENCE, SolverBackend, backend_table, get_backend, register_backend, registered_backends
+from .backends import (
+    PREFERENCE,
+    SolverBackend,
+    backend_table,
+    get_backend,
+    register_backend,
+    registered_backends,
+)
 from .conflict import find_conflict
 from .problem import FAMILIES, ProblemKind, RefinementProblem, Relation, build_problem
 from .result import BackendOutcome, RefineResult, Status

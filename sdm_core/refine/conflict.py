@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from .backends._silence import silenced
 from .backends.common import bounds_all, mixed_integer_rows
-from .problem import Relation, RefinementProblem
+from .problem import RefinementProblem, Relation
 
 __all__ = ["find_conflict", "is_feasible"]
 
@@ -27,8 +28,9 @@ def is_feasible(problem: RefinementProblem, relations: set[int], *, time_limit: 
     if A_ub.shape[0]:
         constraints.append(LinearConstraint(A_ub, -np.inf, b_ub))
     lb, ub = bounds_all(problem)
-    result = milp(np.zeros(n), constraints=constraints, integrality=problem.integer.astype(int),
-                  bounds=Bounds(lb, ub), options={"time_limit": time_limit, "presolve": True})
+    with silenced():
+        result = milp(np.zeros(n), constraints=constraints, integrality=problem.integer.astype(int),
+                      bounds=Bounds(lb, ub), options={"time_limit": time_limit, "presolve": True})
     return result.status == 0
 
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -18,14 +17,29 @@ GROUND = "ground"
 """Reserved name of the virtual part that supports everything standing on the floor."""
 
 
+class FrozenDict(dict):
+    """A read-only dict that pickles (MappingProxyType does not): extra fields, `fixed`, indexes."""
+
+    def _readonly(self, *args, **kwargs):
+        raise TypeError("this mapping is read-only; build a new object with the changed values")
+
+    __setitem__ = __delitem__ = clear = pop = popitem = setdefault = update = __ior__ = _readonly
+
+    def __reduce__(self):
+        return (FrozenDict, (dict(self),))
+
+    def __hash__(self):  # so frozen dataclasses holding one stay hashable
+        return hash(tuple(sorted(self.items(), key=repr)))
+
+
 def _frozen_mapping(value, name: str, error) -> Mapping[str, Any]:
     if value is None:
-        return MappingProxyType({})
+        return FrozenDict()
     if not isinstance(value, Mapping):
         raise error(f"`{name}` must be a mapping of extra fields; got {type(value).__name__}")
     import copy
 
-    return MappingProxyType(copy.deepcopy(dict(value)))
+    return FrozenDict(copy.deepcopy(dict(value)))
 
 
 @dataclass(frozen=True, eq=False)  # eq=False: arrays have no truth value

@@ -4,11 +4,10 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from types import MappingProxyType
 
 from .._validation import check_name
 from ..exceptions import CategoryError
-from .box import GROUND
+from .box import GROUND, FrozenDict
 from .relations import SupportKind
 
 __all__ = ["CategorySpec", "SupportRule"]
@@ -88,7 +87,7 @@ class CategorySpec:
                     raise CategoryError(f"category {self.name!r}: `partners.{x}` is both {partners[x]!r} and "
                                         f"{y!r}; a label has at most one partner")
                 partners[x] = y
-        put(self, "partners", MappingProxyType(partners))
+        put(self, "partners", FrozenDict(partners))
 
         rules: dict[tuple[str, str], SupportRule] = {}
         for key, rule in dict(self.support).items():
@@ -107,7 +106,7 @@ class CategorySpec:
                 raise CategoryError(f"category {self.name!r}: the ground supports only from 'below'; got "
                                     f"{rule.kind.value!r} for {supported!r}")
             rules[(supporter, supported)] = rule
-        put(self, "support", MappingProxyType(rules))
+        put(self, "support", FrozenDict(rules))
 
         counts = {label: 1 for label in labels}
         for label, count in dict(self.max_count).items():
@@ -117,7 +116,7 @@ class CategorySpec:
                 raise CategoryError(f"category {self.name!r}: `max_count.{label}` must be an integer >= 1; "
                                     f"got {count!r}")
             counts[label] = count
-        put(self, "max_count", MappingProxyType(counts))
+        put(self, "max_count", FrozenDict(counts))
 
     @property
     def n_labels(self) -> int:

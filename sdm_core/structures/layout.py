@@ -5,13 +5,12 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from types import MappingProxyType
 from typing import Any
 
 import numpy as np
 
 from ..exceptions import LayoutError
-from .box import GROUND, Box, Part, _frozen_mapping
+from .box import GROUND, Box, FrozenDict, Part, _frozen_mapping
 from .relations import EqualLength, Support, SupportKind, Symmetry, axis_index
 
 __all__ = ["Layout", "FIXABLE"]
@@ -83,7 +82,7 @@ class Layout:
                               "points up (sdm_core's convention) before loading it")
         put(self, "extra", _frozen_mapping(self.extra, "extra", LayoutError))
         index = self._check_parts()
-        put(self, "_index", MappingProxyType(index))
+        put(self, "_index", FrozenDict(index))
         self._check_support(index)
         self._check_symmetry(index)
         self._check_equal_length(index)
@@ -175,7 +174,7 @@ class Layout:
             if len(set(attrs)) != len(attrs):
                 raise LayoutError(f"`fixed.{name}` must not repeat an attribute; got {list(attrs)!r}")
             clean[name] = tuple(attrs)
-        return MappingProxyType(clean)
+        return FrozenDict(clean)
 
     # -- access -------------------------------------------------------------------------------------
     @property

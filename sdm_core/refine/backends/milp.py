@@ -18,6 +18,7 @@ import scipy.sparse as sp
 from ..problem import ProblemKind, RefinementProblem
 from ..qp import reduce_equalities
 from ..result import BackendOutcome, Status
+from ._silence import silenced
 from .base import SolverBackend, register_backend
 from .common import bounds_all, exact_qp, mixed_integer_rows
 
@@ -93,8 +94,9 @@ class MilpBackend(SolverBackend):
                                             np.concatenate([b_ub, *cut_rhs]))]
             if A_eq_all.shape[0]:
                 constraints.append(LinearConstraint(A_eq_all, b_eq, b_eq))
-            master = milp(cost, constraints=constraints, integrality=integrality, bounds=Bounds(lb_all, ub_all),
-                          options={"time_limit": remaining, "mip_rel_gap": 1e-12, "presolve": True})
+            with silenced():  # HiGHS inside scipy prints some diagnostics directly
+                master = milp(cost, constraints=constraints, integrality=integrality, bounds=Bounds(lb_all, ub_all),
+                              options={"time_limit": remaining, "mip_rel_gap": 1e-12, "presolve": True})
             if master.status == 2 and best_v is None:
                 return BackendOutcome(Status.INFEASIBLE, nodes=rounds, native="master infeasible",
                                       solve_time=time.perf_counter() - start)

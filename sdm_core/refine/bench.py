@@ -1,0 +1,207 @@
+"""The refinement benchmark suite (shipped for solver people: `sdm bench refine`).
+
+Families: chairs (6, 8, 10 parts), tables (5, 8), stacks of posts and slabs (6 ... 30 parts), each clean
+and perturbed, over several seeds; every installed backend on the same problems, side by side in one
+run; plus the continuous relaxation (the official code's approach: integers relaxed to [0, 1]) as a
+baseline, with how often its boxes violate containment. Times are medians; peak memory is the Python
+heap peak of one extra solve (tracemalloc), beside the time.
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+import tracemalloc
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..datasets import make_chair_layout, make_stack_layout, make_table_layout, perturb
+from ..exceptions import BackendCapabilityError, BackendUnavailableError, InvalidInputError
+from .api import refine
+from .backends import get_backend, registered_backends
+from .problem import build_problem
+from .result import Status
+from .violations import compute_violations
+
+__all__ = ["FAMILIES", "make_instances", "run_benchmark", "relaxation_baseline", "format_table", "BenchRow"]
+
+_CHAIR = {6: ("legs", False, "none"), 8: ("legs", True, "none"), 10: ("legs", False, "box")}
+_TABLE = {5: ("legs", False, "none"), 8: ("legs", False, "h")}
+FAMILIES = {"chair": tuple(_CHAIR), "table": tuple(_TABLE), "stack": (6, 10, 14, 20, 30)}
+
+
+def make_instances(family: str, size: int, seeds: Iterable[int], perturbed: bool):
+    """The benchmark layouts of one (family, size, clean/perturbed) cell."""
+    out = []
+    for seed in seeds:
+        if family == "chair":
+            base, arms, st = _CHAIR[size]
+            layout = make_chair_layout(seed, base=base, arms=arms, stretchers=st)
+        elif family == "table":
+            base, shelf, st = _TABLE[size]
+            layout = make_table_layout(seed, base=base, shelf=shelf, stretchers=st)
+        elif family == "stack":
+            layout = make_stack_layout(size, seed)
+        else:
+            raise InvalidInputError(f"`family` must be one of {sorted(FAMILIES)}; got {family!r}")
+        out.append(perturb(layout, seed) if perturbed else layout)
+    return out
+
+
+@dataclass
+class BenchRow:
+    family: str
+    size: int
+    perturbed: bool
+    backend: str
+    n: int
+    optimal: int
+    solve_ms: float
+    total_ms: float
+    nodes: float
+    peak_kib: float
+    max_rel_diff: float  # largest relative objective difference to the reference backend
+    violating: int = 0  # relaxation baseline: results violating containment
+
+
+def relaxation_baseline(layout) -> tuple[float, dict]:
+    """The continuous relaxation (binaries in [0, 1]) solved by HiGHS's QP: (objective, violations)."""
+    import highspy
+    import scipy.sparse as sp
+
+    from .backends.common import bounds_all, mixed_integer_rows
+
+    problem = build_problem(layout)
+    A_eq, b_eq, A_ub, b_ub = mixed_integer_rows(problem)
+    A = sp.vstack([A_eq, A_ub], format="csc")
+    n_all, n = problem.n_variables, problem.n_continuous
+    lb, ub = bounds_all(problem)
+    from .backends._silence import silenced
+
+    with silenced():
+        h = highspy.Highs()
+        h.setOptionValue("output_flag", False)
+    lp = highspy.HighsLp()
+    lp.num_col_, lp.num_row_ = n_all, A.shape[0]
+    lp.col_cost_ = np.concatenate([-2.0 * problem.weights * problem.x0, np.zeros(n_all - n)])
+    lp.col_lower_, lp.col_upper_ = lb, ub
+    lp.row_lower_ = np.concatenate([b_eq, -np.inf * np.ones(A_ub.shape[0])])
+    lp.row_upper_ = np.concatenate([b_eq, b_ub])
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+    lp.a_matrix_.start_, lp.a_matrix_.index_, lp.a_matrix_.value_ = A.indptr, A.indices, A.data
+    hessian = highspy.HighsHessian()
+    hessian.dim_ = n_all
+    hessian.format_ = highspy.HessianFormat.kTriangular
+    hessian.start_ = np.concatenate([np.arange(n + 1), np.full(n_all - n, n)])
+    hessian.index_ = np.arange(n)
+    hessian.value_ = 2.0 * problem.weights
+    model = highspy.HighsModel()
+    model.lp_, model.hessian_ = lp, hessian
+    with silenced():
+        h.passModel(model)
+        h.run()
+    x = np.array(h.getSolution().col_value)[:n]
+    centers, halves = problem.to_boxes(np.clip(x, problem.lb, problem.ub))
+    refined = layout.with_boxes(centers, np.maximum(halves, 0.0), allow_degenerate=True)
+    return problem.objective(x), compute_violations(refined, reference=layout, ground_y=problem.ground_y)
+
+
+def run_benchmark(*, backends: Sequence[str] | None = None, families: Sequence[str] | None = None,
+                  sizes: Sequence[int] | None = None, seeds: int = 7, repeats: int = 3, time_limit: float = 60.0,
+                  export_dir: str | Path | None = None, progress=None) -> list[BenchRow]:
+    """Run every backend on every instance; rows per (family, size, clean/perturbed, backend).
+
+    The first available backend in `backends` order that solves all instances exactly is the reference
+    for `max_rel_diff` (``enumerate`` where it applies, else ``disjunctive``).
+    """
+    names = list(backends or [b for b in registered_backends()])
+    solvers = {}
+    for name in names:
+        try:
+            solvers[name] = get_backend(name)
+        except BackendUnavailableError:
+            continue
+    rows: list[BenchRow] = []
+    for family in families or sorted(FAMILIES):
+        for size in sizes or FAMILIES[family]:
+            if size not in FAMILIES[family]:
+                continue
+            for perturbed in (False, True):
+                layouts = make_instances(family, size, range(seeds), perturbed)
+                if export_dir is not None:
+                    from .export import export_problem
+
+                    for k, layout in enumerate(layouts):
+                        stem = f"{family}{size}_{'perturbed' if perturbed else 'clean'}_{k}"
+                        export_problem(build_problem(layout), Path(export_dir) / f"{stem}.lp")
+                        export_problem(build_problem(layout), Path(export_dir) / f"{stem}.mps")
+                objectives: dict[str, list[float]] = {}
+                for name, solver in solvers.items():
+                    if progress:
+                        progress(f"{family} {size} {'perturbed' if perturbed else 'clean'} {name}")
+                    solve, total, nodes, objs, optimal = [], [], [], [], 0
+                    try:
+                        for layout in layouts:
+                            times = []
+                            for _ in range(repeats):
+                                start = time.perf_counter()
+                                result = refine(layout, backend=solver, time_limit=time_limit)
+                                times.append((time.perf_counter() - start, result.solve_time))
+                            total.append(statistics.median(t for t, _ in times))
+                            solve.append(statistics.median(s for _, s in times))
+                            nodes.append(result.nodes if result.nodes is not None else np.nan)
+                            objs.append(result.objective if result.status.has_solution else np.nan)
+                            optimal += result.status is Status.OPTIMAL
+                        tracemalloc.start()
+                        refine(layouts[0], backend=solver, time_limit=time_limit)
+                        peak = tracemalloc.get_traced_memory()[1] / 1024
+                        tracemalloc.stop()
+                    except BackendCapabilityError:
+                        continue
+                    objectives[name] = objs
+                    rows.append(BenchRow(family, size, perturbed, name, len(layouts), optimal,
+                                         1e3 * statistics.median(solve), 1e3 * statistics.median(total),
+                                         float(np.nanmedian(nodes)) if not np.all(np.isnan(nodes)) else float("nan"),
+                                         peak, float("nan")))
+                reference = next((objectives[r] for r in ("enumerate", "disjunctive") if r in objectives), None)
+                if reference is not None:
+                    for row in rows[-len(objectives):]:
+                        mine = np.array(objectives[row.backend])
+                        ref = np.array(reference)
+                        row.max_rel_diff = float(np.nanmax(np.abs(mine - ref) / np.maximum(np.abs(ref), 1e-12)))
+                # the official code's approach: integers relaxed
+                start = time.perf_counter()
+                relaxed = [relaxation_baseline(layout) for layout in layouts]
+                elapsed = (time.perf_counter() - start) / len(layouts)
+                violating = sum(v["containment"] > 1e-6 * layout.size for (_, v), layout in zip(relaxed, layouts))
+                diffs = [(obj - ref) / max(abs(ref), 1e-12) for (obj, _), ref in zip(relaxed, reference or [])]
+                rows.append(BenchRow(family, size, perturbed, "relaxed (baseline)", len(layouts), 0, 1e3 * elapsed,
+                                     1e3 * elapsed, float("nan"), float("nan"),
+                                     float(np.min(diffs)) if diffs else float("nan"), violating))
+    return rows
+
+
+def format_table(rows: Sequence[BenchRow]) -> str:
+    """A Markdown table of the rows, with each backend's total time as a ratio to the fastest exact one."""
+    lines = ["| family | parts | input | backend | optimal | solve ms (median) | total ms (median) | x fastest | "
+             "nodes | peak KiB | max rel. obj. diff | containment violated |",
+             "|---|---:|---|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    cells: dict[tuple, list[BenchRow]] = {}
+    for row in rows:
+        cells.setdefault((row.family, row.size, row.perturbed), []).append(row)
+    for group in cells.values():
+        exact = [r.total_ms for r in group if not r.backend.startswith("relaxed") and r.optimal == r.n]
+        fastest = min(exact) if exact else float("nan")
+        for r in group:
+            relaxed = r.backend.startswith("relaxed")
+            lines.append(
+                f"| {r.family} | {r.size} | {'perturbed' if r.perturbed else 'clean'} | {r.backend} | "
+                f"{'-' if relaxed else f'{r.optimal}/{r.n}'} | {r.solve_ms:.2f} | {r.total_ms:.2f} | "
+                f"{'-' if relaxed else f'{r.total_ms / fastest:.1f}'} | "
+                f"{'-' if np.isnan(r.nodes) else f'{r.nodes:.0f}'} | {'-' if np.isnan(r.peak_kib) else f'{r.peak_kib:.0f}'} | "
+                f"{'-' if np.isnan(r.max_rel_diff) else f'{r.max_rel_diff:.1e}'} | "
+                f"{f'{r.violating}/{r.n}' if relaxed else '-'} |")
+    return "\n".join(lines)
