@@ -1,7 +1,8 @@
 """`sdm demo`: the most complete pipeline that exists so far.
 
-Now: procedural chair and table layouts (clean and perturbed as a generator would emit them), written as
-sdm-layout files with a PNG contact sheet, each file read back and validated.
+Now: procedural chair and table layouts (clean, and perturbed as a generator would emit them), written as
+sdm-layout files and read back; every perturbed layout refined exactly (the `auto` backend), the refined
+documents written with their reports, and PNG sheets of the variants and of before/after refinement.
 """
 
 from __future__ import annotations
@@ -44,7 +45,28 @@ def run(args) -> int:
     print()
     print(f"example ({names[4]}):")
     print(summarize_layout(layouts[4]))
+    from ..refine import refine
+
+    refined_dir = Path(args.out) / "refined"
+    print(f"\nrefining the {len(layouts)} perturbed layouts:")
+    pairs, titles = [], []
+    for path, item in written:
+        if "perturbed" not in item.extra:
+            continue
+        result = refine(item)
+        out_path = refined_dir / path.name.replace("_perturbed", "_refined")
+        if result.layout is not None:
+            doc = result.layout.replace(extra={**result.layout.extra, "refinement": result.report()})
+            write_layout(doc, out_path)
+        print(f"  {out_path.name}: {result.status.value} by {result.backend}, largest violation "
+              f"{result.max_violation_before:.3g} -> {result.max_violation_after:.2g}, {result.nodes} nodes, "
+              f"{result.total_time * 1e3:.1f} ms")
+        if len(pairs) < 8 and result.layout is not None:
+            pairs += [item, result.layout]
+            titles += [f"{path.stem} (input)", "refined"]
     if not args.no_png:
         sheet = render_layouts_png(layouts, Path(args.out) / "layouts.png")
         print(f"\nwrote {sheet} (one picture per structural variant)")
+        before_after = render_layouts_png(pairs, Path(args.out) / "refinement.png", titles=titles, columns=4)
+        print(f"wrote {before_after} (perturbed input beside its refinement)")
     return 0

@@ -7,6 +7,7 @@ written with status ``time_limit`` when a solution exists); 1 bad input or a sol
 from __future__ import annotations
 
 import json
+import sys
 
 from ..io import atomic_write_text, read_layout, write_layout
 
@@ -44,8 +45,15 @@ def run(args) -> int:
     if not args.layout:
         print("error: give an input layout (or --list-backends)")
         return 1
-    from ..refine import Status, build_problem, refine
+    from ..refine import Status, build_problem, get_backend, refine
     from ..refine.export import export_problem
+
+    if args.backend != "auto":
+        try:
+            get_backend(args.backend)
+        except ValueError as err:  # unknown name: a usage error, not a traceback
+            print(f"error: {err}", file=sys.stderr)
+            return 1
 
     layout = read_layout(args.layout)
     if args.export:

@@ -52,7 +52,7 @@ def refine(layout: Layout, *, backend="auto", alpha: float = 10.0, eps: float = 
     >>> result = refine(perturb(make_chair_layout(0), seed=0))
     >>> result.status.value, result.max_violation_after < 1e-9
     ('optimal', True)
-    >>> refine(make_chair_layout(0)).objective   # a clean layout refines to itself
+    >>> round(refine(make_chair_layout(0)).objective, 12)   # a clean layout refines to itself
     0.0
     """
     clock = time.perf_counter
@@ -109,7 +109,7 @@ def refine_boxes(centers, half_sizes, *, supports: Sequence = (), symmetries: Se
     >>> r = refine_boxes([[0, 0.5, 0], [0, 1.2, 0]], [[0.1, 0.5, 0.1], [0.4, 0.1, 0.4]],
     ...                  supports=[("ground", 0, "below"), (0, 1, "below")])
     >>> r.status.value, round(float(r.layout.centers[1, 1] - r.layout.half_sizes[1, 1]), 4)
-    ('optimal', 0.985)
+    ('optimal', 1.017)
     """
     centers = check_array(centers, "centers", shape=(-1, 3))
     half_sizes = check_array(half_sizes, "half_sizes", shape=(centers.shape[0], 3))

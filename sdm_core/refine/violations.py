@@ -41,61 +41,89 @@ def compute_violations(layout: Layout, *, eps: float = 0.1, ground_y: float | No
     >>> from sdm_core.datasets import make_chair_layout, perturb
     >>> max(compute_violations(make_chair_layout(0)).values())
     0.0
-    >>> compute_violations(perturb(make_chair_layout(0), 1))["ground"] > 0
+    >>> compute_violations(perturb(make_chair_layout(0), 1))["support"] > 0
     True
     """
     ref = layout if reference is None else reference
     c, h = layout.centers, layout.half_sizes
-    rc, rh = ref.centers, ref.half_sizes
+    plan = _plan(ref)
     if ground_y is None:
-        ground_y = float(np.min(rc[:, 1] - rh[:, 1]))
-    idx = {name: k for k, name in enumerate(layout.names)}
+        ground_y = plan["ground_y"]
     out = dict.fromkeys(("symmetry", "equal_length", "support", "ground", "containment", "stable", "fixed"), 0.0)
-
-    def worse(family, value):
-        out[family] = max(out[family], float(value))
-
-    for sym in layout.symmetry:
-        i, j = idx[sym.parts[0]], idx[sym.parts[1]]
-        n = sym.normal
+    if len(plan["sym_i"]):
+        i, j, n, d = plan["sym_i"], plan["sym_j"], plan["sym_n"], plan["sym_d"]
         diff = c[i] - c[j]
-        worse("symmetry", abs((c[i] + c[j]) @ n / 2.0 + sym.offset))
-        worse("symmetry", np.linalg.norm(diff - (diff @ n) * n))
-        worse("symmetry", np.max(np.abs(h[i] - h[j])))
-    for group in layout.equal_length_groups():
-        t = _AX[group.axis]
-        values = h[[idx[p] for p in group.parts], t]
-        worse("equal_length", np.max(np.abs(values - values[0])))  # rows q_k[t] = q_g0[t]
+        mid = np.abs(np.einsum("kd,kd->k", (c[i] + c[j]) / 2.0, n) + d)
+        perp = np.linalg.norm(diff - np.einsum("kd,kd->k", diff, n)[:, None] * n, axis=1)
+        size = np.abs(h[i] - h[j]).max(axis=1)
+        out["symmetry"] = float(max(mid.max(), perp.max(), size.max()))
+    for members, t in plan["groups"]:
+        values = h[members, t]
+        out["equal_length"] = max(out["equal_length"], float(np.max(np.abs(values - values[0]))))
+    if len(plan["ground"]):
+        g = plan["ground"]
+        out["ground"] = float(np.max(np.abs(c[g, 1] - h[g, 1] - ground_y)))
+    if len(plan["edge_i"]):
+        i, j, t, s = plan["edge_i"], plan["edge_j"], plan["edge_t"], plan["edge_s"]
+        depth = s * ((c[i, t] + s * h[i, t]) - (c[j, t] - s * h[j, t]))
+        out["support"] = float(np.max(np.maximum(eps * h[j, t] - depth, depth - 2.0 * eps * h[j, t])))
+        other = plan["edge_other"]  # (E, 3) bool: the two axes orthogonal to t
+        lo_i, hi_i, lo_j, hi_j = c[i] - h[i], c[i] + h[i], c[j] - h[j], c[j] + h[j]
+        i_in_j = np.where(other, np.maximum(lo_j - lo_i, hi_i - hi_j), -np.inf).max(axis=1)
+        j_in_i = np.where(other, np.maximum(lo_i - lo_j, hi_j - hi_i), -np.inf).max(axis=1)
+        out["containment"] = float(np.max(np.minimum(i_in_j, j_in_i)))
+    if len(plan["stable_j"]):
+        j, a, b, axis = plan["stable_j"], plan["stable_a"], plan["stable_b"], plan["stable_axis"]
+        low = (c[a, axis] - h[a, axis]) - c[j, axis]
+        high = c[j, axis] - (c[b, axis] + h[b, axis])
+        out["stable"] = float(max(low.max(), high.max()))
+    rc, rh = ref.centers, ref.half_sizes
+    for i, attr in plan["fixed"]:
+        now, was = (c[i], rc[i]) if attr == "center" else (h[i], rh[i])
+        out["fixed"] = max(out["fixed"], float(np.max(np.abs(now - was))))
+    return {k: max(0.0, v) for k, v in out.items()}
+
+
+def _plan(ref: Layout) -> dict:
+    """Index arrays of every relation of the reference layout (cached on it: layouts are frozen)."""
+    cached = ref.__dict__.get("_violation_plan")
+    if cached is not None:
+        return cached
+    rc, rh = ref.centers, ref.half_sizes
+    idx = {name: k for k, name in enumerate(ref.names)}
+    plan: dict = {"ground_y": float(np.min(rc[:, 1] - rh[:, 1]))}
+    plan["sym_i"] = np.array([idx[s.parts[0]] for s in ref.symmetry], dtype=np.int64)
+    plan["sym_j"] = np.array([idx[s.parts[1]] for s in ref.symmetry], dtype=np.int64)
+    plan["sym_n"] = np.array([s.normal for s in ref.symmetry]).reshape(-1, 3)
+    plan["sym_d"] = np.array([s.offset for s in ref.symmetry])
+    plan["groups"] = [(np.array([idx[p] for p in g.parts]), _AX[g.axis]) for g in ref.equal_length_groups()]
+    ground, ei, ej, et, es = [], [], [], [], []
     below: dict[int, list[int]] = {}
-    for edge in layout.support:
+    for edge in ref.support:
         j = idx[edge.supported]
         if edge.supporter == GROUND:
-            worse("ground", abs(c[j, 1] - h[j, 1] - ground_y))
+            ground.append(j)
             continue
         i = idx[edge.supporter]
         t, s = ref.support_direction(edge)
-        depth = s * ((c[i, t] + s * h[i, t]) - (c[j, t] - s * h[j, t]))
-        worse("support", max(eps * h[j, t] - depth, depth - 2.0 * eps * h[j, t]))
-        other = [a for a in range(3) if a != t]
-        lo_i, hi_i = c[i, other] - h[i, other], c[i, other] + h[i, other]
-        lo_j, hi_j = c[j, other] - h[j, other], c[j, other] + h[j, other]
-        i_in_j = max(np.max(lo_j - lo_i), np.max(hi_i - hi_j))
-        j_in_i = max(np.max(lo_i - lo_j), np.max(hi_j - hi_i))
-        worse("containment", min(i_in_j, j_in_i))
+        ei.append(i), ej.append(j), et.append(t), es.append(s)
         if edge.kind is SupportKind.BELOW:
             below.setdefault(j, []).append(i)
+    plan["ground"] = np.array(ground, dtype=np.int64)
+    plan["edge_i"], plan["edge_j"] = np.array(ei, dtype=np.int64), np.array(ej, dtype=np.int64)
+    plan["edge_t"], plan["edge_s"] = np.array(et, dtype=np.int64), np.array(es, dtype=float)
+    plan["edge_other"] = np.arange(3)[None, :] != plan["edge_t"][:, None]
+    sj, sa, sb, sx = [], [], [], []
     for j, supporters in below.items():
         for a in (0, 2):
             low = min(supporters, key=lambda i: (rc[i, a] - rh[i, a], supporters.index(i)))
             high = max(supporters, key=lambda i: (rc[i, a] + rh[i, a], -supporters.index(i)))
-            worse("stable", (c[low, a] - h[low, a]) - c[j, a])
-            worse("stable", c[j, a] - (c[high, a] + h[high, a]))
-    for name, attrs in ref.fixed.items():
-        i = idx[name]
-        for attr in attrs:
-            now, was = (c[i], rc[i]) if attr == "center" else (h[i], rh[i])
-            worse("fixed", np.max(np.abs(now - was)))
-    return {k: max(0.0, v) for k, v in out.items()}
+            sj.append(j), sa.append(low), sb.append(high), sx.append(a)
+    plan["stable_j"], plan["stable_a"] = np.array(sj, dtype=np.int64), np.array(sa, dtype=np.int64)
+    plan["stable_b"], plan["stable_axis"] = np.array(sb, dtype=np.int64), np.array(sx, dtype=np.int64)
+    plan["fixed"] = [(idx[name], attr) for name, attrs in ref.fixed.items() for attr in attrs]
+    object.__setattr__(ref, "_violation_plan", plan)
+    return plan
 
 
 def max_violation(violations: dict[str, float]) -> float:

@@ -257,6 +257,14 @@ class Layout:
         """
         if self.equal_length is not None:
             return self.equal_length
+        cached = self.__dict__.get("_derived_groups")
+        if cached is not None:
+            return cached
+        groups = self._derive_groups()
+        object.__setattr__(self, "_derived_groups", groups)
+        return groups
+
+    def _derive_groups(self) -> tuple[EqualLength, ...]:
         incoming: dict[str, list[Support]] = {}
         outgoing: dict[str, list[Support]] = {}
         for edge in self.support:
@@ -290,9 +298,17 @@ class Layout:
         if centers.shape != (self.n_parts, 3) or half_sizes.shape != (self.n_parts, 3):
             raise LayoutError(f"`centers` and `half_sizes` must have shape ({self.n_parts}, 3); "
                               f"got {centers.shape} and {half_sizes.shape}")
-        parts = [p.with_box(Box.checked(c, h, path=f"parts[{k}]", error=LayoutError, allow_zero=allow_degenerate))
-                 for k, (p, c, h) in enumerate(zip(self.parts, centers, half_sizes))]
-        return self.replace(parts=parts)
+        parts = tuple(p.with_box(Box.checked(c, h, path=f"parts[{k}]", error=LayoutError, allow_zero=allow_degenerate))
+                      for k, (p, c, h) in enumerate(zip(self.parts, centers, half_sizes)))
+        if any(parts[self._index[e.supporter]].center[axis_index(e.axis)]
+               == parts[self._index[e.supported]].center[axis_index(e.axis)]
+               for e in self.support if e.kind is SupportKind.SIDE):
+            return self.replace(parts=parts)  # the one box-dependent check fails: raise its error
+        # only boxes changed and no relation depends on them: copy without re-running the graph checks
+        clone = object.__new__(Layout)
+        clone.__dict__.update({k: v for k, v in self.__dict__.items() if not k.startswith("_") or k == "_index"})
+        object.__setattr__(clone, "parts", parts)
+        return clone
 
     def __repr__(self) -> str:
         return (f"Layout(category={self.category!r}, n_parts={self.n_parts}, support={len(self.support)}, "

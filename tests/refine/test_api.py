@@ -1,0 +1,166 @@
+import json
+
+import numpy as np
+import pytest
+
+import sdm_core
+from sdm_core.cli.main import main
+from sdm_core.datasets import make_chair_layout, make_stack_layout, make_table_layout, perturb
+from sdm_core.exceptions import InfeasibleError, InvalidInputError, MeshError, SolverTimeout
+from sdm_core.io import read_layout, write_layout
+from sdm_core.refine import Status, build_problem, refine, refine_boxes, refine_many
+from sdm_core.refine.apply import apply_refinement
+from sdm_core.refine.backends.testing import _infeasible_layout
+from sdm_core.refine.export import export_problem
+
+
+def test_top_level_refine_is_callable_and_a_package():
+    layout = perturb(make_chair_layout(3), 3)
+    result = sdm_core.refine(layout)
+    assert result.status is Status.OPTIMAL and sdm_core.refine.refine_boxes is refine_boxes
+    assert result.layout.names == layout.names and result.layout.support == layout.support
+    assert result.layout.extra == layout.extra  # the document is preserved
+    assert result.total_time >= result.solve_time > 0 and result.backend == "disjunctive"
+    report = result.report()
+    assert json.loads(json.dumps(report))["status"] == "optimal"
+    assert set(report["violations_after"]) == {"symmetry", "equal_length", "support", "ground", "containment",
+                                              "stable", "fixed"}
+    assert all(v in ("supporter_inside", "supported_inside", "both") for v in report["branch"].values())
+
+
+def test_result_reports_bound_and_gap_and_branches():
+    result = refine(perturb(make_table_layout(1, base="legs", stretchers="none"), 1))
+    assert result.gap == 0.0 and result.bound == pytest.approx(result.objective, rel=1e-9)
+    assert result.max_violation_before > 1e-3 > 1e-9 > result.max_violation_after
+    assert len(result.branch) == 4 and result.nodes >= 1
+
+
+def test_strict_raises_the_matching_errors():
+    with pytest.raises(InfeasibleError, match=r"these relations cannot hold together: .*fixed a.center"):
+        refine(_infeasible_layout(), strict=True)
+    with pytest.raises(SolverTimeout, match=r"reached the time limit"):
+        refine(perturb(make_stack_layout(30, 1), 1), time_limit=1e-9, strict=True)
+    with pytest.raises(InvalidInputError, match=r"`time_limit` must be a float in the range \(0, inf\)"):
+        refine(make_chair_layout(0), time_limit=0)
+
+
+def test_refine_boxes_array_interface():
+    result = refine_boxes([[0, 0.5, 0], [0.02, 1.2, 0.01]], [[0.1, 0.5, 0.1], [0.4, 0.1, 0.4]],
+                          supports=[("ground", 0, "below"), (0, 1, "below")], labels=["leg", "top"])
+    assert result.status is Status.OPTIMAL and result.layout.names == ("p0", "p1")
+    c, h = result.layout.centers, result.layout.half_sizes
+    depth = (c[0, 1] + h[0, 1]) - (c[1, 1] - h[1, 1])
+    assert 0.1 * h[1, 1] - 1e-9 <= depth <= 0.2 * h[1, 1] + 1e-9
+    mirrored = refine_boxes([[-0.4, 0, 0], [0.5, 0, 0]], [[0.1] * 3] * 2, symmetries=[(0, 1, [1, 0, 0, 0])],
+                            fixed={0: ["center"]})
+    assert np.allclose(mirrored.layout.centers, [[-0.4, 0, 0], [0.4, 0, 0]])
+    grouped = refine_boxes([[0, 1, 0], [1, 1.1, 0]], [[0.1, 1, 0.1], [0.1, 1.1, 0.1]],
+                           equal_length=[([0, 1], "y")])
+    assert grouped.layout.half_sizes[0, 1] == pytest.approx(grouped.layout.half_sizes[1, 1])
+
+
+@pytest.mark.parametrize(("kwargs", "match"), [
+    ({"supports": [(0, 5, "below")]}, r"`supports\[0\]\[1\]` must be a part index in \[0, 2\) or 'ground'; got 5"),
+    ({"supports": [(0,)]}, r"`supports\[0\]` must be \(i, j, kind\) or \(i, j, kind, axis\)"),
+    ({"symmetries": [(0, 1)]}, r"`symmetries\[0\]` must be \(i, j, plane\)"),
+    ({"labels": ["a"]}, r"`labels` must have one entry per part \(2\); got 1"),
+    ({"fixed": {True: ["center"]}}, r"`fixed` must be a part index"),
+])
+def test_refine_boxes_errors(kwargs, match):
+    with pytest.raises(InvalidInputError, match=match):
+        refine_boxes([[0, 0, 0], [1, 1, 1]], [[0.1] * 3] * 2, **kwargs)
+    with pytest.raises(InvalidInputError, match=r"`half_sizes` must have shape \(2, 3\)"):
+        refine_boxes([[0, 0, 0], [1, 1, 1]], [[0.1] * 3])
+
+
+def test_refine_many_matches_refine_in_order():
+    layouts = [perturb(make_chair_layout(s), s) for s in range(6)]
+    serial = [refine(lay).objective for lay in layouts]
+    parallel = refine_many(layouts, workers=2, chunksize=2)
+    assert [r.objective for r in parallel] == pytest.approx(serial, rel=1e-12)
+    assert [r.layout.names for r in parallel] == [lay.names for lay in layouts]
+    with pytest.raises(InvalidInputError, match=r"`workers` must be an integer >= 1; got 0"):
+        refine_many(layouts, workers=0)
+    with pytest.raises(InvalidInputError, match=r"`strict` must be False in refine_many"):
+        refine_many(layouts, strict=True)
+
+
+def test_apply_refinement_scales_then_moves_meshes():
+    trimesh = pytest.importorskip("trimesh")
+    layout = perturb(make_chair_layout(0, base="legs", arms=False, stretchers="none"), 0)
+    result = refine(layout)
+    meshes = {}
+    for part in layout.parts:
+        box = trimesh.creation.box(extents=2 * part.half_size)
+        box.apply_translation(part.center)
+        meshes[part.name] = box
+    moved = apply_refinement(meshes, result)
+    for i, part in enumerate(result.layout.parts):
+        lo, hi = moved[part.name].bounds
+        assert np.allclose((lo + hi) / 2, part.center) and np.allclose((hi - lo) / 2, part.half_size)
+        assert np.allclose(meshes[part.name].bounds, [layout.parts[i].box.lower, layout.parts[i].box.upper])
+    arrays = apply_refinement({"seat": meshes["seat"].vertices}, result)
+    assert np.allclose(arrays["seat"], moved["seat"].vertices)
+    with pytest.raises(MeshError, match=r"mesh 'lamp' names no part of the layout"):
+        apply_refinement({"lamp": meshes["seat"]}, result)
+    with pytest.raises(MeshError, match=r"mesh 'seat' must be a trimesh or a finite \(n, 3\) vertex array"):
+        apply_refinement({"seat": np.zeros((3, 2))}, result)
+    with pytest.raises(InvalidInputError, match=r"`result` has no refined layout \(status 'infeasible'\)"):
+        apply_refinement({}, refine(_infeasible_layout()))
+
+
+def test_export_lp_and_mps(tmp_path):
+    problem = build_problem(perturb(make_table_layout(0, base="legs", stretchers="none"), 0))
+    lp = export_problem(problem, tmp_path / "model.lp").read_text()
+    assert "Minimize" in lp and "objective" in lp and "Binaries" in lp or "binary" in lp.lower()
+    mps = export_problem(problem, tmp_path / "model.mps").read_text()
+    assert "ROWS" in mps and "COLUMNS" in mps
+    with pytest.raises(InvalidInputError, match=r"`path` must end in one of .lp, .mps; got 'model.nl'"):
+        export_problem(problem, tmp_path / "model.nl")
+    with pytest.raises(InvalidInputError, match=r"the problem's equalities contradict each other"):
+        export_problem(build_problem(_infeasible_layout()), tmp_path / "bad.lp")
+
+
+def test_cli_refine_exit_codes(tmp_path, capsys):
+    good = write_layout(perturb(make_chair_layout(2), 2), tmp_path / "in.json")
+    out, report = tmp_path / "out.json", tmp_path / "report.json"
+    assert main(["refine", str(good), "-o", str(out), "--report", str(report), "--export", str(tmp_path / "m.lp")]) == 0
+    refined = read_layout(out)
+    assert refined.extra["refinement"]["status"] == "optimal" and refined.extra["procedural"]
+    for key in ("backend", "status", "objective", "bound", "gap", "solve_time", "total_time", "violations_before",
+                "violations_after", "branch"):
+        assert key in refined.extra["refinement"]
+    assert json.loads(report.read_text())["status"] == "optimal" and (tmp_path / "m.lp").exists()
+    text = capsys.readouterr().out
+    assert "disjunctive: optimal" in text and f"wrote {out}" in text
+
+    bad = write_layout(_infeasible_layout(), tmp_path / "bad.json")
+    assert main(["refine", str(bad), "-o", str(tmp_path / "nope.json")]) == 3
+    text = capsys.readouterr().out
+    assert "infeasible; these relations cannot hold together:" in text and "fixed a.center" in text
+    assert not (tmp_path / "nope.json").exists()
+
+    slow = write_layout(perturb(make_stack_layout(30, 2), 2), tmp_path / "slow.json")
+    assert main(["refine", str(slow), "-o", str(tmp_path / "slow_out.json"), "--time-limit", "1e-9"]) == 4
+    assert "no solution" in capsys.readouterr().out
+
+    assert main(["refine", "--list-backends"]) == 0
+    listing = capsys.readouterr().out
+    assert "disjunctive  yes" in listing and "gurobi       no" in listing
+
+
+def test_cli_unknown_or_missing_backend_is_an_error(tmp_path, capsys):
+    good = write_layout(make_chair_layout(0), tmp_path / "in.json")
+    assert main(["refine", str(good), "--backend", "nonsense", "-o", str(tmp_path / "o.json")]) == 1
+    assert "error: unknown backend 'nonsense'; registered:" in capsys.readouterr().err
+    assert main(["refine", str(good), "--backend", "gurobi", "-o", str(tmp_path / "o.json")]) == 1
+    assert "backend 'gurobi' needs gurobipy" in capsys.readouterr().err
+    assert main(["refine"]) == 1 and main(["refine", str(good)]) == 1
+    assert not (tmp_path / "o.json").exists()
+
+
+def test_cli_bench_quick(capsys):
+    assert main(["bench", "refine", "--backends", "disjunctive", "enumerate", "--families", "table",
+                 "--sizes", "5", "--seeds", "2", "--repeats", "1"]) == 0
+    table = capsys.readouterr().out
+    assert "| table | 5 | perturbed | disjunctive | 2/2 |" in table and "relaxed (baseline)" in table
