@@ -3,8 +3,9 @@
 Families: chairs (6, 8, 10 parts), tables (5, 8), stacks of posts and slabs (6 ... 30 parts), each clean
 and perturbed, over several seeds; every installed backend on the same problems, side by side in one
 run; plus the continuous relaxation (the official code's approach: integers relaxed to [0, 1]) as a
-baseline, with how often its boxes violate containment. Times are medians; peak memory is the Python
-heap peak of one extra solve (tracemalloc), beside the time.
+baseline, with how often its boxes violate containment. Times are medians (over `repeats` runs per
+layout, one run when a solve takes over 0.5 s, then over the layouts); peak memory is the Python heap
+peak of one extra solve (tracemalloc), beside the time.
 """
 
 from __future__ import annotations
@@ -150,6 +151,8 @@ def run_benchmark(*, backends: Sequence[str] | None = None, families: Sequence[s
                                 start = time.perf_counter()
                                 result = refine(layout, backend=solver, time_limit=time_limit)
                                 times.append((time.perf_counter() - start, result.solve_time))
+                                if times[0][0] > 0.5:  # slow solves are timed once: the run stays bounded
+                                    break
                             total.append(statistics.median(t for t, _ in times))
                             solve.append(statistics.median(s for _, s in times))
                             nodes.append(result.nodes if result.nodes is not None else np.nan)

@@ -215,11 +215,10 @@ class _Rows:
         self.rel: list[int] = []
 
     def add(self, entries, rhs: float, relation: int) -> None:
-        r = len(self.rhs)
-        for col, val in entries:
-            self.rows.append(r)
-            self.cols.append(col)
-            self.vals.append(val)
+        cols, vals = zip(*entries)
+        self.rows.extend([len(self.rhs)] * len(cols))
+        self.cols.extend(cols)
+        self.vals.extend(vals)
         self.rhs.append(rhs)
         self.rel.append(relation)
 
@@ -386,19 +385,27 @@ def build_problem(layout: Layout, *, alpha: float = 10.0, eps: float = 0.1, grou
         cont_relation=np.array(cont_relation, dtype=np.int64))
 
 
-def _plane_basis(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _cross(a, b) -> list[float]:
+    # np.cross costs ~25 us on 3-vectors; this runs once per symmetry pair in the hot path
+    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+
+
+def _plane_basis(normal: np.ndarray) -> tuple[list[float], list[float]]:
     """Two orthonormal vectors spanning the plane orthogonal to the unit `normal`."""
-    helper = np.eye(3)[int(np.argmin(np.abs(normal)))]
-    u1 = np.cross(normal, helper)
-    u1 /= np.linalg.norm(u1)
-    return u1, np.cross(normal, u1)
+    n = [float(v) for v in normal]
+    k = min(range(3), key=lambda a: abs(n[a]))
+    helper = [0.0, 0.0, 0.0]
+    helper[k] = 1.0
+    u1 = _cross(n, helper)
+    length = (u1[0] ** 2 + u1[1] ** 2 + u1[2] ** 2) ** 0.5
+    u1 = [v / length for v in u1]
+    return u1, _cross(n, u1)
 
 
 def _row_maxima(A: sp.csr_array, lb: np.ndarray, ub: np.ndarray) -> np.ndarray:
     """The largest value of each row of `A @ v` over the box lb <= v <= ub (at least a small positive)."""
     if A.shape[0] == 0:
         return np.zeros(0)
-    pos = A.maximum(0)
-    neg = A.minimum(0)
-    top = pos @ ub + neg @ lb
+    dense = A.toarray()  # 8E x 6n, small: dense is faster than sparse maximum/minimum
+    top = np.where(dense > 0, dense * ub, dense * lb).sum(axis=1)
     return np.maximum(top, 1e-9)

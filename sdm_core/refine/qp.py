@@ -57,18 +57,22 @@ class ExactQP:
     def __init__(self, problem: RefinementProblem):
         self.problem = problem
         n = problem.n_continuous
-        A = problem.A_eq.toarray()
-        keep, self.consistent = reduce_equalities(A, problem.b_eq)
-        self.kept_rows = keep
-        Ak, bk = A[keep], problem.b_eq[keep]
-        r = len(keep)
-        if r:
-            Q, R = la.qr(Ak.T, mode="full")
-            self.vp = Q[:, :r] @ la.solve_triangular(R[:r, :r].T, bk, lower=True)
+        A, b = problem.A_eq.toarray(), problem.b_eq
+        if A.shape[0]:
+            # one pivoted QR of A^T gives the rank, the independent rows, a particular solution and the
+            # null space: A[piv[:r]] = R[:r, :r]^T Q[:, :r]^T, and Q[:, r:] spans the null space of A
+            Q, R, piv = la.qr(A.T, mode="full", pivoting=True)
+            diag = np.abs(np.diag(R))
+            r = int(np.sum(diag > _RANK_TOL * max(diag[0] if len(diag) else 1.0, 1.0)))
+            self.kept_rows = np.sort(piv[:r])
+            self.vp = Q[:, :r] @ la.solve_triangular(R[:r, :r].T, b[piv[:r]], lower=True)
             self.N = Q[:, r:]
+            self.consistent = bool(np.max(np.abs(A @ self.vp - b)) <= _FEAS_TOL)
         else:
+            self.kept_rows = np.zeros(0, dtype=np.int64)
             self.vp = np.zeros(n)
             self.N = np.eye(n)
+            self.consistent = True
         w = problem.weights
         self.dim = self.N.shape[1]
         if self.dim:
