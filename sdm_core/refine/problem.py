@@ -132,6 +132,7 @@ class RefinementProblem:
     edges: tuple[ContainmentEdge, ...]
     relations: tuple[Relation, ...]
     cont_relation: np.ndarray
+    structure: dict = field(default_factory=dict, repr=False)  # shared by problems of the same structure
     _cache: dict = field(default_factory=dict, repr=False)
 
     # -- sizes ----------------------------------------------------------------------------------------
@@ -213,14 +214,16 @@ class _Rows:
         self.vals: list[float] = []
         self.rhs: list[float] = []
         self.rel: list[int] = []
+        self.recipe: list[tuple[int, int]] = []  # how the right-hand side follows from the data
 
-    def add(self, entries, rhs: float, relation: int) -> None:
+    def add(self, entries, rhs: float, relation: int, recipe: tuple[int, int] = (0, 0)) -> None:
         cols, vals = zip(*entries)
         self.rows.extend([len(self.rhs)] * len(cols))
         self.cols.extend(cols)
         self.vals.extend(vals)
         self.rhs.append(rhs)
         self.rel.append(relation)
+        self.recipe.append(recipe)
 
     def build(self, n: int):
         m = len(self.rhs)
@@ -228,6 +231,11 @@ class _Rows:
                           np.array(self.cols, dtype=np.int64))), shape=(m, n))
         A.sum_duplicates()
         return A, np.array(self.rhs, dtype=float), np.array(self.rel, dtype=np.int64)
+
+
+_SYM, _GROUND, _FIXED = 1, 2, 3
+_STRUCTURES: dict = {}  # structure key -> the data-independent part of a problem (bounded FIFO)
+_MAX_STRUCTURES = 256
 
 
 def _p(i: int, a: int) -> int:
@@ -300,6 +308,12 @@ def build_problem(layout: Layout, *, alpha: float = 10.0, eps: float = 0.1, grou
     lb = np.tile(np.concatenate([-bound_pad * np.ones(3), np.zeros(3)]), n)
     ub = np.tile(np.concatenate([extent + bound_pad, np.ones(3)]), n)
 
+    ground_rhs = (ground_y - origin[1]) / scale
+    key, stable_choices = _structure_key(layout, centers, halves, eps)
+    cached = _STRUCTURES.get(key)
+    if cached is not None:
+        return _from_structure(cached, layout, alpha, eps, ground_y, bound_pad, origin, scale, x0, weights, lb, ub,
+                               ground_rhs)
     index = {name: k for k, name in enumerate(layout.names)}
     relations: list[Relation] = []
     eq, ub_rows, cont = _Rows(), _Rows(), _Rows()
@@ -315,7 +329,7 @@ def build_problem(layout: Layout, *, alpha: float = 10.0, eps: float = 0.1, grou
         d = (sym.offset + normal @ origin) / scale
         r = relation("symmetry", k, sym.parts)
         eq.add([(_p(i, a), 0.5 * normal[a]) for a in range(3)] + [(_p(j, a), 0.5 * normal[a]) for a in range(3)],
-               -d, r)
+               -d, r, (_SYM, k))
         for u in _plane_basis(normal):
             eq.add([(_p(i, a), u[a]) for a in range(3)] + [(_p(j, a), -u[a]) for a in range(3)], 0.0, r)
         for a in range(3):
@@ -331,12 +345,11 @@ def build_problem(layout: Layout, *, alpha: float = 10.0, eps: float = 0.1, grou
     edges: list[ContainmentEdge] = []
     cont_relation: list[int] = []
     below: dict[int, list[int]] = {}
-    ground_rhs = (ground_y - origin[1]) / scale
     for k, edge in enumerate(layout.support):
         j = index[edge.supported]
         if edge.supporter == GROUND:
             r = relation("ground", k, (GROUND, edge.supported))
-            eq.add([(_p(j, 1), 1.0), (_q(j, 1), -1.0)], ground_rhs, r)
+            eq.add([(_p(j, 1), 1.0), (_q(j, 1), -1.0)], ground_rhs, r, (_GROUND, 0))
             continue
         i = index[edge.supporter]
         t, s = layout.support_direction(edge)
@@ -360,9 +373,7 @@ def build_problem(layout: Layout, *, alpha: float = 10.0, eps: float = 0.1, grou
             below.setdefault(j, []).append(i)
     for j, supporters in below.items():
         r = relation("stable", j, (layout.names[j], *(layout.names[i] for i in supporters)))
-        for axis in (0, 2):
-            a = min(supporters, key=lambda i: (centers[i, axis] - halves[i, axis], supporters.index(i)))
-            b = max(supporters, key=lambda i: (centers[i, axis] + halves[i, axis], -supporters.index(i)))
+        for axis, (a, b) in zip((0, 2), stable_choices[j]):
             ub_rows.add([(_p(a, axis), 1.0), (_q(a, axis), -1.0), (_p(j, axis), -1.0)], 0.0, r)
             ub_rows.add([(_p(j, axis), 1.0), (_p(b, axis), -1.0), (_q(b, axis), -1.0)], 0.0, r)
     # fixed
@@ -372,17 +383,76 @@ def build_problem(layout: Layout, *, alpha: float = 10.0, eps: float = 0.1, grou
             r = relation("fixed", (i, attr), (name,))
             for a in range(3):
                 col = _p(i, a) if attr == "center" else _q(i, a)
-                eq.add([(col, 1.0)], float(x0[col]), r)
+                eq.add([(col, 1.0)], float(x0[col]), r, (_FIXED, col))
 
     A_eq, b_eq, eq_rel = eq.build(N)
     A_ub, b_ub, ub_rel = ub_rows.build(N)
     A_cont, _, _ = cont.build(N)
-    big_m = _row_maxima(A_cont, lb, ub)
+    dense = A_cont.toarray()
+    recipe = np.array(eq.recipe, dtype=np.int64).reshape(-1, 2)
+    structure = {"A_eq": A_eq, "eq_relation": eq_rel, "A_ub": A_ub, "b_ub": b_ub, "ub_relation": ub_rel,
+                 "A_cont": A_cont, "cont_pos": np.maximum(dense, 0.0), "cont_neg": np.minimum(dense, 0.0),
+                 "edges": tuple(edges), "relations": tuple(relations),
+                 "cont_relation": np.array(cont_relation, dtype=np.int64), "recipe": recipe,
+                 "normals": np.array([sym.normal for sym in layout.symmetry]).reshape(-1, 3)}
+    if len(_STRUCTURES) >= _MAX_STRUCTURES:
+        _STRUCTURES.pop(next(iter(_STRUCTURES)))
+    _STRUCTURES[key] = structure
+    return _from_structure(structure, layout, alpha, eps, ground_y, bound_pad, origin, scale, x0, weights, lb, ub,
+                           ground_rhs)
+
+
+def _structure_key(layout: Layout, centers, halves, eps: float):
+    """What the problem's matrices depend on: names, relations, side signs, stable bounds, eps.
+
+    Two layouts with the same key differ only in data (boxes, plane offsets, the floor), so their
+    problems share every matrix (and the QP layer's factorization).
+    """
+    index = layout._index
+    edges = []
+    below: dict[int, list[int]] = {}
+    for edge in layout.support:
+        s = 0
+        if edge.kind is SupportKind.SIDE:
+            t = "xyz".index(edge.axis)
+            s = 1 if centers[index[edge.supporter], t] < centers[index[edge.supported], t] else -1
+        edges.append((edge.supporter, edge.supported, edge.kind.value, edge.axis, s))
+        if edge.kind is SupportKind.BELOW and edge.supporter != GROUND:
+            below.setdefault(index[edge.supported], []).append(index[edge.supporter])
+    stable = {}
+    for j, supporters in below.items():
+        choice = []
+        for axis in (0, 2):
+            a = min(supporters, key=lambda i: (centers[i, axis] - halves[i, axis], supporters.index(i)))
+            b = max(supporters, key=lambda i: (centers[i, axis] + halves[i, axis], -supporters.index(i)))
+            choice.append((a, b))
+        stable[j] = tuple(choice)
+    key = (layout.names, tuple(edges), tuple(sorted(stable.items())),
+           tuple((sym.parts, tuple(sym.normal.tolist())) for sym in layout.symmetry),
+           tuple((g.parts, g.axis) for g in layout.equal_length_groups()),
+           tuple((name, attrs) for name, attrs in layout.fixed.items()), eps)
+    return key, stable
+
+
+def _from_structure(st: dict, layout, alpha, eps, ground_y, bound_pad, origin, scale, x0, weights, lb, ub,
+                    ground_rhs) -> RefinementProblem:
+    """A problem from a (possibly shared) structure and this layout's data."""
+    code, param = st["recipe"][:, 0], st["recipe"][:, 1]
+    b_eq = np.zeros(len(code))
+    sym = code == _SYM
+    if sym.any():
+        offsets = np.array([s.offset for s in layout.symmetry])
+        k = param[sym]
+        b_eq[sym] = -(offsets[k] + st["normals"][k] @ origin) / scale
+    b_eq[code == _GROUND] = ground_rhs
+    fixed = code == _FIXED
+    b_eq[fixed] = x0[param[fixed]]
+    big_m = np.maximum(st["cont_pos"] @ ub + st["cont_neg"] @ lb, 1e-9) if len(st["cont_pos"]) else np.zeros(0)
     return RefinementProblem(
         layout=layout, alpha=alpha, eps=eps, ground_y=ground_y, bound_pad=bound_pad, origin=origin, scale=scale,
-        x0=x0, weights=weights, lb=lb, ub=ub, A_eq=A_eq, b_eq=b_eq, eq_relation=eq_rel, A_ub=A_ub, b_ub=b_ub,
-        ub_relation=ub_rel, A_cont=A_cont, big_m=big_m, edges=tuple(edges), relations=tuple(relations),
-        cont_relation=np.array(cont_relation, dtype=np.int64))
+        x0=x0, weights=weights, lb=lb, ub=ub, A_eq=st["A_eq"], b_eq=b_eq, eq_relation=st["eq_relation"],
+        A_ub=st["A_ub"], b_ub=st["b_ub"], ub_relation=st["ub_relation"], A_cont=st["A_cont"], big_m=big_m,
+        edges=st["edges"], relations=st["relations"], cont_relation=st["cont_relation"], structure=st)
 
 
 def _cross(a, b) -> list[float]:
@@ -400,12 +470,3 @@ def _plane_basis(normal: np.ndarray) -> tuple[list[float], list[float]]:
     length = (u1[0] ** 2 + u1[1] ** 2 + u1[2] ** 2) ** 0.5
     u1 = [v / length for v in u1]
     return u1, _cross(n, u1)
-
-
-def _row_maxima(A: sp.csr_array, lb: np.ndarray, ub: np.ndarray) -> np.ndarray:
-    """The largest value of each row of `A @ v` over the box lb <= v <= ub (at least a small positive)."""
-    if A.shape[0] == 0:
-        return np.zeros(0)
-    dense = A.toarray()  # 8E x 6n, small: dense is faster than sparse maximum/minimum
-    top = np.where(dense > 0, dense * ub, dense * lb).sum(axis=1)
-    return np.maximum(top, 1e-9)

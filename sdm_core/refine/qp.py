@@ -56,35 +56,24 @@ class ExactQP:
 
     def __init__(self, problem: RefinementProblem):
         self.problem = problem
-        n = problem.n_continuous
-        A, b = problem.A_eq.toarray(), problem.b_eq
-        if A.shape[0]:
-            # one pivoted QR of A^T gives the rank, the independent rows, a particular solution and the
-            # null space: A[piv[:r]] = R[:r, :r]^T Q[:, :r]^T, and Q[:, r:] spans the null space of A
-            Q, R, piv = la.qr(A.T, mode="full", pivoting=True)
-            diag = np.abs(np.diag(R))
-            r = int(np.sum(diag > _RANK_TOL * max(diag[0] if len(diag) else 1.0, 1.0)))
-            self.kept_rows = np.sort(piv[:r])
-            self.vp = Q[:, :r] @ la.solve_triangular(R[:r, :r].T, b[piv[:r]], lower=True)
-            self.N = Q[:, r:]
-            self.consistent = bool(np.max(np.abs(A @ self.vp - b)) <= _FEAS_TOL)
+        # the factorization depends only on the structure and alpha: shared by problems of one structure
+        shared = problem.structure.setdefault("qp", {}) if problem.structure is not None else {}
+        fact = shared.get(problem.alpha)
+        if fact is None:
+            fact = shared[problem.alpha] = _factorize(problem)
+        self.kept_rows, self.N, self.dim = fact["kept"], fact["N"], fact["dim"]
+        self.Rinv, self.ub_C, self.cont_C, self.bound_C = fact["Rinv"], fact["ub_C"], fact["cont_C"], fact["bound_C"]
+        b = problem.b_eq
+        if fact["r"]:
+            self.vp = fact["Q1"] @ la.solve_triangular(fact["R1T"], b[fact["piv"]], lower=True)
+            self.consistent = bool(np.max(np.abs(problem.A_eq @ self.vp - b)) <= _FEAS_TOL)
         else:
-            self.kept_rows = np.zeros(0, dtype=np.int64)
-            self.vp = np.zeros(n)
-            self.N = np.eye(n)
+            self.vp = np.zeros(problem.n_continuous)
             self.consistent = True
-        w = problem.weights
-        self.dim = self.N.shape[1]
         if self.dim:
-            G = 2.0 * (self.N.T * w) @ self.N
-            U = la.cholesky(G, lower=False)  # G = U^T U
-            self.Rinv = la.solve_triangular(U, np.eye(self.dim), lower=False)
-            self.a = -2.0 * self.N.T @ (w * (self.vp - problem.x0))
-        self.ub_C = problem.A_ub @ self.N if problem.A_ub.shape[0] else np.zeros((0, self.dim))
+            self.a = -2.0 * self.N.T @ (problem.weights * (self.vp - problem.x0))
         self.ub_d = problem.b_ub - problem.A_ub @ self.vp
-        self.cont_C = problem.A_cont @ self.N if problem.A_cont.shape[0] else np.zeros((0, self.dim))
         self.cont_d = -(problem.A_cont @ self.vp)
-        self.bound_C = np.vstack([self.N, -self.N])
         self.bound_d = np.concatenate([problem.ub - self.vp, self.vp - problem.lb])
         self.n_solves = 0
 
@@ -133,3 +122,31 @@ class ExactQP:
         if np.max(C @ z - d) > 1e-7:  # numerical failure: treat as not solved
             return None
         return z
+
+
+def _factorize(problem: RefinementProblem) -> dict:
+    """The data-independent part of the reduced QP: null space, Cholesky inverse, projected rows.
+
+    One pivoted QR of ``A_eq^T`` gives the rank, the independent rows, a particular-solution operator and
+    the null space: ``A[piv[:r]] = R[:r, :r]^T Q[:, :r]^T`` and ``Q[:, r:]`` spans the null space.
+    """
+    n = problem.n_continuous
+    A = problem.A_eq.toarray()
+    if A.shape[0]:
+        Q, R, piv = la.qr(A.T, mode="full", pivoting=True)
+        diag = np.abs(np.diag(R))
+        r = int(np.sum(diag > _RANK_TOL * max(diag[0] if len(diag) else 1.0, 1.0)))
+        fact = {"r": r, "kept": np.sort(piv[:r]), "piv": piv[:r], "Q1": Q[:, :r], "R1T": R[:r, :r].T, "N": Q[:, r:]}
+    else:
+        fact = {"r": 0, "kept": np.zeros(0, dtype=np.int64), "piv": None, "Q1": None, "R1T": None, "N": np.eye(n)}
+    N = fact["N"]
+    fact["dim"] = dim = N.shape[1]
+    fact["Rinv"] = None
+    if dim:
+        G = 2.0 * (N.T * problem.weights) @ N
+        U = la.cholesky(G, lower=False)  # G = U^T U
+        fact["Rinv"] = la.solve_triangular(U, np.eye(dim), lower=False)
+    fact["ub_C"] = problem.A_ub @ N if problem.A_ub.shape[0] else np.zeros((0, dim))
+    fact["cont_C"] = problem.A_cont @ N if problem.A_cont.shape[0] else np.zeros((0, dim))
+    fact["bound_C"] = np.vstack([N, -N])
+    return fact
