@@ -70,7 +70,16 @@ def main(argv=None) -> int:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--many", type=int, default=1000)
     parser.add_argument("--quick", action="store_true", help="2 seeds, 1 repeat, chairs only (a smoke run)")
+    parser.add_argument("--targets-only", action="store_true", help="re-measure only the targets table")
     args = parser.parse_args(argv)
+    if args.targets_only:
+        goal = targets(args.seeds, args.many)
+        text = RESULTS.read_text()
+        head, marker, rest = text.partition("### Targets\n\n")
+        tail = rest.split("\n## ", 1)
+        RESULTS.write_text(head + marker + goal + "\n" + ("\n## " + tail[1] if len(tail) > 1 else ""))
+        print(goal)
+        return 0
     if args.quick:
         args.seeds, args.repeats, args.many = 2, 1, 100
     started = time.time()

@@ -150,14 +150,17 @@ def refine_boxes(centers, half_sizes, *, supports: Sequence = (), symmetries: Se
 
 def _refine_one(args):
     layout, kwargs = args
-    return refine(layout, **kwargs)
+    result = refine(layout, **kwargs)
+    object.__setattr__(result, "input_layout", None)  # the parent has it: do not pickle it back
+    return result
 
 
-def refine_many(layouts: Iterable[Layout], *, workers: int = 1, chunksize: int = 16, **kwargs) -> list[RefineResult]:
+def refine_many(layouts: Iterable[Layout], *, workers: int = 1, chunksize: int = 8, **kwargs) -> list[RefineResult]:
     """Refine many layouts, over a process pool when ``workers > 1`` (results in input order).
 
-    Each worker keeps its own solver state; problem construction is per layout. `kwargs` go to
-    :func:`refine` (``strict`` is not allowed here: statuses are returned per layout).
+    Workers are forked, so they share the parent's cache of problem structures; layouts of one structure
+    reuse its matrices and QP factorization. `kwargs` go to :func:`refine` (``strict`` is not allowed
+    here: statuses are returned per layout).
     """
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise InvalidInputError(f"`workers` must be an integer >= 1; got {workers!r}")
@@ -170,4 +173,7 @@ def refine_many(layouts: Iterable[Layout], *, workers: int = 1, chunksize: int =
 
     context = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context()
     with context.Pool(processes=workers) as pool:
-        return pool.map(_refine_one, [(layout, kwargs) for layout in layouts], chunksize=chunksize)
+        results = pool.map(_refine_one, [(layout, kwargs) for layout in layouts], chunksize=chunksize)
+    for layout, result in zip(layouts, results):
+        object.__setattr__(result, "input_layout", layout)
+    return results

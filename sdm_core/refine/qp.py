@@ -3,7 +3,9 @@
 The equalities are reduced once per problem: linearly dependent rows are dropped by a pivoted QR (with a
 consistency check), then eliminated through a null-space basis ``v = v_p + N z``. The reduced objective
 is strictly convex (diagonal positive weights, N of full column rank), so each QP is solved exactly by
-the Goldfarb-Idnani dual active-set method (quadprog) with the Cholesky factor computed once. Bounds
+the Goldfarb-Idnani dual active-set method (quadprog) with the Cholesky factor computed once; when
+quadprog reports failure (it can, on linearly dependent active constraints, calling a feasible QP
+inconsistent), HiGHS's active-set QP solves the same reduced problem and decides. Bounds
 are added only when the unbounded solution leaves them (a relaxation whose solution is feasible is
 optimal).
 """
@@ -63,6 +65,7 @@ class ExactQP:
             fact = shared[problem.alpha] = _factorize(problem)
         self.kept_rows, self.N, self.dim = fact["kept"], fact["N"], fact["dim"]
         self.Rinv, self.ub_C, self.cont_C, self.bound_C = fact["Rinv"], fact["ub_C"], fact["cont_C"], fact["bound_C"]
+        self.G = fact.get("G")
         b = problem.b_eq
         if fact["r"]:
             self.vp = fact["Q1"] @ la.solve_triangular(fact["R1T"], b[fact["piv"]], lower=True)
@@ -117,11 +120,52 @@ class ExactQP:
 
         try:
             z = quadprog.solve_qp(self.Rinv, self.a, -C.T, -d, 0, factorized=True)[0]
-        except ValueError:  # "constraints are inconsistent, no solution"
+            if np.max(C @ z - d) <= 1e-9:
+                return z
+        except ValueError:  # "constraints are inconsistent": also raised on degenerate active sets
+            pass
+        # Goldfarb-Idnani can fail on linearly dependent active constraints; HiGHS's active-set QP decides
+        return self._solve_highs(C, d)
+
+    def _solve_highs(self, C: np.ndarray, d: np.ndarray) -> np.ndarray | None:
+        """The same reduced QP by HiGHS (the fallback when quadprog reports failure)."""
+        import highspy
+
+        from .backends._silence import silenced
+
+        G = self.G
+        dim = self.dim
+        lp = highspy.HighsLp()
+        lp.num_col_, lp.num_row_ = dim, C.shape[0]
+        lp.col_cost_ = -self.a
+        lp.col_lower_, lp.col_upper_ = -np.inf * np.ones(dim), np.inf * np.ones(dim)
+        lp.row_lower_, lp.row_upper_ = -np.inf * np.ones(C.shape[0]), d
+        cols = np.asfortranarray(C)
+        lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+        lp.a_matrix_.start_ = np.arange(0, C.shape[0] * dim + 1, C.shape[0])
+        lp.a_matrix_.index_ = np.tile(np.arange(C.shape[0]), dim)
+        lp.a_matrix_.value_ = cols.ravel(order="F")
+        hessian = highspy.HighsHessian()
+        hessian.dim_ = dim
+        hessian.format_ = highspy.HessianFormat.kTriangular
+        lower = np.tril(G)
+        hessian.start_ = np.concatenate([[0], np.cumsum(np.arange(dim, 0, -1))])
+        hessian.index_ = np.concatenate([np.arange(k, dim) for k in range(dim)])
+        hessian.value_ = np.concatenate([lower[k:, k] for k in range(dim)])
+        model = highspy.HighsModel()
+        model.lp_, model.hessian_ = lp, hessian
+        with silenced():
+            h = highspy.Highs()
+            h.setOptionValue("output_flag", False)
+            h.setOptionValue("primal_feasibility_tolerance", 1e-10)
+            h.setOptionValue("dual_feasibility_tolerance", 1e-10)
+            h.passModel(model)
+            h.run()
+        status = h.getModelStatus()
+        if status != highspy.HighsModelStatus.kOptimal:
             return None
-        if np.max(C @ z - d) > 1e-7:  # numerical failure: treat as not solved
-            return None
-        return z
+        z = np.array(h.getSolution().col_value)
+        return z if np.max(C @ z - d, initial=0.0) <= 1e-7 else None
 
 
 def _factorize(problem: RefinementProblem) -> dict:
@@ -143,7 +187,7 @@ def _factorize(problem: RefinementProblem) -> dict:
     fact["dim"] = dim = N.shape[1]
     fact["Rinv"] = None
     if dim:
-        G = 2.0 * (N.T * problem.weights) @ N
+        G = fact["G"] = 2.0 * (N.T * problem.weights) @ N
         U = la.cholesky(G, lower=False)  # G = U^T U
         fact["Rinv"] = la.solve_triangular(U, np.eye(dim), lower=False)
     fact["ub_C"] = problem.A_ub @ N if problem.A_ub.shape[0] else np.zeros((0, dim))

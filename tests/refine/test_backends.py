@@ -39,7 +39,7 @@ def test_every_backend_matches_enumeration_on_procedural_layouts(backend):
 
 
 def _examples(name):
-    return {"disjunctive": 200, "enumerate": 20, "milp": 60}.get(name, 40)
+    return {"disjunctive": 300, "enumerate": 20}.get(name, 100)
 
 
 UNCERTIFIED_OK = {"milp", "scip", "bonmin"}  # may stop on the time limit on degenerate random layouts
