@@ -5,6 +5,7 @@ from .category import CategorySpec, SupportRule
 from .checks import check_layout_labels
 from .layout import FIXABLE, Layout
 from .relations import AXES, EqualLength, Support, SupportKind, Symmetry, axis_index
+from .shape import Shape, part_from_mesh
 
 __all__ = [
     "AXES",
@@ -15,10 +16,12 @@ __all__ = [
     "EqualLength",
     "Layout",
     "Part",
+    "Shape",
     "Support",
     "SupportKind",
     "SupportRule",
     "Symmetry",
     "axis_index",
     "check_layout_labels",
+    "part_from_mesh",
 ]

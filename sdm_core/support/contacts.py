@@ -1,0 +1,159 @@
+"""Contacts between parts, found on the meshes themselves (not on their boxes).
+
+Each part's surface is sampled (area-weighted, seeded); for every pair whose boxes come within the
+tolerance, samples of one part near the other are found with a KD-tree on the other's samples and then
+measured exactly with a closest-point query on its triangles (trimesh.proximity); samples inside a
+watertight partner count too (slightly overlapping parts). A contact keeps its region: the points of
+both sides, the surface normals there, the smallest distance and the region's extent, because the
+support direction is read from them.
+
+Tolerance: ``tolerance * D`` with D the shape's bounding-box diagonal (default 0.005, half a percent:
+real joints have gaps of a fraction of a percent of the height). Distance alone cannot tell a joint from
+a part that merely passes close by, so a contact must also have an extent of at least
+``min_extent * D`` (default 0.01) and samples on both sides.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._validation import check_open_interval
+from ..exceptions import MeshError
+from ..structures import Shape
+
+__all__ = ["Contact", "detect_contacts", "sample_parts"]
+
+
+@dataclass(frozen=True, eq=False)
+class Contact:
+    """A contact region between parts `a` and `b` (names, ``a < b`` in shape order).
+
+    Attributes
+    ----------
+    a, b : str
+    points : (k, 3) float
+        Samples of either part within the tolerance of the other.
+    normals : (k, 3) float
+        Outward surface normals at `points` (of the part each point was sampled on).
+    from_a : (k,) bool
+        Which points lie on `a`.
+    distance : float
+        Smallest surface distance found (0 when the parts overlap).
+    extent : float
+        Diagonal of the bounding box of `points`.
+    """
+
+    a: str
+    b: str
+    points: np.ndarray
+    normals: np.ndarray
+    from_a: np.ndarray
+    distance: float
+    extent: float
+
+    @property
+    def axis_weights(self) -> np.ndarray:
+        """(3,) float: mean absolute normal component per axis (which way the contact faces)."""
+        return np.abs(self.normals).mean(axis=0)
+
+    @property
+    def axis(self) -> str:
+        """The axis the contact's surfaces face most: ``"y"`` for a part resting on another."""
+        return "xyz"[int(np.argmax(self.axis_weights))]
+
+    def __repr__(self) -> str:
+        return (f"Contact({self.a!r}, {self.b!r}, points={len(self.points)}, axis={self.axis!r}, "
+                f"distance={self.distance:.3g}, extent={self.extent:.3g})")
+
+
+def sample_parts(shape: Shape, *, budget: int = 20000, minimum: int = 300, seed: int = 0):
+    """Area-weighted surface samples per part: list of ((m, 3) points, (m, 3) normals)."""
+    import trimesh
+
+    areas = np.array([max(float(p.mesh.area), 1e-18) for p in shape.parts])
+    counts = np.clip((budget * areas / areas.sum()).astype(int), minimum, 4 * budget // max(shape.n_parts, 1))
+    out = []
+    for k, (part, count) in enumerate(zip(shape.parts, counts)):
+        points, faces = trimesh.sample.sample_surface(part.mesh, int(count), seed=seed + k)
+        out.append((np.asarray(points), np.asarray(part.mesh.face_normals[faces])))
+    return out
+
+
+def detect_contacts(shape: Shape, *, tolerance: float = 0.005, min_extent: float = 0.01, budget: int = 20000,
+                    seed: int = 0) -> list[Contact]:
+    """All contacts of `shape` (see the module docstring), in shape order of the pairs.
+
+    Parameters
+    ----------
+    shape : Shape
+    tolerance : float, default=0.005
+        Largest surface gap of a contact, in units of the shape's diagonal.
+    min_extent : float, default=0.01
+        Smallest extent of a contact region, in units of the diagonal.
+    budget : int, default=20000
+        Surface samples over the whole shape (each part gets at least 300).
+    seed : int, default=0
+
+    Returns
+    -------
+    list of Contact
+
+    Raises
+    ------
+    MeshError
+        If `shape` is not a Shape; InvalidInputError for out-of-range parameters.
+    """
+    if not isinstance(shape, Shape):
+        raise MeshError(f"`shape` must be a Shape; got {type(shape).__name__}")
+    tolerance = check_open_interval(tolerance, "tolerance", 0.0, 0.5)
+    min_extent = check_open_interval(min_extent, "min_extent", 0.0, 1.0)
+    import trimesh
+    from scipy.spatial import cKDTree
+
+    D = shape.diagonal
+    tol = tolerance * D
+    samples = sample_parts(shape, budget=budget, seed=seed)
+    trees = [cKDTree(points) for points, _ in samples]
+    spacing = [np.sqrt(max(float(p.mesh.area), 1e-18) / len(s[0])) for p, s in zip(shape.parts, samples)]
+    contacts = []
+    for i in range(shape.n_parts):
+        for j in range(i + 1, shape.n_parts):
+            bi, bj = shape.parts[i].box, shape.parts[j].box
+            gap = np.maximum(np.abs(bi.center - bj.center) - (bi.half_size + bj.half_size), 0.0)
+            if np.linalg.norm(gap) > tol:
+                continue
+            near_i, dist_i = _near(samples[i][0], trees[j], shape.parts[j].mesh, tol, spacing[j], trimesh)
+            near_j, dist_j = _near(samples[j][0], trees[i], shape.parts[i].mesh, tol, spacing[i], trimesh)
+            if not near_i.any() or not near_j.any():
+                continue
+            points = np.vstack([samples[i][0][near_i], samples[j][0][near_j]])
+            extent = float(np.linalg.norm(points.max(axis=0) - points.min(axis=0)))
+            if extent < min_extent * D:
+                continue
+            normals = np.vstack([samples[i][1][near_i], samples[j][1][near_j]])
+            from_a = np.concatenate([np.ones(near_i.sum(), bool), np.zeros(near_j.sum(), bool)])
+            distance = float(min(dist_i.min(initial=np.inf), dist_j.min(initial=np.inf)))
+            contacts.append(Contact(shape.parts[i].name, shape.parts[j].name, points, normals, from_a,
+                                    max(distance, 0.0), extent))
+    return contacts
+
+
+def _near(points: np.ndarray, tree, mesh, tol: float, spacing: float, trimesh):
+    """Mask of `points` within `tol` of `mesh`'s surface (or inside it, when watertight), and distances."""
+    d, _ = tree.query(points, distance_upper_bound=tol + 2.0 * spacing)
+    candidates = np.flatnonzero(np.isfinite(d))
+    mask = np.zeros(len(points), bool)
+    if mesh.is_watertight:
+        inside = mesh.contains(points)
+        mask |= inside
+    if len(candidates):
+        _, dist, _ = trimesh.proximity.closest_point(mesh, points[candidates])
+        mask[candidates[dist <= tol]] = True
+        distances = dist[dist <= tol]
+    else:
+        distances = np.zeros(0)
+    if mesh.is_watertight and mask.any():
+        distances = np.concatenate([distances, np.zeros(int(inside.sum()))])
+    return mask, distances
