@@ -1,7 +1,10 @@
-"""Structure analysis of part meshes: contacts and the support graph (this slice); symmetry,
-equal-length groups and the representation vector follow in the issue's next slices."""
+"""Structure analysis of part meshes: contacts, the support graph, equal-length groups and the
+representation vector; symmetry detection and the mesh loaders follow in the issue's next slice."""
 
 from .contacts import Contact, detect_contacts, sample_parts
+from .equal_length import equal_length_groups
 from .graph import SupportAnalysis, analyze_support
+from .representation import LATENT_DIM, decode_layout, encode_layout, slot_names, vector_length
 
-__all__ = ["Contact", "SupportAnalysis", "analyze_support", "detect_contacts", "sample_parts"]
+__all__ = ["LATENT_DIM", "Contact", "SupportAnalysis", "analyze_support", "decode_layout", "detect_contacts",
+           "encode_layout", "equal_length_groups", "sample_parts", "slot_names", "vector_length"]

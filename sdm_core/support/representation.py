@@ -1,0 +1,177 @@
+"""The paper's per-part representation vector (``2n + 73`` numbers) and its exact inverse.
+
+Row ``s`` of the ``(n, 2n + 73)`` array is the category's slot ``s`` (label, index), ``n = spec.n_slots``:
+
+=========  =======  ===========================================================================
+columns    size     meaning
+=========  =======  ===========================================================================
+0          1        existence
+1..n       n        supports whom (slot j supported by this part)
+n+1..2n    n        supported by whom; **the diagonal entry marks support by the ground** (a part
+                    never supports itself, so the diagonal is free: the format needs no extra column)
+2n+1..     3        box center
+2n+4       1        has a symmetric partner
+2n+5..     4        symmetry plane ``[a, b, c, d]`` (unit normal)
+2n+9..     64       PartVAE latent (zeros when none is given)
+=========  =======  ===========================================================================
+
+Decoding thresholds flags at 0.5, makes the support sets consistent (an edge exists when either end
+says so), takes each edge's kind from the category's look-up table (or, without a rule, ``below``
+when the supporter is lower, else ``above``; a ``side`` rule without an axis takes the horizontal axis
+along which the centers differ most), and pairs flagged parts with the reflection of another flagged
+part across their plane (nearest reflected center, the partner table first).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..exceptions import InvalidInputError, LayoutError
+from ..structures import GROUND, Box, CategorySpec, Layout, Part, Support, Symmetry
+
+__all__ = ["LATENT_DIM", "vector_length", "encode_layout", "decode_layout", "slot_names"]
+
+LATENT_DIM = 64
+
+
+def vector_length(spec: CategorySpec, latent_dim: int = LATENT_DIM) -> int:
+    """``2n + 9 + latent_dim`` (the paper's ``2n + 73`` for a 64-d latent)."""
+    return 2 * spec.n_slots + 9 + latent_dim
+
+
+def slot_names(spec: CategorySpec) -> tuple[str, ...]:
+    """Default part names of the slots: the label, with ``_<index>`` when the label has several slots."""
+    return tuple(label if spec.max_count[label] == 1 else f"{label}_{k}" for label, k in spec.slots)
+
+
+def _slots_of(layout: Layout, spec: CategorySpec) -> list[int]:
+    index = {slot: s for s, slot in enumerate(spec.slots)}
+    used: dict[str, int] = {}
+    out = []
+    for k, part in enumerate(layout.parts):
+        if not spec.has_label(part.label):
+            raise LayoutError(f"`parts[{k}].label` must be a label of category {spec.name!r}; got {part.label!r}")
+        count = used.get(part.label, 0)
+        if count >= spec.max_count[part.label]:
+            raise LayoutError(f"`parts[{k}].label` {part.label!r} has more parts than its {spec.max_count[part.label]} "
+                              "slot(s)")
+        used[part.label] = count + 1
+        out.append(index[(part.label, count)])
+    return out
+
+
+def encode_layout(layout: Layout, spec: CategorySpec, latents=None) -> np.ndarray:
+    """The ``(spec.n_slots, 2n + 9 + latent_dim)`` representation of `layout` (see the module table).
+
+    Parts fill their label's slots in part order. `latents` is an ``(n_parts, d)`` array in part
+    order (default: 64 zeros per part).
+    """
+    n = spec.n_slots
+    slots = _slots_of(layout, spec)
+    if latents is None:
+        latents = np.zeros((layout.n_parts, LATENT_DIM))
+    latents = np.asarray(latents, dtype=float)
+    if latents.ndim != 2 or latents.shape[0] != layout.n_parts:
+        raise InvalidInputError(f"`latents` must have shape ({layout.n_parts}, d); got {latents.shape}")
+    out = np.zeros((n, 2 * n + 9 + latents.shape[1]))
+    of = dict(zip(layout.names, slots))
+    for k, part in enumerate(layout.parts):
+        s = slots[k]
+        out[s, 0] = 1.0
+        out[s, 2 * n + 1:2 * n + 4] = part.center
+        out[s, 2 * n + 9:] = latents[k]
+    for edge in layout.support:
+        j = of[edge.supported]
+        if edge.supporter == GROUND:
+            out[j, n + 1 + j] = 1.0
+        else:
+            i = of[edge.supporter]
+            out[i, 1 + j] = 1.0
+            out[j, n + 1 + i] = 1.0
+    for sym in layout.symmetry:
+        for name in sym.parts:
+            out[of[name], 2 * n + 4] = 1.0
+            out[of[name], 2 * n + 5:2 * n + 9] = sym.plane
+    return out
+
+
+def decode_layout(array, spec: CategorySpec, *, half_sizes, names=None, threshold: float = 0.5) -> Layout:
+    """The layout a representation array describes (inverse of :func:`encode_layout`).
+
+    Parameters
+    ----------
+    array : (n_slots, 2n + 9 + d) float
+    spec : CategorySpec
+    half_sizes : (n_slots, 3) float
+        Box half sizes per slot (they come from the decoded part geometry, not from the vector).
+    names : sequence of str, optional
+        Part name per slot (default :func:`slot_names`).
+    threshold : float, default=0.5
+    """
+    n = spec.n_slots
+    array = np.asarray(array, dtype=float)
+    if array.ndim != 2 or array.shape[0] != n or array.shape[1] < 2 * n + 9:
+        raise InvalidInputError(f"`array` must have shape ({n}, {2 * n + 9} + latent); got {array.shape}")
+    half_sizes = np.asarray(half_sizes, dtype=float)
+    if half_sizes.shape != (n, 3):
+        raise InvalidInputError(f"`half_sizes` must have shape ({n}, 3); got {half_sizes.shape}")
+    names = tuple(names) if names is not None else slot_names(spec)
+    exists = array[:, 0] > threshold
+    present = np.flatnonzero(exists)
+    if not len(present):
+        raise LayoutError("no slot exists (every existence flag is <= threshold); nothing to decode")
+    centers = array[:, 2 * n + 1:2 * n + 4]
+    parts = [Part(names[s], spec.slots[s][0], Box(centers[s], half_sizes[s])) for s in present]
+    supports_whom = array[:, 1:n + 1] > threshold
+    supported_by = array[:, n + 1:2 * n + 1] > threshold
+    support = []
+    for j in present:
+        if supported_by[j, j]:
+            support.append(Support(GROUND, names[j]))
+    for i in present:
+        for j in present:
+            if i != j and (supports_whom[i, j] or supported_by[j, i]):
+                support.append(_edge(spec, i, j, centers, names))
+    symmetry = _pairs(array, spec, present, centers, names, threshold)
+    return Layout(parts, support, symmetry, category=spec.name)
+
+
+def _edge(spec, i, j, centers, names) -> Support:
+    li, lj = spec.slots[i][0], spec.slots[j][0]
+    rule = spec.support_rule(li, lj)
+    if rule is None:
+        kind = "below" if centers[i, 1] <= centers[j, 1] else "above"
+        return Support(names[i], names[j], kind)
+    if rule.kind.value == "side":
+        axis = rule.axis or ("x" if abs(centers[i, 0] - centers[j, 0]) >= abs(centers[i, 2] - centers[j, 2]) else "z")
+        return Support(names[i], names[j], "side", axis)
+    return Support(names[i], names[j], rule.kind)
+
+
+def _pairs(array, spec, present, centers, names, threshold) -> list[Symmetry]:
+    n = spec.n_slots
+    flagged = [s for s in present if array[s, 2 * n + 4] > threshold]
+    planes = {s: array[s, 2 * n + 5:2 * n + 9] for s in flagged}
+    free = set(flagged)
+    out = []
+
+    def reflect(s, plane):
+        normal = plane[:3] / np.linalg.norm(plane[:3])
+        offset = plane[3] / np.linalg.norm(plane[:3])
+        return centers[s] - 2.0 * (centers[s] @ normal + offset) * normal
+
+    for s in flagged:
+        if s not in free:
+            continue
+        free.discard(s)
+        label = spec.slots[s][0]
+        partner_label = spec.partner(label)
+        candidates = [t for t in free if spec.slots[t][0] in (partner_label, label)]
+        if not candidates or np.linalg.norm(planes[s][:3]) == 0:
+            continue
+        target = reflect(s, planes[s])
+        candidates.sort(key=lambda t: (spec.slots[t][0] != partner_label, np.linalg.norm(centers[t] - target)))
+        t = candidates[0]
+        free.discard(t)
+        out.append(Symmetry((names[s], names[t]), planes[s]))
+    return out
