@@ -29,7 +29,7 @@ def _corners(center, half) -> np.ndarray:
 
 
 def render_layouts_png(layouts: Sequence[Layout], path: str | PathLike, *, titles: Sequence[str] | None = None,
-                       columns: int = 4, dpi: int = 90) -> Path:
+                       columns: int = 4, dpi: int = 90, draw_support: bool = False) -> Path:
     """Draw each layout's boxes (coloured by label, y up, seen from the front left) into one PNG sheet.
 
     Parameters
@@ -41,6 +41,9 @@ def render_layouts_png(layouts: Sequence[Layout], path: str | PathLike, *, title
         One per layout; default: category and variant.
     columns : int, default=4
     dpi : int, default=90
+    draw_support : bool, default=False
+        Draw each support edge as a line from the supporter's center to the supported part's (ground
+        edges from the part's bottom to the floor), the kind written at its middle.
     """
     layouts = list(layouts)
     if not layouts:
@@ -66,7 +69,9 @@ def render_layouts_png(layouts: Sequence[Layout], path: str | PathLike, *, title
                 faces = [[corners[i] for i in face] for face in _FACES]
                 colour = cmap(labels.index(part.label) % 20)
                 ax.add_collection3d(Poly3DCollection(faces, facecolor=colour, edgecolor="k", linewidths=0.3,
-                                                     alpha=0.85))
+                                                     alpha=0.25 if draw_support else 0.85))
+            if draw_support:
+                _draw_support(ax, layout)
             lo, hi = layout.bounds
             mid, span = (lo + hi) / 2.0, float(np.max(hi - lo)) / 2.0
             ax.set_xlim(mid[0] - span, mid[0] + span)
@@ -83,6 +88,17 @@ def render_layouts_png(layouts: Sequence[Layout], path: str | PathLike, *, title
     finally:
         plt.close(fig)
     return atomic_write_bytes(path, buffer.getvalue())
+
+
+def _draw_support(ax, layout: Layout) -> None:
+    floor = float(layout.bounds[0][1])
+    for edge in layout.support:
+        end = layout.part(edge.supported).center
+        start = end * [1, 0, 1] + [0, floor, 0] if edge.supporter == "ground" else layout.part(edge.supporter).center
+        a, b = start @ _TO_PLOT, end @ _TO_PLOT
+        ax.plot(*zip(a, b), color="crimson", linewidth=1.6, zorder=10)
+        mid = (a + b) / 2.0
+        ax.text(*mid, edge.kind.value[0], fontsize=6)
 
 
 def _title(layout: Layout) -> str:

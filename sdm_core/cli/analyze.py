@@ -1,0 +1,49 @@
+"""`sdm analyze INPUT -o layout.json`: structure analysis of labeled part meshes.
+
+INPUT is a folder of part files (``stretcher_0.obj`` = part ``stretcher_0``, label ``stretcher``, or a
+``parts.json`` manifest) or one labeled mesh file (OBJ o/g names, GLB node names). Writes an sdm-layout
+document with the boxes, the support relations and the equal-length groups, and prints a summary.
+"""
+
+from __future__ import annotations
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("analyze", help="analyze labeled part meshes into an sdm-layout document",
+                       description=__doc__.split("\n\n")[0])
+    p.add_argument("input", help="part folder or labeled mesh file")
+    p.add_argument("-o", "--output", required=True, help="sdm-layout JSON file to write")
+    p.add_argument("--category", help="category name (checks labels, uses its support look-up table)")
+    p.add_argument("--tolerance", type=float, default=0.005,
+                   help="contact gap, in units of the shape's diagonal (default 0.005)")
+    p.add_argument("--length-tolerance", type=float, default=0.05,
+                   help="relative length difference that splits an equal-length group (default 0.05)")
+    p.add_argument("--png", help="also write a picture of the boxes with the support edges")
+    p.set_defaults(run=run)
+
+
+def run(args) -> int:
+    from ..categories import get_category
+    from ..io import write_layout
+    from ..io.meshes import load_shape
+    from ..structures import Box, Layout, Part
+    from ..support import analyze_support, equal_length_groups
+    from ._summary import summarize_layout
+
+    spec = get_category(args.category) if args.category else None
+    shape = load_shape(args.input, category=spec)
+    analysis = analyze_support(shape, category=spec, tolerance=args.tolerance)
+    parts = [Part(p.name, p.label, Box(p.center, p.half_size)) for p in shape.parts]
+    layout = Layout(parts, analysis.support, category=spec.name if spec else None)
+    layout = layout.replace(equal_length=equal_length_groups(layout, tolerance=args.length_tolerance))
+    write_layout(layout, args.output)
+    print(f"wrote {args.output}: {len(analysis.contacts)} contacts")
+    for line in analysis.broken:
+        print(f"warning: {line}")
+    print(summarize_layout(layout))
+    if args.png:
+        from ..io.preview import render_layouts_png
+
+        render_layouts_png([layout], args.png, titles=[f"{args.input}: support"], columns=1, draw_support=True)
+        print(f"wrote {args.png}")
+    return 0

@@ -1,0 +1,167 @@
+"""Loading labeled part meshes: a folder of per-part files, or one file whose groups name the parts.
+
+Naming rule (folders): the file stem is the part's name, and its label is the stem without a trailing
+``_<number>`` index (``stretcher_0.obj`` is part ``stretcher_0`` with label ``stretcher``). A
+``parts.json`` manifest overrides it: ``{"parts": [{"file": "a.obj", "label": "seat", "name": "seat"}]}``
+(``name`` optional: the stem) or the short form ``{"a.obj": "seat"}``.
+
+Single files: OBJ ``o``/``g`` names (read from the file itself: trimesh merges objects that share no
+material) and GLB/GLTF node names are the part names, labelled by the same rule.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from os import PathLike
+from pathlib import Path
+
+import numpy as np
+
+from ..exceptions import LayoutError, MeshError
+from ..structures import CategorySpec, Shape
+
+__all__ = ["MESH_SUFFIXES", "label_of", "load_part_folder", "load_labeled_mesh", "load_shape"]
+
+MESH_SUFFIXES = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
+_INDEX = re.compile(r"^(.*?)_(\d+)$")
+
+
+def label_of(name: str) -> str:
+    """The label of a part name: the name without a trailing ``_<number>``.
+
+    >>> label_of("stretcher_0"), label_of("seat"), label_of("leg_front_left")
+    ('stretcher', 'seat', 'leg_front_left')
+    """
+    match = _INDEX.match(name)
+    return match.group(1) if match else name
+
+
+def _spec(category):
+    if category is None or isinstance(category, CategorySpec):
+        return category
+    from ..categories import get_category
+
+    return get_category(category)
+
+
+def _check_labels(triples, spec) -> None:
+    if spec is None:
+        return
+    for name, label, _ in triples:
+        if not spec.has_label(label):
+            raise LayoutError(f"part {name!r} has label {label!r}, which category {spec.name!r} does not have "
+                              f"(labels: {', '.join(spec.labels)}); rename the file or map it in parts.json")
+
+
+def load_part_folder(folder: str | PathLike, *, category=None) -> Shape:
+    """A Shape from a folder of per-part mesh files (naming rule or ``parts.json``)."""
+    import trimesh
+
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise MeshError(f"part folder {str(folder)!r} does not exist or is not a folder")
+    manifest = folder / "parts.json"
+    entries = []
+    if manifest.exists():
+        try:
+            doc = json.loads(manifest.read_text(encoding="utf-8"))
+        except json.JSONDecodeError as err:
+            raise MeshError(f"{manifest}: not valid JSON ({err.msg} at line {err.lineno})") from None
+        rows = doc.get("parts") if isinstance(doc, dict) and "parts" in doc else (
+            [{"file": f, "label": lab} for f, lab in doc.items()] if isinstance(doc, dict) else None)
+        if not isinstance(rows, list):
+            raise MeshError(f"{manifest}: must hold {{\"parts\": [{{\"file\", \"label\"}}, ...]}} or "
+                            "{\"file\": \"label\"}")
+        for k, row in enumerate(rows):
+            if not isinstance(row, dict) or "file" not in row or "label" not in row:
+                raise MeshError(f"{manifest}: `parts[{k}]` needs \"file\" and \"label\"; got {row!r}")
+            path = folder / row["file"]
+            if not path.exists():
+                raise MeshError(f"{manifest}: `parts[{k}].file` {row['file']!r} does not exist in {folder}")
+            entries.append((row.get("name", path.stem), row["label"], path))
+    else:
+        files = sorted(p for p in folder.iterdir() if p.suffix.lower() in MESH_SUFFIXES)
+        if not files:
+            raise MeshError(f"part folder {str(folder)!r} holds no mesh file ({', '.join(MESH_SUFFIXES)})")
+        entries = [(p.stem, label_of(p.stem), p) for p in files]
+    triples = []
+    for name, label, path in entries:
+        try:
+            mesh = trimesh.load(path, force="mesh", process=False)
+        except Exception as err:  # trimesh raises many kinds on broken files
+            raise MeshError(f"part {name!r}: cannot read {path.name} ({err})") from None
+        triples.append((name, label, mesh))
+    _check_labels(triples, _spec(category))
+    spec = _spec(category)
+    return Shape.from_meshes(triples, category=spec.name if spec else None)
+
+
+def load_labeled_mesh(path: str | PathLike, *, category=None) -> Shape:
+    """A Shape from one mesh file whose OBJ objects/groups or GLB nodes name the parts."""
+    import trimesh
+
+    path = Path(path)
+    if not path.exists():
+        raise MeshError(f"mesh file {str(path)!r} does not exist")
+    if path.suffix.lower() == ".obj":
+        groups = _obj_groups(path)
+    else:
+        scene = trimesh.load_scene(path)
+        groups = []
+        for node in scene.graph.nodes_geometry:
+            transform, geometry = scene.graph[node]
+            mesh = scene.geometry[geometry].copy()
+            mesh.apply_transform(transform)
+            groups.append((str(node), mesh))
+    if len(groups) == 0 or (len(groups) == 1 and groups[0][0] in ("", None)):
+        raise MeshError(f"mesh file {path.name!r} has no part labels (no OBJ o/g names or GLB node names); "
+                        "export one object per part named by its label, or use a folder of part files")
+    triples = [(name, label_of(name), mesh) for name, mesh in groups]
+    _check_labels(triples, _spec(category))
+    spec = _spec(category)
+    return Shape.from_meshes(triples, category=spec.name if spec else None)
+
+
+def _obj_groups(path: Path) -> list[tuple[str, object]]:
+    """(name, mesh) per OBJ ``o``/``g`` block (faces may be polygons, indices v, v/t, v/t/n or negative)."""
+    import trimesh
+
+    vertices, groups, current = [], {}, None
+    order = []
+    for line in path.read_text(encoding="utf-8", errors="replace").splitlines():
+        parts = line.split()
+        if not parts:
+            continue
+        if parts[0] == "v":
+            vertices.append([float(x) for x in parts[1:4]])
+        elif parts[0] in ("o", "g"):
+            current = " ".join(parts[1:]) or None
+            if current is not None and current not in groups:
+                groups[current] = []
+                order.append(current)
+        elif parts[0] == "f":
+            if current is None:
+                current = ""
+                groups.setdefault(current, [])
+                order.append(current)
+            idx = [int(p.split("/")[0]) for p in parts[1:]]
+            idx = [i - 1 if i > 0 else len(vertices) + i for i in idx]
+            groups[current].extend([idx[0], idx[k], idx[k + 1]] for k in range(1, len(idx) - 1))
+    vertices = np.array(vertices, dtype=float).reshape(-1, 3)
+    out = []
+    for name in order:
+        faces = np.array(groups[name], dtype=np.int64).reshape(-1, 3)
+        if not len(faces):
+            continue
+        used, inverse = np.unique(faces, return_inverse=True)
+        out.append((name, trimesh.Trimesh(vertices[used], inverse.reshape(-1, 3), process=False)))
+    return out
+
+
+def load_shape(source: str | PathLike, *, category=None) -> Shape:
+    """A folder of part files or a labeled mesh file, whichever `source` is."""
+    source = Path(source)
+    if source.is_dir():
+        return load_part_folder(source, category=category)
+    return load_labeled_mesh(source, category=category)
