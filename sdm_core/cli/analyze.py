@@ -2,7 +2,8 @@
 
 INPUT is a folder of part files (``stretcher_0.obj`` = part ``stretcher_0``, label ``stretcher``, or a
 ``parts.json`` manifest) or one labeled mesh file (OBJ o/g names, GLB node names). Writes an sdm-layout
-document with the boxes, the support relations and the equal-length groups, and prints a summary.
+document with the boxes, the support relations, the symmetric pairs and the equal-length groups, and
+prints a summary.
 """
 
 from __future__ import annotations
@@ -27,14 +28,15 @@ def run(args) -> int:
     from ..io import write_layout
     from ..io.meshes import load_shape
     from ..structures import Box, Layout, Part
-    from ..support import analyze_support, equal_length_groups
+    from ..support import analyze_support, detect_symmetric_pairs, equal_length_groups
     from ._summary import summarize_layout
 
     spec = get_category(args.category) if args.category else None
     shape = load_shape(args.input, category=spec)
     analysis = analyze_support(shape, category=spec, tolerance=args.tolerance)
     parts = [Part(p.name, p.label, Box(p.center, p.half_size)) for p in shape.parts]
-    layout = Layout(parts, analysis.support, category=spec.name if spec else None)
+    symmetry = detect_symmetric_pairs(shape, category=spec)
+    layout = Layout(parts, analysis.support, symmetry, category=spec.name if spec else None)
     layout = layout.replace(equal_length=equal_length_groups(layout, tolerance=args.length_tolerance))
     write_layout(layout, args.output)
     print(f"wrote {args.output}: {len(analysis.contacts)} contacts")
