@@ -81,7 +81,7 @@ def sample_parts(shape: Shape, *, budget: int = 20000, minimum: int = 300, seed:
     return out
 
 
-def detect_contacts(shape: Shape, *, tolerance: float = 0.005, min_extent: float = 0.01, budget: int = 20000,
+def detect_contacts(shape: Shape, *, tolerance: float = 0.005, min_extent: float = 0.01, budget: int = 8000,
                     seed: int = 0) -> list[Contact]:
     """All contacts of `shape` (see the module docstring), in shape order of the pairs.
 
@@ -92,7 +92,7 @@ def detect_contacts(shape: Shape, *, tolerance: float = 0.005, min_extent: float
         Largest surface gap of a contact, in units of the shape's diagonal.
     min_extent : float, default=0.01
         Smallest extent of a contact region, in units of the diagonal.
-    budget : int, default=20000
+    budget : int, default=8000
         Surface samples over the whole shape (each part gets at least 300).
     seed : int, default=0
 
@@ -145,8 +145,12 @@ def _near(points: np.ndarray, tree, mesh, tol: float, spacing: float, trimesh):
     d, _ = tree.query(points, distance_upper_bound=tol + 2.0 * spacing)
     candidates = np.flatnonzero(np.isfinite(d))
     mask = np.zeros(len(points), bool)
+    inside = np.zeros(len(points), bool)
     if mesh.is_watertight:
-        inside = mesh.contains(points)
+        lo, hi = mesh.bounds
+        box = np.flatnonzero(np.all((points >= lo - tol) & (points <= hi + tol), axis=1))
+        if len(box):  # ray tests only for points inside the partner's bounding box
+            inside[box] = mesh.contains(points[box])
         mask |= inside
     if len(candidates):
         _, dist, _ = trimesh.proximity.closest_point(mesh, points[candidates])

@@ -23,6 +23,9 @@ from .contacts import sample_parts
 
 __all__ = ["detect_global_symmetry", "detect_symmetric_pairs"]
 
+_MAX_POINTS = 4000  # samples used to verify a global plane
+_PAIR_POINTS = 400  # samples per part used to compare a pair
+
 
 def _canonical(normal: np.ndarray, point: np.ndarray) -> np.ndarray:
     normal = normal / np.linalg.norm(normal)
@@ -47,15 +50,18 @@ def detect_global_symmetry(shape: Shape, *, tolerance: float = 0.01, samples=Non
     tolerance = check_open_interval(tolerance, "tolerance", 0.0, 1.0)
     samples = samples or sample_parts(shape, seed=seed)
     points = np.vstack([p for p, _ in samples])
+    tree = cKDTree(points)
+    queries = points
+    if len(points) > _MAX_POINTS:  # a seeded subsample of queries (against all points) verifies as well
+        queries = points[np.random.default_rng(seed).choice(len(points), _MAX_POINTS, replace=False)]
     lo, hi = shape.bounds
     mid = (lo + hi) / 2.0
     centroid = points.mean(axis=0)
     _, _, axes = np.linalg.svd(points - centroid, full_matrices=False)
     candidates = [_canonical(np.eye(3)[a], mid) for a in range(3)] + [_canonical(v, centroid) for v in axes]
-    tree = cKDTree(points)
     best, best_score = None, np.inf
     for plane in candidates:
-        d, _ = tree.query(_reflect(points, plane))
+        d, _ = tree.query(_reflect(queries, plane))
         score = float(np.percentile(d, 90)) / shape.diagonal
         if score < best_score:
             best, best_score = plane, score
@@ -72,8 +78,11 @@ def detect_symmetric_pairs(shape: Shape, *, plane=None, tolerance: float = 0.02,
     tolerance = check_open_interval(tolerance, "tolerance", 0.0, 1.0)
     samples = sample_parts(shape, seed=seed)
     if plane is None:
-        plane = detect_global_symmetry(shape, samples=samples)
-    trees = [cKDTree(p) for p, _ in samples]
+        plane = detect_global_symmetry(shape, samples=samples, seed=seed)
+    rng = np.random.default_rng(seed)
+    trees = [cKDTree(p) for p, _ in samples]  # over all samples: distances stay at full density
+    queries = [p[rng.choice(len(p), _PAIR_POINTS, replace=False)] if len(p) > _PAIR_POINTS else p
+               for p, _ in samples]
     D = shape.diagonal
     candidates = []
     for i in range(shape.n_parts):
@@ -85,9 +94,9 @@ def detect_symmetric_pairs(shape: Shape, *, plane=None, tolerance: float = 0.02,
             if np.linalg.norm(pi.center - pj.center) > 1e-9 * D:
                 planes.append(_canonical(pj.center - pi.center, (pi.center + pj.center) / 2.0))
             for candidate in planes:
-                reflected = _reflect(samples[i][0], candidate)
-                there = trees[j].query(reflected)[0].mean()
-                back = cKDTree(reflected).query(samples[j][0])[0].mean()
+                # reflection is an involution: j's samples reflected onto i measure the way back
+                there = trees[j].query(_reflect(queries[i], candidate))[0].mean()
+                back = trees[i].query(_reflect(queries[j], candidate))[0].mean()
                 score = max(there, back) / D
                 if score <= tolerance:
                     candidates.append((score, i, j, candidate))
