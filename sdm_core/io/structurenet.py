@@ -44,6 +44,7 @@ import numpy as np
 from .._validation import check_array, check_open_interval
 from ..exceptions import LayoutError
 from ..structures import GROUND, Box, CategorySpec, Layout, Part, Support, Symmetry
+from ..structures._hops import hops_from
 
 __all__ = ["StructureNetImport", "import_structurenet"]
 
@@ -313,21 +314,7 @@ def _assign_labels(leaves, spec, middle, warnings) -> tuple[list[str], list[list
 def _orient(contacts, pc, ph, on_floor, parts) -> list[Support]:
     """Support edges: ground for floor parts, contacts oriented away from the floor (acyclic)."""
     n = len(pc)
-    neighbours = [[] for _ in range(n)]
-    for a, b in contacts:
-        neighbours[a].append(b)
-        neighbours[b].append(a)
-    hops = np.full(n, np.inf)
-    frontier = [k for k in range(n) if on_floor[k]]
-    hops[frontier] = 0
-    while frontier:
-        nxt = []
-        for k in frontier:
-            for m in neighbours[k]:
-                if hops[m] == np.inf:
-                    hops[m] = hops[k] + 1
-                    nxt.append(m)
-        frontier = nxt
+    hops = hops_from(on_floor, contacts, n)
     bottom = pc[:, 1] - ph[:, 1]
 
     def rank(k):

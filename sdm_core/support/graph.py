@@ -27,6 +27,7 @@ import numpy as np
 
 from ..exceptions import MeshError
 from ..structures import GROUND, CategorySpec, Shape, Support
+from ..structures._hops import hops_from
 from .contacts import Contact, detect_contacts
 
 __all__ = ["SupportAnalysis", "analyze_support"]
@@ -106,22 +107,7 @@ def analyze_support(shape: Shape, *, contacts=None, category: CategorySpec | Non
     at_top = np.zeros(len(names), bool) if top is None else np.abs(high - top) <= tol
     anchored = on_floor | at_top
 
-    neighbours = [[] for _ in names]
-    for c in contacts:
-        a, b = index[c.a], index[c.b]
-        neighbours[a].append(b)
-        neighbours[b].append(a)
-    hops = np.full(len(names), np.inf)
-    frontier = list(np.flatnonzero(anchored))
-    hops[frontier] = 0
-    while frontier:
-        nxt = []
-        for k in frontier:
-            for m in neighbours[k]:
-                if hops[m] == np.inf:
-                    hops[m] = hops[k] + 1
-                    nxt.append(m)
-        frontier = nxt
+    hops = hops_from(anchored, ((index[c.a], index[c.b]) for c in contacts), len(names))
 
     def rank(k):
         return (hops[k], centers[k, 1], k)
