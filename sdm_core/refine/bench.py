@@ -70,41 +70,22 @@ class BenchRow:
 
 def relaxation_baseline(layout) -> tuple[float, dict]:
     """The continuous relaxation (binaries in [0, 1]) solved by HiGHS's QP: (objective, violations)."""
-    import highspy
     import scipy.sparse as sp
 
     from .backends.common import bounds_all, mixed_integer_rows
+    from .qp import highs_qp
 
     problem = build_problem(layout)
     A_eq, b_eq, A_ub, b_ub = mixed_integer_rows(problem)
-    A = sp.vstack([A_eq, A_ub], format="csc")
     n_all, n = problem.n_variables, problem.n_continuous
     lb, ub = bounds_all(problem)
-    from .backends._silence import silenced
-
-    with silenced():
-        h = highspy.Highs()
-        h.setOptionValue("output_flag", False)
-    lp = highspy.HighsLp()
-    lp.num_col_, lp.num_row_ = n_all, A.shape[0]
-    lp.col_cost_ = np.concatenate([-2.0 * problem.weights * problem.x0, np.zeros(n_all - n)])
-    lp.col_lower_, lp.col_upper_ = lb, ub
-    lp.row_lower_ = np.concatenate([b_eq, -np.inf * np.ones(A_ub.shape[0])])
-    lp.row_upper_ = np.concatenate([b_eq, b_ub])
-    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
-    lp.a_matrix_.start_, lp.a_matrix_.index_, lp.a_matrix_.value_ = A.indptr, A.indices, A.data
-    hessian = highspy.HighsHessian()
-    hessian.dim_ = n_all
-    hessian.format_ = highspy.HessianFormat.kTriangular
-    hessian.start_ = np.concatenate([np.arange(n + 1), np.full(n_all - n, n)])
-    hessian.index_ = np.arange(n)
-    hessian.value_ = 2.0 * problem.weights
-    model = highspy.HighsModel()
-    model.lp_, model.hessian_ = lp, hessian
-    with silenced():
-        h.passModel(model)
-        h.run()
-    x = np.array(h.getSolution().col_value)[:n]
+    hessian = sp.diags_array(np.concatenate([2.0 * problem.weights, np.zeros(n_all - n)]), format="csc")
+    hessian.eliminate_zeros()
+    solution = highs_qp(hessian, np.concatenate([-2.0 * problem.weights * problem.x0, np.zeros(n_all - n)]),
+                        sp.vstack([A_eq, A_ub], format="csc"),
+                        np.concatenate([b_eq, -np.inf * np.ones(A_ub.shape[0])]), np.concatenate([b_eq, b_ub]),
+                        lb, ub)
+    x = solution[:n]
     centers, halves = problem.to_boxes(np.clip(x, problem.lb, problem.ub))
     refined = layout.with_boxes(centers, np.maximum(halves, 0.0), allow_degenerate=True)
     return problem.objective(x), compute_violations(refined, reference=layout, ground_y=problem.ground_y)

@@ -19,7 +19,7 @@ import scipy.linalg as la
 
 from .problem import RefinementProblem
 
-__all__ = ["ExactQP", "QPSolution", "reduce_equalities"]
+__all__ = ["ExactQP", "QPSolution", "highs_qp", "reduce_equalities"]
 
 _RANK_TOL = 1e-10
 _FEAS_TOL = 1e-9  # normalized units
@@ -129,43 +129,13 @@ class ExactQP:
 
     def _solve_highs(self, C: np.ndarray, d: np.ndarray) -> np.ndarray | None:
         """The same reduced QP by HiGHS (the fallback when quadprog reports failure)."""
-        import highspy
+        import scipy.sparse as sp
 
-        from .backends._silence import silenced
-
-        G = self.G
         dim = self.dim
-        lp = highspy.HighsLp()
-        lp.num_col_, lp.num_row_ = dim, C.shape[0]
-        lp.col_cost_ = -self.a
-        lp.col_lower_, lp.col_upper_ = -np.inf * np.ones(dim), np.inf * np.ones(dim)
-        lp.row_lower_, lp.row_upper_ = -np.inf * np.ones(C.shape[0]), d
-        cols = np.asfortranarray(C)
-        lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
-        lp.a_matrix_.start_ = np.arange(0, C.shape[0] * dim + 1, C.shape[0])
-        lp.a_matrix_.index_ = np.tile(np.arange(C.shape[0]), dim)
-        lp.a_matrix_.value_ = cols.ravel(order="F")
-        hessian = highspy.HighsHessian()
-        hessian.dim_ = dim
-        hessian.format_ = highspy.HessianFormat.kTriangular
-        lower = np.tril(G)
-        hessian.start_ = np.concatenate([[0], np.cumsum(np.arange(dim, 0, -1))])
-        hessian.index_ = np.concatenate([np.arange(k, dim) for k in range(dim)])
-        hessian.value_ = np.concatenate([lower[k:, k] for k in range(dim)])
-        model = highspy.HighsModel()
-        model.lp_, model.hessian_ = lp, hessian
-        with silenced():
-            h = highspy.Highs()
-            h.setOptionValue("output_flag", False)
-            h.setOptionValue("primal_feasibility_tolerance", 1e-10)
-            h.setOptionValue("dual_feasibility_tolerance", 1e-10)
-            h.passModel(model)
-            h.run()
-        status = h.getModelStatus()
-        if status != highspy.HighsModelStatus.kOptimal:
-            return None
-        z = np.array(h.getSolution().col_value)
-        return z if np.max(C @ z - d, initial=0.0) <= 1e-7 else None
+        free = np.full(dim, np.inf)
+        z = highs_qp(sp.csc_array(np.tril(self.G)), -self.a, sp.csc_array(C), np.full(len(d), -np.inf), d,
+                     -free, free)
+        return z if z is not None and np.max(C @ z - d, initial=0.0) <= 1e-7 else None
 
 
 def _factorize(problem: RefinementProblem) -> dict:
@@ -194,3 +164,41 @@ def _factorize(problem: RefinementProblem) -> dict:
     fact["cont_C"] = problem.A_cont @ N if problem.A_cont.shape[0] else np.zeros((0, dim))
     fact["bound_C"] = np.vstack([N, -N])
     return fact
+
+
+def highs_qp(lower_hessian, cost, A, row_lower, row_upper, col_lower, col_upper) -> np.ndarray | None:
+    """Minimize ``1/2 x^T H x + cost^T x`` s.t. ``row_lower <= A x <= row_upper``, column bounds, by HiGHS.
+
+    `lower_hessian` is the lower triangle of H as a sparse matrix, `A` sparse. Returns x, or None unless
+    HiGHS reports an optimum. Output is silenced.
+    """
+    import highspy
+    import scipy.sparse as sp
+
+    from .backends._silence import silenced
+
+    A = sp.csc_array(A)
+    H = sp.csc_array(lower_hessian)
+    lp = highspy.HighsLp()
+    lp.num_col_, lp.num_row_ = A.shape[1], A.shape[0]
+    lp.col_cost_ = np.asarray(cost, dtype=float)
+    lp.col_lower_, lp.col_upper_ = np.asarray(col_lower, dtype=float), np.asarray(col_upper, dtype=float)
+    lp.row_lower_, lp.row_upper_ = np.asarray(row_lower, dtype=float), np.asarray(row_upper, dtype=float)
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+    lp.a_matrix_.start_, lp.a_matrix_.index_, lp.a_matrix_.value_ = A.indptr, A.indices, A.data
+    hessian = highspy.HighsHessian()
+    hessian.dim_ = H.shape[0]
+    hessian.format_ = highspy.HessianFormat.kTriangular
+    hessian.start_, hessian.index_, hessian.value_ = H.indptr, H.indices, H.data
+    model = highspy.HighsModel()
+    model.lp_, model.hessian_ = lp, hessian
+    with silenced():
+        h = highspy.Highs()
+        h.setOptionValue("output_flag", False)
+        h.setOptionValue("primal_feasibility_tolerance", 1e-10)
+        h.setOptionValue("dual_feasibility_tolerance", 1e-10)
+        h.passModel(model)
+        h.run()
+    if h.getModelStatus() != highspy.HighsModelStatus.kOptimal:
+        return None
+    return np.array(h.getSolution().col_value)

@@ -80,3 +80,14 @@ def test_bounds_are_enforced_when_active():
         assert not sol.feasible
     else:
         assert sol.v[3] <= ub[3] + 1e-9 and sol.objective == pytest.approx(theirs, rel=1e-7)
+
+
+def test_highs_fallback_agrees_with_quadprog():
+    layout = perturb(make_chair_layout(2, base="legs", arms=True, stretchers="h"), 2)
+    qp = exact_qp(build_problem(layout))
+    C, d = qp.rows_for(np.zeros(qp.problem.n_edges, dtype=int))
+    z_quadprog = qp._solve(C, d)
+    z_highs = qp._solve_highs(C, d)
+    assert z_highs is not None and np.allclose(z_highs, z_quadprog, atol=1e-6)
+    impossible = np.vstack([C, -C[:1]]), np.concatenate([d, -d[:1] - 1.0])  # a row and its violated opposite
+    assert qp._solve_highs(*impossible) is None
