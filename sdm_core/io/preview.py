@@ -1,4 +1,4 @@
-"""PNG previews of layouts: boxes drawn in 3D (matplotlib, no display needed)."""
+"""PNG previews of layouts (boxes) and meshes, drawn in 3D with matplotlib (no display needed)."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from ..exceptions import InvalidInputError
 from ..structures import Layout
 from ._atomic import atomic_write_bytes
 
-__all__ = ["render_layouts_png"]
+__all__ = ["render_layouts_png", "render_meshes_png"]
 
 # box corner index = 4*x + 2*y + z bits; faces as corner quadruples
 _FACES = ((0, 1, 3, 2), (4, 5, 7, 6), (0, 1, 5, 4), (2, 3, 7, 6), (0, 2, 6, 4), (1, 3, 7, 5))
@@ -82,6 +82,76 @@ def render_layouts_png(layouts: Sequence[Layout], path: str | PathLike, *, title
             ax.set_axis_off()
             title = titles[k] if titles is not None else _title(layout)
             ax.set_title(title, fontsize=8)
+        fig.tight_layout()
+        buffer = _io.BytesIO()
+        fig.savefig(buffer, format="png", dpi=dpi)
+    finally:
+        plt.close(fig)
+    return atomic_write_bytes(path, buffer.getvalue())
+
+
+def render_meshes_png(panels: Sequence, path: str | PathLike, *, titles: Sequence[str] | None = None,
+                      columns: int = 4, dpi: int = 90, max_faces: int = 40000) -> Path:
+    """Draw meshes shaded (y up, seen from the front left), one panel per entry, into one PNG sheet.
+
+    Parameters
+    ----------
+    panels : sequence
+        Each entry is a mesh (anything with ``vertices`` and ``faces``) or a sequence of meshes drawn
+        together in distinct colours (e.g. the parts of a shape).
+    path : path
+        Written atomically.
+    titles : sequence of str, optional
+    columns : int, default=4
+    dpi : int, default=90
+    max_faces : int, default=40000
+        Faces drawn per panel at most (evenly subsampled beyond; matplotlib sorts polygons in Python).
+    """
+    panels = [list(p) if isinstance(p, (list, tuple)) else [p] for p in panels]
+    if not panels or any(not p for p in panels):
+        raise InvalidInputError("`panels` must hold at least one mesh per panel; got an empty panel")
+    if titles is not None and len(titles) != len(panels):
+        raise InvalidInputError(f"`titles` must have one entry per panel ({len(panels)}); got {len(titles)}")
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    columns = max(1, min(columns, len(panels)))
+    rows = -(-len(panels) // columns)
+    fig = plt.figure(figsize=(3.2 * columns, 3.2 * rows))
+    cmap = matplotlib.colormaps["tab10"]
+    light = np.array([-0.4, 0.5, 0.75])
+    light /= np.linalg.norm(light)
+    try:
+        for k, meshes in enumerate(panels):
+            ax = fig.add_subplot(rows, columns, k + 1, projection="3d")
+            total = sum(len(m.faces) for m in meshes)
+            keep = max(1, -(-total // max_faces))
+            lows, highs = [], []
+            for index, mesh in enumerate(meshes):
+                v = np.asarray(mesh.vertices, dtype=float)
+                f = np.asarray(mesh.faces)[::keep]
+                tri = v[f]
+                n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+                n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+                shade = 0.35 + 0.65 * np.abs(n @ light)
+                base = np.array(cmap(index % 10)[:3])
+                colours = np.clip(shade[:, None] * base, 0, 1)
+                ax.add_collection3d(Poly3DCollection(tri @ _TO_PLOT, facecolors=colours, edgecolor="none"))
+                lows.append(v.min(axis=0))
+                highs.append(v.max(axis=0))
+            lo, hi = np.min(lows, axis=0), np.max(highs, axis=0)
+            mid, span = (lo + hi) / 2.0, float(np.max(hi - lo)) / 2.0
+            ax.set_xlim(mid[0] - span, mid[0] + span)
+            ax.set_ylim(-mid[2] - span, -mid[2] + span)
+            ax.set_zlim(mid[1] - span, mid[1] + span)
+            ax.view_init(elev=20, azim=-60)
+            ax.set_box_aspect((1, 1, 1))
+            ax.set_axis_off()
+            if titles is not None:
+                ax.set_title(titles[k], fontsize=8)
         fig.tight_layout()
         buffer = _io.BytesIO()
         fig.savefig(buffer, format="png", dpi=dpi)

@@ -1,0 +1,1 @@
+"""Geometry of parts: the template box, non-rigid registration, deformation features, reconstruction."""

@@ -1,0 +1,100 @@
+"""Vertex positions from deformation features: one sparse Laplacian solve, factored once per template.
+
+The positions ``q`` solve ``L q = b`` where ``L`` is the template's cotangent Laplacian and
+``b_k = sum_j w_kj (T_k + T_j)(p_k - p_j) / 2`` collects the deformation gradients ``T = R S`` rebuilt
+from the features. ``L`` depends only on the template, so its factorization (vertex 0 pinned: the
+solution is defined up to translation) is computed once and reused for every part of every shape, with
+all parts of a batch as right-hand sides of one solve.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..exceptions import InvalidInputError
+from ..structures.box import Box
+from ._operators import template_operators
+from .features import N_FEATURES, _check_features, _gradient_columns
+from .template import Template, get_template
+
+__all__ = ["place_in_box", "reconstruct"]
+
+#: parts per solve: 24 right-hand sides is where SuperLU's multi-column solve is fastest per column
+_CHUNK = 8
+
+
+def reconstruct(features, *, template="19.2k", boxes=None, fit: str = "center") -> np.ndarray:
+    """Vertex positions of the template deformed by `features`.
+
+    Parameters
+    ----------
+    features : (V, 9) or (B, V, 9) float
+        As :func:`~sdm_core.geometry.features.extract_features` returns them.
+    template : Template or resolution, default "19.2k"
+    boxes : Box or sequence of Box, optional
+        Where to put each result (one per batch item). Without boxes the result is centred at the origin.
+    fit : {"center", "scale"}, default "center"
+        ``"center"`` moves the mesh's bounding-box centre onto the box centre (the features carry the size);
+        ``"scale"`` also scales each axis so that the mesh fills the box exactly (after a refinement has
+        changed the box).
+
+    Returns
+    -------
+    (V, 3) or (B, V, 3) float
+
+    Examples
+    --------
+    >>> from sdm_core.geometry.features import extract_features
+    >>> tpl = get_template("4.8k")
+    >>> stretched = tpl.vertices * [2.0, 1.0, 0.5]
+    >>> out = reconstruct(extract_features(stretched, template=tpl), template=tpl)
+    >>> bool(np.allclose(out, stretched))
+    True
+
+    Notes
+    -----
+    Per batch: ``3B`` sparse triangular solves with the cached factor and one sparse product; at 19.2K
+    triangles a few milliseconds per part.
+    """
+    tpl = template if isinstance(template, Template) else get_template(template)
+    ops = template_operators(tpl)
+    f = np.asarray(features, dtype=float)
+    single = f.ndim == 2
+    if single:
+        f = f[None]
+    v_count = tpl.n_vertices
+    if f.ndim != 3 or f.shape[1:] != (v_count, N_FEATURES):
+        raise InvalidInputError(f"features must have shape ({v_count}, 9) or (B, {v_count}, 9) for the "
+                                f"{tpl.name} template; got {np.shape(features)}")
+    _check_features(f)
+    n_batch = len(f)
+    pos = np.empty((n_batch, v_count, 3))
+    for start in range(0, n_batch, _CHUNK):
+        chunk = f[start:start + _CHUNK]
+        cols = _gradient_columns(chunk)  # row 3v + s, column 3b + r: T_b[v][r, s]
+        rhs = np.asfortranarray((ops.rhs_from_gradients @ cols)[1:])
+        q = np.zeros((v_count, 3 * len(chunk)))
+        q[1:] = ops.pinned_laplacian.solve(rhs)
+        pos[start:start + _CHUNK] = q.reshape(v_count, len(chunk), 3).transpose(1, 0, 2)
+    pos = pos - 0.5 * (pos.min(axis=1, keepdims=True) + pos.max(axis=1, keepdims=True))
+    if boxes is not None:
+        box_list = [boxes] if isinstance(boxes, Box) else list(boxes)
+        if len(box_list) != n_batch:
+            raise InvalidInputError(f"boxes must give one box per feature set; got {len(box_list)} boxes "
+                                    f"for {n_batch} feature sets")
+        pos = np.stack([place_in_box(p, b, fit=fit) for p, b in zip(pos, box_list)])
+    return pos[0] if single else pos
+
+
+def place_in_box(vertices, box: Box, *, fit: str = "center") -> np.ndarray:
+    """`vertices` (n, 3) moved (``fit="center"``) or moved and scaled (``fit="scale"``) into `box`."""
+    if fit not in ("center", "scale"):
+        raise InvalidInputError(f"fit must be 'center' or 'scale'; got {fit!r}")
+    v = np.asarray(vertices, dtype=float)
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    mid = 0.5 * (lo + hi)
+    if fit == "center":
+        return v - mid + box.center
+    half = 0.5 * (hi - lo)
+    scale = np.divide(box.half_size, half, out=np.ones(3), where=half > 0)
+    return (v - mid) * scale + box.center

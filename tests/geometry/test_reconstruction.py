@@ -1,0 +1,72 @@
+"""Reconstruction from features: exact round trips, batching, placement in boxes."""
+
+import numpy as np
+import pytest
+import trimesh
+
+from sdm_core.exceptions import InvalidInputError
+from sdm_core.geometry.features import extract_features
+from sdm_core.geometry.reconstruction import place_in_box, reconstruct
+from sdm_core.geometry.registration import register_part
+from sdm_core.geometry.template import get_template
+from sdm_core.structures import Box
+
+
+def _centred(v):
+    return v - 0.5 * (v.min(axis=0) + v.max(axis=0))
+
+
+def _size(v):
+    return float(np.linalg.norm(v.max(axis=0) - v.min(axis=0)))
+
+
+@pytest.mark.parametrize("res", ["4.8k", "19.2k"])
+def test_round_trip_of_a_strong_deformation(res):
+    t = get_template(res)
+    x, y, z = t.vertices.T
+    ang = 3.0 * y
+    q = np.stack([x * np.cos(ang) - z * np.sin(ang), 3 * y + 0.2 * x ** 2, x * np.sin(ang) + z * np.cos(ang)], 1)
+    out = reconstruct(extract_features(q, template=t), template=t)
+    assert np.abs(out - _centred(q)).max() < 1e-6 * _size(q)
+
+
+def test_round_trip_of_registered_parts():
+    """register -> features -> reconstruct reproduces the registered meshes (batched) to 1e-6."""
+    t = get_template("4.8k")
+    parts = [trimesh.creation.cylinder(radius=0.1, height=1.0), trimesh.creation.torus(0.3, 0.08),
+             trimesh.creation.capsule(height=0.5, radius=0.2)]
+    regs = np.stack([register_part(m, resolution=t).vertices for m in parts])
+    out = reconstruct(extract_features(regs, template=t), template=t)
+    for registered, rebuilt in zip(regs, out):
+        assert np.abs(rebuilt - _centred(registered)).max() < 1e-6 * _size(registered)
+
+
+def test_batch_equals_one_at_a_time():
+    t = get_template("4.8k")
+    rng = np.random.default_rng(1)
+    feats = np.tile([0, 0, 0, 1, 0, 0, 1, 0, 1.0], (11, t.n_vertices, 1)) + 0.05 * rng.normal(size=(11, t.n_vertices, 9))
+    batch = reconstruct(feats, template=t)
+    assert batch.shape == (11, t.n_vertices, 3)
+    for k in (0, 7, 10):  # across the internal chunks
+        assert np.allclose(batch[k], reconstruct(feats[k], template=t), atol=1e-12)
+
+
+def test_placement_in_boxes():
+    t = get_template("4.8k")
+    f = extract_features(t.vertices * [2.0, 1.0, 0.5], template=t)
+    box = Box([1.0, 2.0, 3.0], [0.5, 0.5, 0.5])
+    centred = reconstruct(f, template=t, boxes=[box])
+    assert np.allclose(centred.min(axis=0), [0.0, 1.5, 2.75]) and np.allclose(centred.max(axis=0), [2.0, 2.5, 3.25])
+    scaled = reconstruct(f, template=t, boxes=box, fit="scale")
+    assert np.allclose(scaled.min(axis=0), box.lower) and np.allclose(scaled.max(axis=0), box.upper)
+
+
+def test_bad_inputs():
+    t = get_template("4.8k")
+    f = np.tile([0, 0, 0, 1, 0, 0, 1, 0, 1.0], (t.n_vertices, 1))
+    with pytest.raises(InvalidInputError, match=r"features must have shape \(2402, 9\) or \(B, 2402, 9\)"):
+        reconstruct(f[:100], template=t)
+    with pytest.raises(InvalidInputError, match="boxes must give one box per feature set; got 2 boxes for 1"):
+        reconstruct(f, template=t, boxes=[Box([0, 0, 0], [1, 1, 1])] * 2)
+    with pytest.raises(InvalidInputError, match="fit must be 'center' or 'scale'; got 'stretch'"):
+        place_in_box(t.vertices, Box([0, 0, 0], [1, 1, 1]), fit="stretch")

@@ -1,0 +1,140 @@
+"""Registration of the template onto analytic and awkward parts, quality figures, and bad input."""
+
+import numpy as np
+import pytest
+import trimesh
+from scipy.spatial import cKDTree
+
+from sdm_core.exceptions import InvalidInputError, MeshError
+from sdm_core.geometry.chamfer import sample_surface
+from sdm_core.geometry.registration import RegistrationConfig, flipped_share, register_part
+from sdm_core.geometry.template import get_template
+
+
+def tapered_box():
+    m = trimesh.creation.box([1, 1, 1])
+    v = m.vertices.copy()
+    s = np.where(v[:, 1] > 0, 0.5, 1.0)
+    v[:, 0] *= s
+    v[:, 2] *= s
+    return trimesh.Trimesh(v * [0.2, 1, 0.2], m.faces)
+
+
+def bent_slab():
+    m = trimesh.creation.box([1.0, 0.06, 0.5]).subdivide().subdivide().subdivide().subdivide()
+    v = m.vertices
+    ang = v[:, 0] * 1.2
+    return trimesh.Trimesh(np.stack([(1 + v[:, 1]) * np.sin(ang), (1 + v[:, 1]) * np.cos(ang) - 1, v[:, 2]], 1),
+                           m.faces)
+
+
+def open_shell():
+    c = trimesh.creation.cylinder(radius=0.3, height=1.0, sections=48)
+    centers = c.triangles_center
+    shell = trimesh.Trimesh(c.vertices, c.faces[(centers[:, 0] > 0) & (np.abs(centers[:, 2]) < 0.49)])
+    shell.remove_unreferenced_vertices()
+    assert not shell.is_watertight
+    return shell
+
+
+# measured (10K quality points, RegistrationConfig defaults): cylinder 4.1e-5, sphere 6.7e-5, tapered 3.9e-5
+# relative at both resolutions, i.e. within 1.1-1.5x the Chamfer of the part against a resampling of itself
+ANALYTIC = {
+    "cylinder": lambda: trimesh.creation.cylinder(radius=0.1, height=1.0, sections=64),
+    "sphere": lambda: trimesh.creation.icosphere(4, radius=0.5),
+    "tapered": tapered_box,
+}
+
+
+@pytest.mark.parametrize("name", sorted(ANALYTIC))
+def test_analytic_shapes_reach_the_stated_chamfer(name):
+    mesh = ANALYTIC[name]()
+    reg = register_part(mesh, resolution="4.8k", name=name)
+    assert reg.vertices.shape == (2402, 3)
+    assert reg.chamfer_relative < 1e-4
+    assert reg.chamfer < 2.0 * reg.chamfer_floor
+    assert reg.flipped_share < 0.01
+    assert np.allclose(reg.box.center, mesh.bounds.mean(axis=0))
+    assert reg.mesh().is_watertight  # the template's connectivity
+
+
+def test_default_resolution_on_a_cylinder():
+    reg = register_part(ANALYTIC["cylinder"]())
+    assert reg.template.n_faces == 19200 and reg.vertices.shape == (9602, 3)
+    assert reg.chamfer_relative < 1e-4 and reg.flipped_share < 0.005
+    assert "19.2k template" in reg.summary()
+
+
+@pytest.mark.parametrize("make", [bent_slab, open_shell, lambda: trimesh.creation.box([1.0, 0.02, 0.6])],
+                         ids=["curved", "open", "thin"])
+def test_awkward_parts_register_sensibly(make):
+    mesh = make()
+    reg = register_part(mesh, resolution="4.8k")
+    assert reg.chamfer < 2.0 * reg.chamfer_floor and reg.flipped_share < 0.02
+    points, _ = sample_surface(mesh, 5000, seed=3)
+    assert cKDTree(reg.vertices).query(points)[0].max() < 0.04 * np.linalg.norm(mesh.extents)
+
+
+def test_multi_component_part_is_covered_by_one_bridging_surface():
+    posts = trimesh.util.concatenate([trimesh.creation.box([0.2, 1, 0.2]).apply_translation([x, 0, 0])
+                                      for x in (-0.4, 0.4)])
+    reg = register_part(posts, resolution="4.8k")
+    points, _ = sample_surface(posts, 5000, seed=3)
+    # every post is reached (the outer faces closely); the membrane between them is what the docs describe
+    assert cKDTree(reg.vertices).query(points)[0].max() < 0.1 * np.linalg.norm(posts.extents)
+    assert 1e-3 < reg.chamfer_relative < 2e-2
+
+
+def test_translation_invariance():
+    cyl = ANALYTIC["cylinder"]()
+    a = register_part(cyl, resolution="4.8k")
+    b = register_part(cyl.copy().apply_translation([5.0, -2.0, 1.0]), resolution="4.8k")
+    assert np.abs(b.vertices - [5.0, -2.0, 1.0] - a.vertices).max() < 1e-9
+
+
+def test_flipped_share_detects_a_fold():
+    t = get_template("4.8k")
+    assert flipped_share(t, t.vertices) == 0.0
+    folded = t.vertices.copy()
+    # a pleat: one row of the top face pushed past the next row, so the cells between them turn over
+    row = (t.grid[:, 1] == t.cells) & (t.grid[:, 0] == 10) & (t.grid[:, 2] > 0) & (t.grid[:, 2] < t.cells)
+    folded[row, 0] += 0.08
+    assert flipped_share(t, folded) == pytest.approx(2 * 18 / t.n_faces, abs=4 / t.n_faces)
+
+
+def _flat():
+    return trimesh.Trimesh([[0, 0, 0], [1, 0, 0], [1, 0, 1], [0, 0, 1]], [[0, 1, 2], [0, 2, 3]], process=False)
+
+
+def test_flat_part_needs_min_extent():
+    with pytest.raises(MeshError, match=r"part 'seat': the bounding box has zero volume \(no extent along y\); "
+                                        "give the part a thickness or pass min_extent"):
+        register_part(_flat(), resolution="4.8k", name="seat")
+    reg = register_part(_flat(), resolution="4.8k", min_extent=0.01)
+    assert reg.box.half_size[1] == pytest.approx(0.005 * np.sqrt(2))
+    assert reg.chamfer_relative < 1e-3
+
+
+def test_bad_meshes():
+    empty = trimesh.Trimesh(np.zeros((0, 3)), np.zeros((0, 3), dtype=int))
+    with pytest.raises(MeshError, match=r"part 'leg': the mesh is empty \(0 vertices, 0 faces\)"):
+        register_part(empty, name="leg")
+    nan = trimesh.creation.box()
+    nan.vertices[0, 0] = np.nan
+    with pytest.raises(MeshError, match="part 'leg': 1 vertices are NaN or infinite"):
+        register_part(nan, name="leg")
+    point = trimesh.Trimesh([[1.0, 2, 3]] * 3, [[0, 1, 2]], process=False)
+    with pytest.raises(MeshError, match="part 'leg': all vertices of the mesh are one point"):
+        register_part(point, name="leg")
+    with pytest.raises(MeshError, match="part 'leg': expected a mesh with vertices and faces"):
+        register_part(np.zeros((10, 3)), name="leg")
+
+
+def test_bad_options():
+    cyl = ANALYTIC["cylinder"]()
+    with pytest.raises(InvalidInputError, match="plane_weight must be in"):
+        register_part(cyl, config=RegistrationConfig(plane_weight=1.5))
+    with pytest.raises(InvalidInputError, match=r"min_extent must be in \(0, 1\)"):
+        register_part(cyl, min_extent=2.0)
+    with pytest.raises(InvalidInputError, match="resolution must be one of"):
+        register_part(cyl, resolution="1k")
