@@ -95,6 +95,7 @@ def finalize(problem: RefinementProblem, outcome: BackendOutcome, backend: str, 
     v = np.clip(v, problem.lb, problem.ub)  # solver noise of order 1e-15 outside the bounds
     objective = problem.objective(v)
     centers, halves = problem.to_boxes(v)
+    halves = np.where(halves <= 1e-12 * problem.scale, 0.0, halves)  # collapsed up to solver noise
     status, message = outcome.status, outcome.message
     collapsed = sorted({layout.names[k] for k in np.flatnonzero((halves <= 0).any(axis=1))})
     if collapsed:

@@ -300,9 +300,13 @@ class Layout:
                               f"got {centers.shape} and {half_sizes.shape}")
         parts = tuple(p.with_box(Box.checked(c, h, path=f"parts[{k}]", error=LayoutError, allow_zero=allow_degenerate))
                       for k, (p, c, h) in enumerate(zip(self.parts, centers, half_sizes)))
-        if any(parts[self._index[e.supporter]].center[axis_index(e.axis)]
-               == parts[self._index[e.supported]].center[axis_index(e.axis)]
-               for e in self.support if e.kind is SupportKind.SIDE):
+        def undefined_side(e) -> bool:
+            a, i, j = axis_index(e.axis), parts[self._index[e.supporter]], parts[self._index[e.supported]]
+            if allow_degenerate and (i.half_size[a] <= 0 or j.half_size[a] <= 0):
+                return False  # collapsed parts (reported by the refinement) have no side to keep
+            return i.center[a] == j.center[a]
+
+        if any(undefined_side(e) for e in self.support if e.kind is SupportKind.SIDE):
             return self.replace(parts=parts)  # the one box-dependent check fails: raise its error
         # only boxes changed and no relation depends on them: copy without re-running the graph checks
         clone = object.__new__(Layout)

@@ -64,8 +64,11 @@ def test_agrees_with_enumeration_on_random_small_layouts(name):
             return
         assert expected.status is Status.OPTIMAL
         if got.status is Status.TIME_LIMIT and name in UNCERTIFIED_OK:
-            # not certified in time: its (polished) incumbent must still be the optimum
-            assert got.objective == pytest.approx(expected.objective, rel=1e-6, abs=1e-9 * layout.size**2)
+            # not certified: a feasible point no better than the optimum and a bound no higher (honesty)
+            tol = 1e-9 * layout.size ** 2 + 1e-6 * expected.objective
+            assert got.objective >= expected.objective - tol
+            assert not got.bound > expected.objective + tol  # NaN: no bound claimed
+            assert got.max_violation_after <= 1e-6 * layout.size
             return
         if got.status is Status.ERROR and name == "bonmin":
             assert "Bonmin failed" in got.message  # Bonmin's own failure is reported, never raised
@@ -131,3 +134,23 @@ def test_backend_errors():
 
     with pytest.raises(BackendCapabilityError, match=r"backend 'qp-only' cannot solve MIQP problems"):
         get_backend(QPOnly(), big)
+
+
+def test_partners_held_side_by_side_along_their_plane_collapse_and_are_reported(backend):
+    """Found by hypothesis: symmetry across x = 0 forces equal z, a side support along z needs a side.
+
+    The only way to satisfy both is a zero depth along z; the result says so instead of failing to build
+    its boxes (the side of a collapsed pair is undefined)."""
+    from sdm_core.structures import Box, Layout, Part, Support, Symmetry
+
+    parts = [Part("p0", "x", Box([0, 1, 0], [0.156, 0.25, 0.344])), Part("p1", "x", Box([0, 0.25, 0.25], [0.25] * 3)),
+             Part("p2", "x", Box([0.25, 0, 0.844], [0.25, 0.25, 0.219]))]
+    support = [Support("p0", "p1", "side", "z"), Support("p1", "p2"), Support("ground", "p0"),
+               Support("ground", "p1"), Support("ground", "p2")]
+    layout = Layout(parts, support, [Symmetry(("p0", "p1"), [1, 0, 0, 0])])
+    result = refine(layout, backend=backend, time_limit=8.0)
+    if result.status is Status.ERROR and backend == "bonmin":
+        pytest.skip(f"bonmin: {result.message}")
+    assert result.status is Status.OPTIMAL, result.message
+    assert "collapsed to zero size" in result.message
+    assert result.layout.part("p0").half_size[2] == 0.0 == result.layout.part("p1").half_size[2]

@@ -2,9 +2,12 @@
 
 Measured on these problems (REFINEMENT.md): ``limits/gap 0`` does not terminate, and default tolerances
 can accept a point 1e-3 above the optimum, so the objective is scaled (x 1e4, i.e. divided by
-``D^2 * 1e-4``), ``numerics/feastol`` is 1e-9, the relative gap 1e-4 and the absolute gap 1e-3 in scaled
-units, 1e-7 D^2 (measured here: with a fixed seat SCIP's bound stalled at a 3e-4 relative gap for 60 s, 500k nodes);
-the result is then polished (exact QP on SCIP's branches) by `refine`. SCIP's "error in LP solver" on
+``D^2 * 1e-4``), ``numerics/feastol`` is 1e-9, the relative gap 1e-6 and the absolute gap 1e-3 in scaled
+units, 1e-7 D^2 (measured here: with a fixed seat SCIP's bound stalled at a 3e-4 relative gap for 60 s, 500k
+nodes). A stop on the gap limit counts as optimal only when the bound is within 1e-7 D^2 of the best point;
+otherwise the status is ``time_limit`` (not certified). A relative gap of 1e-4 was tried and let a point
+6e-5 above the optimum through as "optimal" on a random 5-part layout. The result is then polished (exact
+QP on SCIP's branches) by `refine`. SCIP's "error in LP solver" on
 numerically hard nodes becomes the status ``error``, never an exception.
 """
 
@@ -23,6 +26,8 @@ from .base import SolverBackend, register_backend
 _STATUS = {"optimal": Status.OPTIMAL, "gaplimit": Status.OPTIMAL, "infeasible": Status.INFEASIBLE,
            "timelimit": Status.TIME_LIMIT, "inforunbd": Status.INFEASIBLE}
 OBJECTIVE_SCALE = 1e4  # normalized objective * 1e4 = objective / (D^2 * 1e-4)
+#: a gap-limit stop counts as optimal only when the bound is this close (normalized units, 1e-7 D^2)
+_CERTIFIED_GAP = 1e-7
 
 
 def _rows(model, A, b, x, sense):
@@ -79,9 +84,9 @@ class ScipBackend(SolverBackend):
         with silenced():
             model.setParam("limits/time", float(time_limit))
             model.setParam("numerics/feastol", 1e-9)
-            model.setParam("limits/gap", 1e-4)
-            # SCIP's bound stalls near a 1e-4 relative gap on some layouts (the outer approximation of the
-            # epigraph); an absolute gap of 1e-3 in scaled units is 1e-7 D^2 in the user units
+            model.setParam("limits/gap", 1e-6)
+            # an absolute gap of 1e-3 in scaled units is 1e-7 D^2 in the user units; SCIP's bound stalls at
+            # a ~3e-4 relative gap on some layouts (the outer approximation of the epigraph): time_limit
             model.setParam("limits/absgap", 1e-3)
             model.setParam("display/verblevel", 0)
             for key, value in dict(options or {}).items():
@@ -98,12 +103,17 @@ class ScipBackend(SolverBackend):
             dual = model.getDualbound() / OBJECTIVE_SCALE
             nodes = int(model.getNNodes())
         status = _STATUS.get(native, Status.ERROR)
-        if status is Status.TIME_LIMIT and v is None:
+        message = ""
+        if native == "gaplimit" and primal - dual > _CERTIFIED_GAP:
+            # stopped on the relative gap with the bound short of the optimum: not a proof of optimality
             status = Status.TIME_LIMIT
+            message = (f"SCIP stopped at its gap limit with a lower bound {primal - dual:.3g} (normalized units) "
+                       "below its best point, which is therefore not certified optimal; use backend='disjunctive' "
+                       "for an exact answer")
         branches = None
         if v is not None and problem.n_edges:
             delta = np.round(v[problem.n_continuous:]).reshape(-1, 2)
             branches = np.where(delta[:, 0] < 0.5, 0, 1).astype(np.int64)
         return BackendOutcome(status, v=None if v is None else v[: problem.n_continuous], objective=primal,
-                              bound=dual, nodes=nodes, branches=branches, native=native,
+                              bound=dual, nodes=nodes, branches=branches, native=native, message=message,
                               solve_time=time.perf_counter() - start)
