@@ -19,7 +19,7 @@ def add_parser(sub) -> None:
                    help="contact gap, in units of the shape's diagonal (default 0.005)")
     p.add_argument("--length-tolerance", type=float, default=0.05,
                    help="relative length difference that splits an equal-length group (default 0.05)")
-    p.add_argument("--png", help="also write a picture of the boxes with the support edges")
+    p.add_argument("--png", help="also write a picture of the part meshes with the support edges drawn")
     p.set_defaults(run=run)
 
 
@@ -44,8 +44,9 @@ def run(args) -> int:
         print(f"warning: {line}")
     print(summarize_layout(layout))
     if args.png:
-        from ..io.preview import render_layouts_png
+        from ..io.preview import render_meshes_png
 
-        render_layouts_png([layout], args.png, titles=[f"{args.input}: support"], columns=1, draw_support=True)
+        render_meshes_png([[p.mesh for p in shape.parts]], args.png, titles=[f"{args.input}: support"], columns=1,
+                          support=[layout], dpi=110)
         print(f"wrote {args.png}")
     return 0

@@ -1,4 +1,4 @@
-"""Embedded procedural data: box layouts of chairs and tables (and, later, full shape collections)."""
+"""Embedded procedural data: box layouts and labeled shape collections of the seven categories."""
 
 from .procedural_layouts import (
     CHAIR_VARIANTS,
@@ -10,13 +10,32 @@ from .procedural_layouts import (
     make_table_layout,
     perturb,
 )
+from .procedural_objects import (
+    OBJECT_VARIANTS,
+    make_airplane_layout,
+    make_car_layout,
+    make_guitar_layout,
+    make_monitor_layout,
+    make_mug_layout,
+)
+from .procedural_shapes import CATEGORIES, ProceduralShape, make_shape, make_shapes
 
 __all__ = [
+    "CATEGORIES",
     "CHAIR_VARIANTS",
+    "OBJECT_VARIANTS",
+    "ProceduralShape",
     "TABLE_VARIANTS",
+    "make_airplane_layout",
+    "make_car_layout",
     "make_chair_layout",
+    "make_guitar_layout",
     "make_layout",
     "make_layouts",
+    "make_monitor_layout",
+    "make_mug_layout",
+    "make_shape",
+    "make_shapes",
     "make_stack_layout",
     "make_table_layout",
     "perturb",

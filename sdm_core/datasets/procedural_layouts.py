@@ -14,7 +14,6 @@ from __future__ import annotations
 import numpy as np
 
 from .._validation import check_in, check_nonnegative, check_open_interval
-from ..categories import builtin_categories
 from ..exceptions import InvalidInputError
 from ..structures import GROUND, Box, Layout, Part, Support, Symmetry
 
@@ -28,8 +27,9 @@ CHAIR_VARIANTS = tuple((base, arms, st) for base in CHAIR_BASES for arms in (Fal
 """(base, arms, stretchers) of every structural chair variant (8)."""
 
 TABLE_VARIANTS = (("legs", False, "none"), ("legs", False, "h"), ("legs", False, "box"), ("legs", True, "h"),
-                  ("pedestal", False, "none"))
-"""(base, shelf, stretchers) of every structural table variant (5); a shelf rests on H stretchers."""
+                  ("pedestal", False, "none"), ("column", False, "none"))
+"""(base, shelf, stretchers) of every structural table variant (6); a shelf rests on H stretchers, a
+pedestal is a centre leg on a foot, a column a centre leg standing on the floor."""
 
 _X_PLANE = (1.0, 0.0, 0.0, 0.0)
 _LEGS = ("leg_front_left", "leg_front_right", "leg_back_left", "leg_back_right")
@@ -52,6 +52,15 @@ class _Builder:
     def above(self, top: float, half_y: float) -> float:
         """Center y of a part of half height `half_y` resting on a face at height `top`."""
         return top - 1.5 * self.eps * half_y + half_y
+
+    def beside(self, face: float, half: float, sign: int) -> float:
+        """Center (along a side axis) of a part of half size `half` held from the side by the face at
+        `face`; `sign` is +1 when the part lies on the positive side of its supporter."""
+        return face + sign * half * (1 - 1.5 * self.eps)
+
+    def under(self, bottom: float, half_y: float) -> float:
+        """Center y of a part of half height `half_y` hanging under a supporter whose bottom is at `bottom`."""
+        return bottom + 1.5 * self.eps * half_y - half_y
 
     def mirror(self, a: str, b: str) -> None:
         self.symmetry.append(Symmetry((a, b), _X_PLANE))
@@ -190,8 +199,8 @@ def make_table_layout(seed: int = 0, *, base: str | None = None, shelf: bool | N
     Parameters
     ----------
     seed : int
-    base : {"legs", "pedestal"}, optional
-        Four legs, or a centre leg on a foot.
+    base : {"legs", "pedestal", "column"}, optional
+        Four legs, a centre leg on a foot, or a centre leg standing on the floor.
     shelf : bool, optional
         A shelf resting on the two side stretchers (needs ``stretchers="h"`` and legs).
     stretchers : {"none", "h", "box"}, optional
@@ -206,13 +215,13 @@ def make_table_layout(seed: int = 0, *, base: str | None = None, shelf: bool | N
     rng = np.random.default_rng(seed)
     eps = check_open_interval(eps, "eps", 0.0, 0.5)
     base, shelf, stretchers = _variant(rng, TABLE_VARIANTS, (base, shelf, stretchers))
-    check_in(base, "base", options=("legs", "pedestal"))
+    check_in(base, "base", options=("legs", "pedestal", "column"))
     check_in(stretchers, "stretchers", options=STRETCHERS)
     if shelf and (base != "legs" or stretchers != "h"):
         raise InvalidInputError(f"`shelf` needs base='legs' and stretchers='h'; got base={base!r}, "
                                 f"stretchers={stretchers!r}")
-    if base == "pedestal" and stretchers != "none":
-        raise InvalidInputError(f"`stretchers` must be 'none' for a pedestal table; got {stretchers!r}")
+    if base != "legs" and stretchers != "none":
+        raise InvalidInputError(f"`stretchers` must be 'none' for a {base} table; got {stretchers!r}")
     b = _Builder(eps)
     hw, hd, ht = rng.uniform(0.4, 0.7), rng.uniform(0.3, 0.45), rng.uniform(0.015, 0.035)
     height = rng.uniform(0.62, 0.74)
@@ -229,6 +238,11 @@ def make_table_layout(seed: int = 0, *, base: str | None = None, shelf: bool | N
                   [reach_x * rng.uniform(1.0, 1.05), sh, side[0].half_size[2] * rng.uniform(1.0, 1.05)])
             for name in names[:2]:
                 b.edge(name, "shelf")
+    elif base == "column":
+        lw = rng.uniform(0.06, 0.12)
+        b.add("leg_center", "leg_center", [0.0, height / 2.0, 0.0], [lw, height / 2.0, lw])
+        b.edge(GROUND, "leg_center")
+        b.edge("leg_center", "top")
     else:
         # thick enough that the centre leg's contact band (1.5 eps of its half height) ends inside it
         fh = max(rng.uniform(0.015, 0.03), 0.9 * eps * height / (2 - 1.5 * eps))
@@ -301,13 +315,14 @@ _MAKERS = {"chair": make_chair_layout, "table": make_table_layout}
 
 
 def make_layout(category: str, seed: int = 0, **options) -> Layout:
-    """A clean procedural layout of `category` ("chair" or "table")."""
-    if category not in _MAKERS:
-        known = [c for c in builtin_categories() if c not in _MAKERS]
-        raise InvalidInputError(f"`category` must be 'chair' or 'table' for procedural layouts; got "
-                                f"{category!r} (box layouts of {', '.join(known)} come with the shape "
-                                "collections)")
-    return _MAKERS[category](seed, **options)
+    """A clean procedural layout of `category` (any built-in category, or "stack" with ``n_parts=``)."""
+    from .procedural_objects import OBJECT_MAKERS
+
+    makers = {**_MAKERS, **OBJECT_MAKERS, "stack": lambda seed, **o: make_stack_layout(seed=seed, **o)}
+    if category not in makers:
+        raise InvalidInputError(f"`category` must be one of {', '.join(map(repr, sorted(makers)))} for "
+                                f"procedural layouts; got {category!r}")
+    return makers[category](seed, **options)
 
 
 def make_layouts(category: str, n: int, seed: int = 0, *, perturbed: bool = False, **options) -> list[Layout]:

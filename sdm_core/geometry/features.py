@@ -207,14 +207,17 @@ def _gradients_soa(f: np.ndarray) -> np.ndarray:
 
 
 def _gradient_columns(f: np.ndarray) -> np.ndarray:
-    """(3V, 3B) array whose row ``3v + s``, column ``3b + r`` is ``T_b[v][r, s]``, from (B, V, 9) features."""
+    """(3V, 3B) array whose row ``3v + s``, column ``r B + b`` is ``T_b[v][r, s]``, from (B, V, 9) features.
+
+    Columns are grouped by coordinate ``r`` so that, for each entry of ``T``, the parts of the batch are
+    contiguous; vertices go in blocks that keep the temporaries of Rodrigues' formula in cache.
+    """
     n_batch, v_count = f.shape[:2]
     comp = np.ascontiguousarray(f.transpose(2, 1, 0))  # (9, V, B)
-    out = np.empty((v_count, 3, n_batch, 3))
-    step = max(1, _mat3._BLOCK // n_batch)  # vertices per block: the temporaries stay in cache
+    out = np.empty((v_count, 3, 3, n_batch))  # [v, s, r, b]
+    step = max(1, _mat3._BLOCK // n_batch)
     for v0 in range(0, v_count, step):
-        block = out[v0:v0 + step]
-        _rs_product(comp[:, v0:v0 + step], block, lambda r, s: (slice(None), s, slice(None), r))
+        _rs_product(comp[:, v0:v0 + step], out[v0:v0 + step], lambda r, s: (slice(None), s, r))
     return out.reshape(3 * v_count, 3 * n_batch)
 
 

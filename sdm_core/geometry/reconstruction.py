@@ -71,12 +71,12 @@ def reconstruct(features, *, template="19.2k", boxes=None, fit: str = "center") 
     pos = np.empty((n_batch, v_count, 3))
     for start in range(0, n_batch, _CHUNK):
         chunk = f[start:start + _CHUNK]
-        cols = _gradient_columns(chunk)  # row 3v + s, column 3b + r: T_b[v][r, s]
+        cols = _gradient_columns(chunk)  # row 3v + s, column r B + b: T_b[v][r, s]
         rhs = np.asfortranarray((ops.rhs_from_gradients @ cols)[1:])
         q = np.zeros((v_count, 3 * len(chunk)))
         q[1:] = ops.pinned_laplacian.solve(rhs)
-        pos[start:start + _CHUNK] = q.reshape(v_count, len(chunk), 3).transpose(1, 0, 2)
-    pos = pos - 0.5 * (pos.min(axis=1, keepdims=True) + pos.max(axis=1, keepdims=True))
+        q -= 0.5 * (q.min(axis=0) + q.max(axis=0))  # bounding-box centre at the origin, per part and axis
+        pos[start:start + _CHUNK] = q.reshape(v_count, 3, len(chunk)).transpose(2, 0, 1)
     if boxes is not None:
         box_list = [boxes] if isinstance(boxes, Box) else list(boxes)
         if len(box_list) != n_batch:

@@ -37,6 +37,7 @@ from scipy.spatial import cKDTree
 
 from ..exceptions import InvalidInputError, MeshError
 from ..structures.box import Box
+from ..structures.shape import mesh_arrays
 from . import _mat3
 from .chamfer import chamfer_distance, sample_surface
 from .template import Template, get_template, parse_resolution
@@ -128,18 +129,7 @@ class Registration:
 
 
 def _check_mesh(mesh, name: str, min_extent: float | None):
-    if not (hasattr(mesh, "vertices") and hasattr(mesh, "faces")):
-        raise MeshError(f"part {name!r}: expected a mesh with vertices and faces (trimesh.Trimesh); "
-                        f"got {type(mesh).__name__}")
-    vertices = np.asarray(mesh.vertices, dtype=float)
-    faces = np.asarray(mesh.faces)
-    if vertices.ndim != 2 or len(vertices) == 0 or len(faces) == 0:
-        raise MeshError(f"part {name!r}: the mesh is empty ({len(vertices)} vertices, {len(faces)} faces); "
-                        "registration needs a surface")
-    if not np.isfinite(vertices).all():
-        bad = int((~np.isfinite(vertices)).any(axis=1).sum())
-        raise MeshError(f"part {name!r}: {bad} vertices are NaN or infinite; repair the mesh first "
-                        "(e.g. trimesh's remove_infinite_values)")
+    vertices, faces = mesh_arrays(name, mesh)
     used = vertices[np.unique(faces)]
     lower, upper = used.min(axis=0), used.max(axis=0)
     extent = upper - lower

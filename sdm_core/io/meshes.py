@@ -21,7 +21,8 @@ import numpy as np
 from ..exceptions import LayoutError, MeshError
 from ..structures import CategorySpec, Shape
 
-__all__ = ["MESH_SUFFIXES", "label_of", "load_part_folder", "load_labeled_mesh", "load_shape"]
+__all__ = ["MESH_SUFFIXES", "label_of", "load_labeled_mesh", "load_mesh", "load_part_folder", "load_shape",
+           "write_mesh"]
 
 MESH_SUFFIXES = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
 _INDEX = re.compile(r"^(.*?)_(\d+)$")
@@ -35,6 +36,41 @@ def label_of(name: str) -> str:
     """
     match = _INDEX.match(name)
     return match.group(1) if match else name
+
+
+def load_mesh(path: str | PathLike, *, name: str | None = None):
+    """One triangle mesh from a file of any format trimesh reads (a scene's geometries are merged).
+
+    Raises
+    ------
+    MeshError
+        The file does not exist, cannot be read, or holds no triangles.
+    """
+    import trimesh
+
+    path = Path(path)
+    who = f"part {name!r}: " if name else ""
+    if not path.is_file():
+        raise MeshError(f"{who}mesh file {str(path)!r} does not exist")
+    try:
+        mesh = trimesh.load(path, force="mesh", process=False)
+    except Exception as err:  # trimesh raises many kinds on broken files
+        raise MeshError(f"{who}cannot read {path.name} ({err})") from None
+    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
+        raise MeshError(f"{who}{path.name} holds no triangles; export the part as a triangle mesh")
+    return mesh
+
+
+def write_mesh(mesh, path: str | PathLike) -> Path:
+    """Write `mesh` atomically in the format of the suffix (``.obj``, ``.ply``, ``.stl``, ``.off``, ``.glb``)."""
+    from ._atomic import atomic_write_bytes
+
+    path = Path(path)
+    kind = path.suffix.lower().lstrip(".")
+    if "." + kind not in MESH_SUFFIXES or kind == "gltf":
+        raise MeshError(f"cannot write {path.name}: the suffix must be one of .obj, .ply, .stl, .off, .glb")
+    data = mesh.export(file_type=kind)
+    return atomic_write_bytes(path, data.encode("utf-8") if isinstance(data, str) else data)
 
 
 def _spec(category):
@@ -56,8 +92,6 @@ def _check_labels(triples, spec) -> None:
 
 def load_part_folder(folder: str | PathLike, *, category=None) -> Shape:
     """A Shape from a folder of per-part mesh files (naming rule or ``parts.json``)."""
-    import trimesh
-
     folder = Path(folder)
     if not folder.is_dir():
         raise MeshError(f"part folder {str(folder)!r} does not exist or is not a folder")
@@ -85,13 +119,7 @@ def load_part_folder(folder: str | PathLike, *, category=None) -> Shape:
         if not files:
             raise MeshError(f"part folder {str(folder)!r} holds no mesh file ({', '.join(MESH_SUFFIXES)})")
         entries = [(p.stem, label_of(p.stem), p) for p in files]
-    triples = []
-    for name, label, path in entries:
-        try:
-            mesh = trimesh.load(path, force="mesh", process=False)
-        except Exception as err:  # trimesh raises many kinds on broken files
-            raise MeshError(f"part {name!r}: cannot read {path.name} ({err})") from None
-        triples.append((name, label, mesh))
+    triples = [(name, label, load_mesh(path, name=name)) for name, label, path in entries]
     _check_labels(triples, _spec(category))
     spec = _spec(category)
     return Shape.from_meshes(triples, category=spec.name if spec else None)

@@ -51,28 +51,41 @@ def render_layouts_png(layouts: Sequence[Layout], path: str | PathLike, *, title
     if titles is not None and len(titles) != len(layouts):
         raise InvalidInputError(f"`titles` must have one entry per layout ({len(layouts)}); got {len(titles)}")
     import matplotlib
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    cmap = matplotlib.colormaps["tab20"]
+
+    def draw(ax, k):
+        layout = layouts[k]
+        labels = sorted({p.label for p in layout.parts})
+        for part in layout.parts:
+            corners = _corners(part.center, part.half_size) @ _TO_PLOT
+            faces = [[corners[i] for i in face] for face in _FACES]
+            colour = cmap(labels.index(part.label) % 20)
+            ax.add_collection3d(Poly3DCollection(faces, facecolor=colour, edgecolor="k", linewidths=0.3,
+                                                 alpha=0.25 if draw_support else 0.85))
+        if draw_support:
+            _draw_support(ax, layout)
+        lo, hi = layout.bounds
+        return lo, hi, titles[k] if titles is not None else _title(layout)
+
+    return _render_sheet(len(layouts), path, columns=columns, dpi=dpi, draw=draw)
+
+
+def _render_sheet(count: int, path, *, columns: int, dpi: int, draw) -> Path:
+    """One PNG of `count` 3D panels; ``draw(ax, k)`` fills panel k and returns (lower, upper, title)."""
+    import matplotlib
 
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
-    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-    columns = max(1, min(columns, len(layouts)))
-    rows = -(-len(layouts) // columns)
+    columns = max(1, min(columns, count))
+    rows = -(-count // columns)
     fig = plt.figure(figsize=(3.2 * columns, 3.2 * rows))
-    cmap = matplotlib.colormaps["tab20"]
     try:
-        for k, layout in enumerate(layouts):
+        for k in range(count):
             ax = fig.add_subplot(rows, columns, k + 1, projection="3d")
-            labels = sorted({p.label for p in layout.parts})
-            for part in layout.parts:
-                corners = _corners(part.center, part.half_size) @ _TO_PLOT
-                faces = [[corners[i] for i in face] for face in _FACES]
-                colour = cmap(labels.index(part.label) % 20)
-                ax.add_collection3d(Poly3DCollection(faces, facecolor=colour, edgecolor="k", linewidths=0.3,
-                                                     alpha=0.25 if draw_support else 0.85))
-            if draw_support:
-                _draw_support(ax, layout)
-            lo, hi = layout.bounds
+            lo, hi, title = draw(ax, k)
             mid, span = (lo + hi) / 2.0, float(np.max(hi - lo)) / 2.0
             ax.set_xlim(mid[0] - span, mid[0] + span)
             ax.set_ylim(-mid[2] - span, -mid[2] + span)
@@ -80,8 +93,8 @@ def render_layouts_png(layouts: Sequence[Layout], path: str | PathLike, *, title
             ax.view_init(elev=20, azim=-60)
             ax.set_box_aspect((1, 1, 1))
             ax.set_axis_off()
-            title = titles[k] if titles is not None else _title(layout)
-            ax.set_title(title, fontsize=8)
+            if title:
+                ax.set_title(title, fontsize=8)
         fig.tight_layout()
         buffer = _io.BytesIO()
         fig.savefig(buffer, format="png", dpi=dpi)
@@ -91,7 +104,8 @@ def render_layouts_png(layouts: Sequence[Layout], path: str | PathLike, *, title
 
 
 def render_meshes_png(panels: Sequence, path: str | PathLike, *, titles: Sequence[str] | None = None,
-                      columns: int = 4, dpi: int = 90, max_faces: int = 40000) -> Path:
+                      columns: int = 4, dpi: int = 90, max_faces: int = 40000,
+                      support: Sequence[Layout | None] | None = None) -> Path:
     """Draw meshes shaded (y up, seen from the front left), one panel per entry, into one PNG sheet.
 
     Parameters
@@ -106,58 +120,43 @@ def render_meshes_png(panels: Sequence, path: str | PathLike, *, titles: Sequenc
     dpi : int, default=90
     max_faces : int, default=40000
         Faces drawn per panel at most (evenly subsampled beyond; matplotlib sorts polygons in Python).
+    support : sequence of Layout or None, optional
+        Per panel, a layout whose support edges are drawn over the meshes (as in `render_layouts_png`).
     """
     panels = [list(p) if isinstance(p, (list, tuple)) else [p] for p in panels]
+    if support is not None and len(support) != len(panels):
+        raise InvalidInputError(f"`support` must have one entry per panel ({len(panels)}); got {len(support)}")
     if not panels or any(not p for p in panels):
         raise InvalidInputError("`panels` must hold at least one mesh per panel; got an empty panel")
     if titles is not None and len(titles) != len(panels):
         raise InvalidInputError(f"`titles` must have one entry per panel ({len(panels)}); got {len(titles)}")
     import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-    columns = max(1, min(columns, len(panels)))
-    rows = -(-len(panels) // columns)
-    fig = plt.figure(figsize=(3.2 * columns, 3.2 * rows))
     cmap = matplotlib.colormaps["tab10"]
     light = np.array([-0.4, 0.5, 0.75])
     light /= np.linalg.norm(light)
-    try:
-        for k, meshes in enumerate(panels):
-            ax = fig.add_subplot(rows, columns, k + 1, projection="3d")
-            total = sum(len(m.faces) for m in meshes)
-            keep = max(1, -(-total // max_faces))
-            lows, highs = [], []
-            for index, mesh in enumerate(meshes):
-                v = np.asarray(mesh.vertices, dtype=float)
-                f = np.asarray(mesh.faces)[::keep]
-                tri = v[f]
-                n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-                n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
-                shade = 0.35 + 0.65 * np.abs(n @ light)
-                base = np.array(cmap(index % 10)[:3])
-                colours = np.clip(shade[:, None] * base, 0, 1)
-                ax.add_collection3d(Poly3DCollection(tri @ _TO_PLOT, facecolors=colours, edgecolor="none"))
-                lows.append(v.min(axis=0))
-                highs.append(v.max(axis=0))
-            lo, hi = np.min(lows, axis=0), np.max(highs, axis=0)
-            mid, span = (lo + hi) / 2.0, float(np.max(hi - lo)) / 2.0
-            ax.set_xlim(mid[0] - span, mid[0] + span)
-            ax.set_ylim(-mid[2] - span, -mid[2] + span)
-            ax.set_zlim(mid[1] - span, mid[1] + span)
-            ax.view_init(elev=20, azim=-60)
-            ax.set_box_aspect((1, 1, 1))
-            ax.set_axis_off()
-            if titles is not None:
-                ax.set_title(titles[k], fontsize=8)
-        fig.tight_layout()
-        buffer = _io.BytesIO()
-        fig.savefig(buffer, format="png", dpi=dpi)
-    finally:
-        plt.close(fig)
-    return atomic_write_bytes(path, buffer.getvalue())
+
+    def draw(ax, k):
+        meshes = panels[k]
+        keep = max(1, -(-sum(len(m.faces) for m in meshes) // max_faces))
+        lows, highs = [], []
+        for index, mesh in enumerate(meshes):
+            v = np.asarray(mesh.vertices, dtype=float)
+            tri = v[np.asarray(mesh.faces)[::keep]]
+            n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+            n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+            shade = 0.35 + 0.65 * np.abs(n @ light)
+            colours = np.clip(shade[:, None] * np.array(cmap(index % 10)[:3]), 0, 1)
+            ax.add_collection3d(Poly3DCollection(tri @ _TO_PLOT, facecolors=colours, edgecolor="none",
+                                                 alpha=0.45 if support is not None else 1.0))
+            lows.append(v.min(axis=0))
+            highs.append(v.max(axis=0))
+        if support is not None and support[k] is not None:
+            _draw_support(ax, support[k])
+        return np.min(lows, axis=0), np.max(highs, axis=0), titles[k] if titles is not None else None
+
+    return _render_sheet(len(panels), path, columns=columns, dpi=dpi, draw=draw)
 
 
 def _draw_support(ax, layout: Layout) -> None:

@@ -11,7 +11,30 @@ from ..exceptions import MeshError
 from .box import Box, Part
 from .layout import Layout
 
-__all__ = ["Shape", "part_from_mesh"]
+__all__ = ["Shape", "mesh_arrays", "part_from_mesh"]
+
+
+def mesh_arrays(name: str, mesh) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices ``(n, 3) float`` and faces ``(m, 3) int`` of a part's mesh, checked.
+
+    Raises
+    ------
+    MeshError
+        If `mesh` has no vertices and faces, is empty, or has NaN or infinite vertices (naming the part).
+    """
+    if not (hasattr(mesh, "vertices") and hasattr(mesh, "faces")):
+        raise MeshError(f"part {name!r}: expected a mesh with vertices and faces (trimesh.Trimesh); "
+                        f"got {type(mesh).__name__}")
+    vertices = np.asarray(mesh.vertices, dtype=float)
+    faces = np.asarray(mesh.faces)
+    if vertices.ndim != 2 or vertices.shape[1] != 3 or len(vertices) == 0 or len(faces) == 0:
+        raise MeshError(f"part {name!r}: the mesh is empty ({len(vertices)} vertices, {len(faces)} faces); "
+                        "remove the part or export its geometry again")
+    if not np.isfinite(vertices).all():
+        bad = int((~np.isfinite(vertices)).any(axis=1).sum())
+        raise MeshError(f"part {name!r}: {bad} vertices are NaN or infinite; repair the mesh (e.g. "
+                        "trimesh's remove_infinite_values) before loading")
+    return vertices, faces
 
 
 def part_from_mesh(name: str, label: str, mesh) -> Part:
@@ -22,15 +45,7 @@ def part_from_mesh(name: str, label: str, mesh) -> Part:
     MeshError
         If the mesh has no vertices or faces, non-finite vertices, or a zero extent on every axis.
     """
-    vertices = np.asarray(getattr(mesh, "vertices", np.zeros((0, 3))), dtype=float)
-    faces = np.asarray(getattr(mesh, "faces", np.zeros((0, 3))))
-    if vertices.ndim != 2 or vertices.shape[1] != 3 or len(vertices) == 0 or len(faces) == 0:
-        raise MeshError(f"part {name!r}: the mesh is empty ({len(vertices)} vertices, {len(faces)} faces); "
-                        "remove the part or export its geometry again")
-    if not np.isfinite(vertices).all():
-        bad = int((~np.isfinite(vertices)).any(axis=1).sum())
-        raise MeshError(f"part {name!r}: {bad} vertices are NaN or infinite; repair the mesh (e.g. "
-                        "trimesh's remove_infinite_values) before loading")
+    vertices, _ = mesh_arrays(name, mesh)
     lower, upper = vertices.min(axis=0), vertices.max(axis=0)
     extent = upper - lower
     if not np.any(extent > 0):

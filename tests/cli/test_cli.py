@@ -6,7 +6,7 @@ from pathlib import Path
 import pytest
 
 from sdm_core.cli.main import main
-from sdm_core.datasets import make_chair_layout
+from sdm_core.datasets import CHAIR_VARIANTS, TABLE_VARIANTS, make_chair_layout
 from sdm_core.io import layout_to_dict, read_layout, write_layout
 
 DATA = Path(__file__).parents[1] / "io" / "data" / "structurenet_chair.json"
@@ -70,7 +70,8 @@ def test_demo_writes_valid_layouts_and_a_picture(tmp_path, capsys):
     assert main(["demo", "-o", str(tmp_path / "demo")]) == 0
     out = capsys.readouterr().out
     files = sorted((tmp_path / "demo" / "layouts").glob("*.json"))
-    assert len(files) == 26 and "wrote 26 sdm-layout files" in out
+    n = 2 * (len(CHAIR_VARIANTS) + len(TABLE_VARIANTS))  # one clean and one perturbed layout per variant
+    assert len(files) == n and f"wrote {n} sdm-layout files" in out
     assert {read_layout(f).category for f in files} == {"chair", "table"}
     assert (tmp_path / "demo" / "layouts.png").read_bytes()[:4] == b"\x89PNG"
 

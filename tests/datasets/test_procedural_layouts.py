@@ -22,7 +22,7 @@ TABLES = [dict(zip(("base", "shelf", "stretchers"), v)) for v in TABLE_VARIANTS]
 
 
 def test_there_is_real_structural_variety():
-    assert len(CHAIR_VARIANTS) >= 6 and len(TABLE_VARIANTS) >= 5
+    assert len(CHAIR_VARIANTS) >= 6 and len(TABLE_VARIANTS) >= 6
     chair_counts = {make_chair_layout(0, **v).n_parts for v in CHAIRS}
     table_counts = {make_table_layout(0, **v).n_parts for v in TABLES}
     assert len(chair_counts) >= 5 and len(table_counts) >= 4
@@ -111,8 +111,8 @@ def test_perturb_keeps_side_supports_on_their_side():
     (lambda: make_chair_layout(0, eps=0.7), r"`eps` must be a float in the range \(0.0, 0.5\)"),
     (lambda: make_table_layout(0, base="pedestal", shelf=True), r"`shelf` needs base='legs' and stretchers='h'"),
     (lambda: make_table_layout(0, base="pedestal", stretchers="box"), r"`stretchers` must be 'none' for a pedestal table"),
-    (lambda: make_table_layout(0, base="trestle"), r"`base` must be one of 'legs', 'pedestal'"),
-    (lambda: make_layout("car"), r"`category` must be 'chair' or 'table' for procedural layouts; got 'car'"),
+    (lambda: make_table_layout(0, base="trestle"), r"`base` must be one of 'legs', 'pedestal', 'column'"),
+    (lambda: make_layout("boat"), r"`category` must be one of 'airplane', 'car', .* for procedural layouts; got 'boat'"),
     (lambda: make_layouts("chair", -1), r"`n` must be an integer >= 0; got -1"),
     (lambda: perturb("chair"), r"`layout` must be a Layout; got str"),
     (lambda: perturb(make_chair_layout(0), strength=-1), r"`strength` must be a float in the range \[0, inf\)"),

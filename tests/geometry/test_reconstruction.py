@@ -10,6 +10,7 @@ from sdm_core.geometry.reconstruction import place_in_box, reconstruct
 from sdm_core.geometry.registration import register_part
 from sdm_core.geometry.template import get_template
 from sdm_core.structures import Box
+from tests.geometry.test_registration import bent_slab, turned_leg
 
 
 def _centred(v):
@@ -33,8 +34,7 @@ def test_round_trip_of_a_strong_deformation(res):
 def test_round_trip_of_registered_parts():
     """register -> features -> reconstruct reproduces the registered meshes (batched) to 1e-6."""
     t = get_template("4.8k")
-    parts = [trimesh.creation.cylinder(radius=0.1, height=1.0), trimesh.creation.torus(0.3, 0.08),
-             trimesh.creation.capsule(height=0.5, radius=0.2)]
+    parts = [turned_leg(), bent_slab(), trimesh.creation.torus(0.3, 0.08)]
     regs = np.stack([register_part(m, resolution=t).vertices for m in parts])
     out = reconstruct(extract_features(regs, template=t), template=t)
     for registered, rebuilt in zip(regs, out):

@@ -28,6 +28,15 @@ def bent_slab():
                            m.faces)
 
 
+def turned_leg() -> trimesh.Trimesh:
+    """A lathe-turned chair leg (y up): a revolved profile with a bulb and a taper."""
+    y = np.linspace(0.0, 0.7, 40)
+    r = 0.022 + 0.012 * np.exp(-((y - 0.5) / 0.05) ** 2) - 0.008 * y / 0.7
+    profile = np.vstack([[0.0, 0.0], np.stack([r, y], 1), [0.0, 0.7]])
+    leg = trimesh.creation.revolve(profile, sections=48)  # about z
+    return leg.apply_transform(trimesh.transformations.rotation_matrix(-np.pi / 2, [1, 0, 0]))
+
+
 def open_shell():
     c = trimesh.creation.cylinder(radius=0.3, height=1.0, sections=48)
     centers = c.triangles_center

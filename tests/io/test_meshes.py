@@ -94,3 +94,25 @@ def test_cli_analyze_writes_a_layout_and_picture(tmp_path, capsys):
                                                        "leg_front_right")]
     assert png.read_bytes()[:4] == b"\x89PNG" and "4 contacts" in capsys.readouterr().out
     assert main(["analyze", str(tmp_path / "missing"), "-o", str(out)]) == 1
+
+
+def test_load_and_write_single_meshes(tmp_path):
+    import trimesh
+
+    from sdm_core.io.meshes import load_mesh, write_mesh
+
+    mesh = trimesh.creation.box([1, 2, 3])
+    for suffix in (".obj", ".ply", ".glb"):
+        path = write_mesh(mesh, tmp_path / f"m{suffix}")
+        again = load_mesh(path)
+        assert np.allclose(again.bounds, mesh.bounds) and len(again.faces) == 12
+    broken = tmp_path / "broken.ply"
+    broken.write_bytes(b"ply\nformat nonsense\n")
+    with pytest.raises(MeshError, match=r"part 'leg': cannot read broken.ply"):
+        load_mesh(broken, name="leg")
+    points = tmp_path / "points.obj"
+    points.write_text("v 0 0 0\nv 1 0 0\n")
+    with pytest.raises(MeshError, match="points.obj holds no triangles"):
+        load_mesh(points)
+    with pytest.raises(MeshError, match="cannot write m.xyz: the suffix must be one of"):
+        write_mesh(mesh, tmp_path / "m.xyz")

@@ -108,3 +108,19 @@ def test_invariance_to_scale_and_translation():
     assert edges(analyze_support(Shape.from_meshes(moved))) == base
     sub = [(n, lab, trimesh.Trimesh(m.vertices, m.faces).subdivide()) for n, lab, m in chair_meshes()]
     assert edges(analyze_support(Shape.from_meshes(sub))) == base
+
+
+def test_open_top_and_a_stretcher_of_two_components():
+    """A non-watertight top (its sides removed) and one stretcher part made of two disjoint bars."""
+    parts = table_meshes()
+    top = parts[0][2]
+    keep = abs(top.face_normals[:, 1]) > 0.5  # only the top and bottom faces: an open mesh
+    open_top = trimesh.Trimesh(top.vertices, top.faces[keep])
+    assert not open_top.is_watertight
+    bars = trimesh.util.concatenate([box([0, 0.2, z], [0.85, 0.04, 0.04]) for z in (0.3, -0.3)])
+    assert len(bars.split(only_watertight=False)) == 2
+    shape = Shape.from_meshes([("top", "top", open_top)] + parts[1:] + [("stretcher", "stretcher", bars)])
+    result = analyze_support(shape)
+    assert edges(result) == ({("ground", leg, "below", None) for leg in LEGS}
+                             | {(leg, "top", "below", None) for leg in LEGS}
+                             | {(leg, "stretcher", "side", "x") for leg in LEGS})
