@@ -1,5 +1,6 @@
 """Embedded procedural data: box layouts and labeled shape collections of the seven categories."""
 
+from .dataset import Dataset, Split, load
 from .procedural_layouts import (
     CHAIR_VARIANTS,
     TABLE_VARIANTS,
@@ -22,6 +23,9 @@ from .procedural_shapes import CATEGORIES, ProceduralShape, make_shape, make_sha
 
 __all__ = [
     "CATEGORIES",
+    "Dataset",
+    "Split",
+    "load",
     "CHAIR_VARIANTS",
     "OBJECT_VARIANTS",
     "ProceduralShape",

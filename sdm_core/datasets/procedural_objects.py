@@ -196,8 +196,8 @@ def make_monitor_layout(seed: int = 0, *, variant: str | None = None, eps: float
         b.add("screen", "screen", [0, sh, 0], [sw, sh, sd])
         b.edge(GROUND, "screen")
     else:
-        # the screen's bottom band must stay above the floor: bh >= 0.75 eps sh
-        bh = max(rng.uniform(0.006, 0.012), 0.8 * eps * sh)
+        # the screen's bottom band must stay clearly above the floor (not read as standing on it)
+        bh = max(rng.uniform(0.006, 0.012), 1.25 * eps * sh)
         bd = rng.uniform(0.06, 0.1)
         # a screen sitting on its base directly needs the base to contain its footprint (nesting)
         bw = rng.uniform(0.08, 0.14) if variant == "stand" else sw * rng.uniform(1.0, 1.1)

@@ -263,7 +263,8 @@ def _foot(rng, part, styles, layout):
 def _fuselage(rng, part, styles, layout):
     z = np.linspace(0.0, 1.0, 30)  # tail at 0, nose at 1 (+z)
     nose = np.clip((1.0 - z) / 0.12, 0, 1) ** 0.5
-    tail = 1.0 - 0.75 * np.clip((0.35 - z) / 0.35, 0, 1) ** 1.5
+    # full width where the stabilizers and the fin sit (they reach into it), a short cone behind them
+    tail = 1.0 - 0.5 * np.clip((0.08 - z) / 0.08, 0, 1) ** 1.5
     return P.revolve(np.maximum(nose * tail, 0.05), z, 32, axis="z")
 
 

@@ -23,7 +23,7 @@ from .contacts import sample_parts
 
 __all__ = ["detect_global_symmetry", "detect_symmetric_pairs"]
 
-_MAX_POINTS = 4000  # samples used to verify a global plane
+_MAX_POINTS = 1500  # samples used to verify a global plane (queried against all samples)
 _PAIR_POINTS = 400  # samples per part used to compare a pair
 
 
@@ -69,14 +69,18 @@ def detect_global_symmetry(shape: Shape, *, tolerance: float = 0.01, samples=Non
 
 
 def detect_symmetric_pairs(shape: Shape, *, plane=None, tolerance: float = 0.02, category: CategorySpec | None = None,
-                           seed: int = 0) -> list[Symmetry]:
-    """Mirrored part pairs (see the module docstring); the global plane is detected unless given."""
+                           seed: int = 0, samples=None) -> list[Symmetry]:
+    """Mirrored part pairs (see the module docstring); the global plane is detected unless given.
+
+    `samples` are per-part ``(points, normals)`` from ``sample_parts`` (default: drawn here, 20000 in all:
+    the pair and plane scores are nearest-sample distances, so they need a dense sampling).
+    """
     from scipy.spatial import cKDTree
 
     if not isinstance(shape, Shape):
         raise MeshError(f"`shape` must be a Shape; got {type(shape).__name__}")
     tolerance = check_open_interval(tolerance, "tolerance", 0.0, 1.0)
-    samples = sample_parts(shape, seed=seed)
+    samples = samples or sample_parts(shape, seed=seed)
     if plane is None:
         plane = detect_global_symmetry(shape, samples=samples, seed=seed)
     rng = np.random.default_rng(seed)

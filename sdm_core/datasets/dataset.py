@@ -1,0 +1,131 @@
+"""Loading a prepared dataset directory into train/test arrays ready for the networks.
+
+Features are normalized per part type (label) into [-0.95, 0.95] with the statistics ``prepare`` stored
+(``x' = 0.95 (2 (x - min) / (max - min) - 1)`` per vertex and feature, ranges below 1e-6 widened to 1e-6),
+as the official SDM-NET code does. Nothing here imports torch unless ``as_torch`` is called.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from os import PathLike
+from pathlib import Path
+
+import numpy as np
+
+from ..exceptions import InvalidInputError
+
+__all__ = ["Dataset", "Split", "load"]
+
+_RANGE_FLOOR = 1e-6
+
+
+@dataclass
+class Split:
+    """One split of a dataset.
+
+    Attributes
+    ----------
+    ids : list of str
+    structure : (N, n_slots, 2 n_slots + 9) float32
+        The representation vectors without their latent part (existence, supports, supported-by, center,
+        symmetry flag and plane).
+    exists : (N, n_slots) bool
+    features : dict of str -> (M, V, 9) float32
+        Normalized features of every part of each label.
+    owners : dict of str -> (M, 2) int
+        ``(shape index, slot)`` of each row of ``features[label]``.
+    """
+
+    ids: list
+    structure: np.ndarray
+    exists: np.ndarray
+    features: dict = field(default_factory=dict)
+    owners: dict = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return len(self.ids)
+
+    def as_torch(self, device="cpu"):
+        """The same arrays as torch tensors (imports torch)."""
+        import torch
+
+        return {"structure": torch.as_tensor(self.structure, device=device),
+                "exists": torch.as_tensor(self.exists, device=device),
+                "features": {k: torch.as_tensor(v, device=device) for k, v in self.features.items()},
+                "owners": {k: torch.as_tensor(v, device=device) for k, v in self.owners.items()}}
+
+
+@dataclass
+class Dataset:
+    """A loaded dataset: its manifest, train and test splits, and the per-label normalization."""
+
+    path: Path
+    manifest: dict
+    train: Split
+    test: Split
+    minimum: dict
+    maximum: dict
+
+    @property
+    def labels(self) -> list:
+        return list(self.manifest["labels"])
+
+    @property
+    def slots(self) -> list:
+        return list(self.manifest["slots"])
+
+    def normalize(self, label: str, features: np.ndarray) -> np.ndarray:
+        lo, hi = self.minimum[label], self.maximum[label]
+        return (0.95 * (2.0 * (features - lo) / np.maximum(hi - lo, _RANGE_FLOOR) - 1.0)).astype(np.float32)
+
+    def denormalize(self, label: str, features: np.ndarray) -> np.ndarray:
+        """Inverse of the normalization: features in the units of ``extract_features``."""
+        lo, hi = self.minimum[label], self.maximum[label]
+        return (np.asarray(features, dtype=np.float64) / 0.95 + 1.0) / 2.0 * np.maximum(hi - lo, _RANGE_FLOOR) + lo
+
+
+def load(path: str | PathLike) -> Dataset:
+    """Load a dataset directory written by :func:`~sdm_core.datasets.prepare.prepare`.
+
+    Raises
+    ------
+    InvalidInputError
+        The directory or its manifest is missing, of another format, or has no category (slots).
+    """
+    root = Path(path)
+    manifest_path = root / "manifest.json"
+    if not manifest_path.is_file():
+        raise InvalidInputError(f"{str(root)!r} is not a dataset directory (no manifest.json); create one with "
+                                "`sdm prepare`")
+    manifest = json.loads(manifest_path.read_text())
+    if manifest.get("format") != "sdm-dataset":
+        raise InvalidInputError(f"{manifest_path}: `format` must be 'sdm-dataset'; got {manifest.get('format')!r}")
+    if not manifest.get("slots"):
+        raise InvalidInputError(f"{manifest_path}: the dataset has no category, so its parts have no slots; "
+                                "prepare it with --category")
+    with np.load(root / "normalization.npz") as data:
+        minimum = {k[:-4]: data[k] for k in data.files if k.endswith(".min")}
+        maximum = {k[:-4]: data[k] for k in data.files if k.endswith(".max")}
+    ds = Dataset(root, manifest, None, None, minimum, maximum)
+    ds.train = _split(ds, manifest["split"]["train"])
+    ds.test = _split(ds, manifest["split"]["test"])
+    return ds
+
+
+def _split(ds: Dataset, ids: list) -> Split:
+    n_slots = len(ds.slots)
+    structures, feats, owners = [], {}, {}
+    for index, sid in enumerate(ids):
+        with np.load(ds.path / "shapes" / f"{sid}.npz") as data:
+            structures.append(data["structure"])
+            for f, label, slot in zip(data["features"], data["part_labels"], data["slots"]):
+                label = str(label)
+                if label not in ds.minimum:  # a label seen only in the test split: train statistics missing
+                    continue
+                feats.setdefault(label, []).append(ds.normalize(label, f))
+                owners.setdefault(label, []).append((index, int(slot)))
+    structure = np.stack(structures) if structures else np.zeros((0, n_slots, 2 * n_slots + 9), np.float32)
+    return Split(list(ids), structure, structure[:, :, 0] > 0.5,
+                 {k: np.stack(v) for k, v in feats.items()}, {k: np.array(v) for k, v in owners.items()})

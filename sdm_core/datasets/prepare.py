@@ -1,0 +1,419 @@
+"""Preparation of a training set: analysis, registration and features of every shape, cached on disk.
+
+A dataset directory holds::
+
+    manifest.json         {"format": "sdm-dataset", "version": 1, "category", "resolution", "config",
+                           "labels", "slots", "shapes": [{"id", "status": "ok" | "failed", "reason", ...}],
+                           "split": {"seed", "train": [ids], "test": [ids]}}
+    shapes/<id>.npz       features (P, V, 9) float32, vertices (P, V, 3) float32 (registered, normalized
+                          frame), boxes (P, 6) float32 (center, half size), slots (P,) int,
+                          structure (n_slots, 2 n_slots + 9) float32 (the representation vector without
+                          the latent part), part_names, part_labels
+    shapes/<id>.json      the shape's record: its cache key, normalization, analyzed layout (sdm-layout),
+                          the generator's truth layout for procedural shapes, registration quality
+    normalization.npz     per part type (label): feature minimum and maximum (V, 9) over the training
+                          shapes; features are mapped to [-0.95, 0.95] by ``load``
+    preview.png           with ``preview=True``: a sample of shapes, input parts beside registered boxes
+
+**Canonical frame** (documented normalization): y up as given, the shape's lowest point on the floor
+y = 0, its bounding box centred on x = z = 0, and scaled so that the bounding-box diagonal is 1.
+
+**Caching**: each shape's record carries a key: the SHA-256 of its input (file bytes, or the generator's
+category, seed and version) and of every parameter. A re-run skips shapes whose record has the same key;
+files are written to a temporary name and renamed (the JSON record last), so an interrupted run leaves
+no corrupt file and resumes where it stopped. A shape that fails is recorded with its reason and never
+stops the others.
+
+**Executors**: shapes run in parallel through any ``concurrent.futures.Executor`` (``workers=N`` makes a
+process pool); a ``dask.distributed.Client`` is accepted too (``pip install "sdm_core[dist]"``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import logging
+import time
+import traceback
+from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
+from dataclasses import asdict, dataclass, field
+from os import PathLike
+from pathlib import Path
+
+import numpy as np
+
+from ..exceptions import InvalidInputError, SdmError
+from ..io._atomic import atomic_write_bytes, atomic_write_text
+
+__all__ = ["FORMAT_VERSION", "PrepareConfig", "PrepareReport", "ShapeSource", "folder_sources", "prepare",
+           "procedural_sources"]
+
+log = logging.getLogger(__name__)
+
+FORMAT_VERSION = 1
+_GENERATOR_VERSION = 1  # bump when the procedural shapes change
+
+
+@dataclass(frozen=True)
+class ShapeSource:
+    """Where one shape comes from: ``kind`` is "procedural" (category + seed) or "path" (a part folder or
+    a labeled mesh file)."""
+
+    id: str
+    kind: str
+    category: str | None = None
+    seed: int | None = None
+    path: str | None = None
+
+
+@dataclass(frozen=True)
+class PrepareConfig:
+    """Parameters of :func:`prepare` (all of them enter the cache key).
+
+    Attributes
+    ----------
+    category : str, optional
+        Category of user shapes (checks labels, orders slots); procedural sources carry their own.
+    resolution : str
+        Template resolution.
+    tolerance : float
+        Contact tolerance of the analysis (fraction of the diagonal).
+    stiffness, fine_stiffness, iterations, samples : registration parameters (see RegistrationConfig)
+    quality_points : int
+        Points per surface for the registration's Chamfer figure.
+    split_seed : int
+    test_fraction : float
+        Share of the ok shapes in the test split (the paper: 25 %).
+    """
+
+    category: str | None = None
+    resolution: str = "19.2k"
+    tolerance: float = 0.005
+    stiffness: tuple = (30.0, 10.0, 3.0, 1.0, 0.3, 0.1)
+    fine_stiffness: tuple = (0.1,)
+    iterations: int = 6
+    samples: int = 20000
+    quality_points: int = 4000
+    split_seed: int = 0
+    test_fraction: float = 0.25
+
+    def registration(self):
+        from ..geometry import RegistrationConfig
+
+        return RegistrationConfig(stiffness=tuple(self.stiffness), fine_stiffness=tuple(self.fine_stiffness),
+                                  iterations=self.iterations, samples=self.samples,
+                                  quality_points=self.quality_points)
+
+
+@dataclass
+class PrepareReport:
+    """What :func:`prepare` did: ids done now, taken from the cache, failed (with reasons), and the time."""
+
+    out_dir: Path
+    done: list = field(default_factory=list)
+    cached: list = field(default_factory=list)
+    failed: dict = field(default_factory=dict)
+    seconds: float = 0.0
+
+    @property
+    def n_ok(self) -> int:
+        return len(self.done) + len(self.cached)
+
+    def summary(self) -> str:
+        lines = [f"{self.out_dir}: {self.n_ok} shapes ok ({len(self.done)} prepared, {len(self.cached)} from the "
+                 f"cache), {len(self.failed)} failed, {self.seconds:.1f} s"]
+        lines += [f"  failed {k}: {v}" for k, v in sorted(self.failed.items())]
+        return "\n".join(lines)
+
+
+def procedural_sources(category: str, n: int, seed: int = 0) -> list[ShapeSource]:
+    """`n` procedural shapes of `category` with seeds ``seed, seed + 1, ...``."""
+    from .procedural_shapes import CATEGORIES
+
+    if category not in CATEGORIES:
+        raise InvalidInputError(f"`category` must be one of {', '.join(CATEGORIES)}; got {category!r}")
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise InvalidInputError(f"the number of procedural shapes must be an integer >= 1; got {n!r}")
+    return [ShapeSource(f"{category}_{seed + k:05d}", "procedural", category, seed + k) for k in range(n)]
+
+
+def folder_sources(folder: str | PathLike) -> list[ShapeSource]:
+    """One source per sub-folder (a part folder) or labeled mesh file directly inside `folder`."""
+    from ..io.meshes import MESH_SUFFIXES
+
+    root = Path(folder)
+    if not root.is_dir():
+        raise InvalidInputError(f"input folder {str(root)!r} does not exist or is not a folder")
+    items = sorted(p for p in root.iterdir() if p.is_dir() or p.suffix.lower() in MESH_SUFFIXES)
+    if not items:
+        raise InvalidInputError(f"input folder {str(root)!r} holds no shape: put one sub-folder of part meshes or "
+                                f"one labeled mesh file ({', '.join(MESH_SUFFIXES)}) per shape in it")
+    return [ShapeSource(p.stem if p.is_file() else p.name, "path", path=str(p)) for p in items]
+
+
+def _fingerprint(source: ShapeSource) -> dict:
+    if source.kind == "procedural":
+        return {"category": source.category, "seed": source.seed, "generator": _GENERATOR_VERSION}
+    path = Path(source.path)
+    files = sorted(path.rglob("*")) if path.is_dir() else [path]
+    digest = hashlib.sha256()
+    for f in files:
+        if f.is_file():
+            digest.update(str(f.relative_to(path) if path.is_dir() else f.name).encode())
+            digest.update(hashlib.sha256(f.read_bytes()).digest())
+    return {"files": digest.hexdigest()}
+
+
+def _key(source: ShapeSource, config: PrepareConfig) -> str:
+    doc = {"source": _fingerprint(source), "config": asdict(config), "format": FORMAT_VERSION}
+    return hashlib.sha256(json.dumps(doc, sort_keys=True, default=list).encode()).hexdigest()
+
+
+def _canonical(shape):
+    """The shape in the canonical frame (floor at 0, centred on x = z = 0, unit diagonal); (shape, scale, offset)."""
+    from ..structures import Shape, part_from_mesh
+
+    lo, hi = shape.bounds
+    offset = np.array([(lo[0] + hi[0]) / 2, lo[1], (lo[2] + hi[2]) / 2])
+    scale = 1.0 / float(np.linalg.norm(hi - lo))
+    parts = []
+    for p in shape.parts:
+        mesh = p.mesh.copy()
+        mesh.vertices = (np.asarray(mesh.vertices, dtype=float) - offset) * scale
+        parts.append(part_from_mesh(p.name, p.label, mesh))
+    return Shape(tuple(parts), shape.category), scale, offset
+
+
+def _npz_bytes(**arrays) -> bytes:
+    buffer = io.BytesIO()
+    np.savez_compressed(buffer, **arrays)
+    return buffer.getvalue()
+
+
+def prepare_shape(source: ShapeSource, config: PrepareConfig, out_dir: str) -> dict:
+    """Prepare one shape (runs in a worker): returns its manifest entry. Never raises for a bad shape."""
+    shapes_dir = Path(out_dir) / "shapes"
+    record_path = shapes_dir / f"{source.id}.json"
+    try:
+        key = _key(source, config)
+    except OSError as err:
+        return {"id": source.id, "status": "failed", "reason": f"cannot read the input: {err}"}
+    if record_path.exists() and (shapes_dir / f"{source.id}.npz").exists():
+        try:
+            old = json.loads(record_path.read_text())
+            if old.get("key") == key:
+                return {**_entry(old), "cached": True}
+        except (OSError, json.JSONDecodeError):
+            pass  # a damaged record is prepared again
+    started = time.perf_counter()
+    try:
+        record, arrays = _prepare(source, config)
+    except (SdmError, ValueError, OSError) as err:
+        return {"id": source.id, "status": "failed", "reason": f"{type(err).__name__}: {err}"}
+    except Exception as err:  # a bug must not stop the collection; keep the traceback for the report
+        log.debug("shape %s failed:\n%s", source.id, traceback.format_exc())
+        return {"id": source.id, "status": "failed", "reason": f"unexpected {type(err).__name__}: {err}"}
+    record.update(key=key, seconds=round(time.perf_counter() - started, 3))
+    shapes_dir.mkdir(parents=True, exist_ok=True)
+    atomic_write_bytes(shapes_dir / f"{source.id}.npz", _npz_bytes(**arrays))
+    atomic_write_text(record_path, json.dumps(record, indent=1))  # last: marks the shape as done
+    return _entry(record)
+
+
+def _entry(record: dict) -> dict:
+    return {"id": record["id"], "status": "ok", "reason": None, "parts": record["parts"],
+            "labels": record["labels"], "source": record["source"]}
+
+
+def _prepare(source: ShapeSource, config: PrepareConfig):
+    from ..categories import get_category
+    from ..geometry import extract_features, get_template, register_part
+    from ..io import layout_to_dict
+    from ..io.meshes import load_shape
+    from ..structures import Box, Layout, Part
+    from ..support import analyze_support, detect_symmetric_pairs, encode_layout, equal_length_groups
+    from .procedural_shapes import make_shape
+
+    truth = None
+    if source.kind == "procedural":
+        generated = make_shape(source.category, source.seed)
+        shape, truth, category = generated.shape, generated.layout, source.category
+    else:
+        category = config.category
+        shape = load_shape(source.path, category=category)
+    spec = get_category(category) if category else None
+    shape, scale, offset = _canonical(shape)
+    analysis = analyze_support(shape, category=spec, tolerance=config.tolerance)
+    parts = [Part(p.name, p.label, Box(p.center, p.half_size)) for p in shape.parts]
+    layout = Layout(parts, analysis.support, detect_symmetric_pairs(shape, category=spec),
+                    category=spec.name if spec else None)
+    layout = layout.replace(equal_length=equal_length_groups(layout))
+    tpl = get_template(config.resolution)
+    reg_config = config.registration()
+    regs = [register_part(p.mesh, resolution=tpl, config=reg_config, name=p.name, min_extent=0.01)
+            for p in shape.parts]
+    vertices = np.stack([r.vertices for r in regs])
+    features = extract_features(vertices, template=tpl)
+    arrays = {"features": features.astype(np.float32), "vertices": vertices.astype(np.float32),
+              "boxes": np.array([np.r_[p.center, p.half_size] for p in layout.parts], dtype=np.float32),
+              "part_names": np.array(layout.names), "part_labels": np.array([p.label for p in layout.parts])}
+    if spec is not None:
+        from ..support.representation import slot_names
+
+        arrays["structure"] = encode_layout(layout, spec)[:, : 2 * spec.n_slots + 9].astype(np.float32)
+        slot_of = {name: k for k, name in enumerate(slot_names(spec))}
+        arrays["slots"] = np.array([slot_of.get(n, -1) for n in layout.names])
+    record = {
+        "id": source.id, "status": "ok", "source": asdict(source), "category": category,
+        "normalization": {"scale": scale, "offset": offset.tolist(),
+                          "rule": "normalized = (original - offset) * scale"},
+        "parts": list(layout.names), "labels": [p.label for p in layout.parts],
+        "layout": layout_to_dict(layout),
+        "registration": {p.name: {"chamfer_relative": r.chamfer_relative, "flipped_share": r.flipped_share}
+                         for p, r in zip(shape.parts, regs)},
+    }
+    if truth is not None:
+        truth = truth.with_boxes((truth.centers - offset) * scale, truth.half_sizes * scale)
+        record["truth"] = layout_to_dict(truth)
+    return record, arrays
+
+
+def _executor_of(executor, workers: int):
+    if executor is None:
+        return (ProcessPoolExecutor(max_workers=workers), True) if workers > 1 else (None, False)
+    if hasattr(executor, "get_executor") and not isinstance(executor, Executor):  # dask.distributed.Client
+        return executor.get_executor(), False
+    if not hasattr(executor, "submit"):
+        raise InvalidInputError(f"`executor` must be a concurrent.futures.Executor or a dask Client; got "
+                                f"{type(executor).__name__}")
+    return executor, False
+
+
+def prepare(sources, out_dir: str | PathLike, *, config: PrepareConfig | None = None, executor=None,
+            workers: int = 1, progress: bool = True, preview: bool = False) -> PrepareReport:
+    """Prepare `sources` into the dataset directory `out_dir` (see the module docstring for the format).
+
+    Parameters
+    ----------
+    sources : sequence of ShapeSource
+        From :func:`procedural_sources` or :func:`folder_sources`.
+    out_dir : path
+    config : PrepareConfig, optional
+    executor : concurrent.futures.Executor or dask.distributed.Client, optional
+        Runs the shapes; default: in this process, or a process pool of `workers`.
+    workers : int, default 1
+    progress : bool, default True
+        A tqdm progress bar on stderr.
+    preview : bool, default False
+        Write ``preview.png`` (up to 8 shapes: input parts and registered boxes).
+
+    Returns
+    -------
+    PrepareReport
+    """
+    from tqdm.auto import tqdm
+
+    cfg = config or PrepareConfig()
+    sources = list(sources)
+    if not sources:
+        raise InvalidInputError("`sources` must hold at least one shape; got none")
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise InvalidInputError(f"`workers` must be an integer >= 1; got {workers!r}")
+    if not 0.0 <= cfg.test_fraction < 1.0:
+        raise InvalidInputError(f"test_fraction must be in [0, 1); got {cfg.test_fraction}")
+    ids = [s.id for s in sources]
+    if len(set(ids)) != len(ids):
+        raise InvalidInputError("shape ids must be unique; two inputs have the same name "
+                                f"{sorted({i for i in ids if ids.count(i) > 1})}")
+    out = Path(out_dir)
+    (out / "shapes").mkdir(parents=True, exist_ok=True)
+    report = PrepareReport(out)
+    started = time.perf_counter()
+    pool, owned = _executor_of(executor, workers)
+    entries = {}
+    bar = tqdm(total=len(sources), desc="prepare", unit="shape", disable=not progress)
+    try:
+        if pool is None:
+            for source in sources:
+                entries[source.id] = prepare_shape(source, cfg, str(out))
+                bar.update(1)
+        else:
+            futures = {pool.submit(prepare_shape, s, cfg, str(out)): s.id for s in sources}
+            for future in as_completed(futures):
+                sid = futures[future]
+                try:
+                    entries[sid] = future.result()
+                except Exception as err:  # a worker died (out of memory, killed): report, go on
+                    entries[sid] = {"id": sid, "status": "failed", "reason": f"worker failed: {err}"}
+                bar.update(1)
+    finally:
+        bar.close()
+        if owned:
+            pool.shutdown()
+    for sid in ids:
+        entry = entries[sid]
+        if entry["status"] == "ok":
+            (report.cached if entry.pop("cached", False) else report.done).append(sid)
+        else:
+            report.failed[sid] = entry["reason"]
+    _write_manifest(out, [entries[i] for i in ids], cfg, sources)
+    if preview:
+        _write_preview(out, [entries[i] for i in ids if entries[i]["status"] == "ok"][:8], sources, cfg)
+    report.seconds = time.perf_counter() - started
+    return report
+
+
+def _write_manifest(out: Path, entries: list, cfg: PrepareConfig, sources) -> None:
+    ok = [e["id"] for e in entries if e["status"] == "ok"]
+    rng = np.random.default_rng(cfg.split_seed)
+    order = [ok[k] for k in rng.permutation(len(ok))]
+    n_test = int(round(cfg.test_fraction * len(ok))) if len(ok) > 1 else 0
+    test, train = sorted(order[:n_test]), sorted(order[n_test:])
+    categories = sorted({s.category for s in sources if s.category} | ({cfg.category} if cfg.category else set()))
+    category = categories[0] if len(categories) == 1 else None
+    labels, slots = [], []
+    if category:
+        from ..categories import get_category
+        from ..support.representation import slot_names
+
+        spec = get_category(category)
+        labels, slots = list(spec.labels), list(slot_names(spec))
+    _write_normalization(out, train, labels)
+    manifest = {"format": "sdm-dataset", "version": FORMAT_VERSION, "category": category,
+                "resolution": cfg.resolution, "config": asdict(cfg), "labels": labels, "slots": slots,
+                "shapes": [{k: e.get(k) for k in ("id", "status", "reason", "parts", "labels")} for e in entries],
+                "split": {"seed": cfg.split_seed, "test_fraction": cfg.test_fraction, "train": train, "test": test}}
+    atomic_write_text(out / "manifest.json", json.dumps(manifest, indent=1, default=list))
+
+
+def _write_normalization(out: Path, train: list, labels: list) -> None:
+    """Per label: minimum and maximum of every feature at every vertex over the training shapes."""
+    lows, highs = {}, {}
+    for sid in train:
+        with np.load(out / "shapes" / f"{sid}.npz") as data:
+            feats, part_labels = data["features"], data["part_labels"]
+        for f, label in zip(feats, part_labels):
+            label = str(label)
+            lows[label] = np.minimum(lows[label], f) if label in lows else f.copy()
+            highs[label] = np.maximum(highs[label], f) if label in highs else f.copy()
+    arrays = {}
+    for label in sorted(lows):
+        arrays[f"{label}.min"], arrays[f"{label}.max"] = lows[label], highs[label]
+    atomic_write_bytes(out / "normalization.npz", _npz_bytes(**arrays))
+
+
+def _write_preview(out: Path, entries: list, sources, cfg: PrepareConfig) -> None:
+    if not entries:
+        return
+    from ..geometry import get_template
+    from ..io.preview import render_meshes_png
+
+    tpl = get_template(cfg.resolution)
+    panels, titles = [], []
+    for entry in entries:
+        with np.load(out / "shapes" / f"{entry['id']}.npz") as data:
+            registered = [tpl.mesh(v.astype(float)) for v in data["vertices"]]
+        panels.append(registered)
+        titles.append(f"{entry['id']} ({len(registered)} parts, registered)")
+    render_meshes_png(panels, out / "preview.png", titles=titles, columns=4)
