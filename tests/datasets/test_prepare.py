@@ -9,8 +9,14 @@ import trimesh
 
 from sdm_core.cli.main import main
 from sdm_core.datasets.dataset import load
-from sdm_core.datasets.prepare import (PrepareConfig, ShapeSource, folder_sources, prepare, prepare_shape,
-                                       procedural_sources)
+from sdm_core.datasets.prepare import (
+    PrepareConfig,
+    ShapeSource,
+    folder_sources,
+    prepare,
+    prepare_shape,
+    procedural_sources,
+)
 from sdm_core.exceptions import InvalidInputError
 
 # small and fast: the coarse template, few registration iterations
