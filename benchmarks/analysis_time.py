@@ -18,10 +18,15 @@ from sdm_core.structures import Shape
 from sdm_core.support import analyze_support, detect_contacts, detect_symmetric_pairs
 
 
-def chair(subdivisions: int = 4) -> Shape:
+def chair(subdivisions: int = 4, *, coarse_after: int | None = None) -> Shape:
+    """The 10-part chair; parts from index `coarse_after` on get one subdivision fewer."""
+    count = [0]
+
     def box(center, extents):
         mesh = trimesh.creation.box(extents=extents)
-        for _ in range(subdivisions):
+        level = subdivisions - (coarse_after is not None and count[0] >= coarse_after)
+        count[0] += 1
+        for _ in range(level):
             mesh = mesh.subdivide()
         mesh.apply_translation(center)
         return mesh
@@ -38,19 +43,17 @@ def chair(subdivisions: int = 4) -> Shape:
     return Shape.from_meshes(parts, category="chair")
 
 
-def main() -> None:
-    shape = chair()
-    triangles = sum(len(p.mesh.faces) for p in shape.parts)
+def measure(shape: Shape) -> list[str]:
     spec = get_category("chair")
     steps = {"contacts": lambda: detect_contacts(shape),
              "contacts + support graph": lambda: analyze_support(shape, category=spec),
              "symmetric pairs (incl. global plane)": lambda: detect_symmetric_pairs(shape, category=spec)}
-    rows = ["| step | median ms | peak KiB |", "|---|---:|---:|"]
-    total = 0.0
+    triangles = sum(len(p.mesh.faces) for p in shape.parts)
+    rows, total = [], 0.0
     for name, step in steps.items():
         step()
         times = []
-        for _ in range(7):
+        for _ in range(15):
             start = time.perf_counter()
             step()
             times.append(1e3 * (time.perf_counter() - start))
@@ -61,10 +64,19 @@ def main() -> None:
         median = statistics.median(times)
         if name != "contacts":
             total += median
-        rows.append(f"| {name} | {median:.1f} | {peak:.0f} |")
-    rows.append(f"| **analysis total** (support graph + symmetry) | {total:.1f} | - |")
-    body = (f"A 10-part chair of subdivided boxes, {triangles} triangles, 7 repeats after a warm-up, one run "
-            f"(aim: under 100 ms).\n\n" + "\n".join(rows))
+        rows.append(f"| {triangles} | {name} | {median:.1f} | {peak:.0f} |")
+    rows.append(f"| {triangles} | **analysis total** (support graph + symmetry) | {total:.1f} | - |")
+    return rows
+
+
+def main() -> None:
+    rows = ["| triangles | step | median ms | peak KiB |", "|---:|---|---:|---:|"]
+    rows += measure(chair(4, coarse_after=6))  # the issue's size: about 20K triangles
+    rows += measure(chair(4))
+    body = ("A 10-part chair of subdivided boxes at two sizes (the issue's ~20K triangles, and 30K), 15 repeats "
+            "after a warm-up, one run (aim: under 100 ms). Contacts are measured against the partner's samples "
+            "and their tangent planes (exact closest points on the triangles before: 206 ms at 30K).\n\n"
+            + "\n".join(rows))
     write_section("Structure analysis time", body)
     print(body)
 

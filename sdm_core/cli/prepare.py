@@ -25,7 +25,7 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
-    from ..datasets.prepare import PrepareConfig, folder_sources, prepare, procedural_sources
+    from ..datasets.preparation import PrepareConfig, folder_sources, prepare, procedural_sources
     from ..exceptions import InvalidInputError
     from ..geometry import parse_resolution
 

@@ -1,6 +1,14 @@
 """Embedded procedural data: box layouts and labeled shape collections of the seven categories."""
 
 from .dataset import Dataset, Split, load
+from .preparation import (
+    PrepareConfig,
+    PrepareReport,
+    ShapeSource,
+    folder_sources,
+    prepare,
+    procedural_sources,
+)
 from .procedural_layouts import (
     CHAIR_VARIANTS,
     TABLE_VARIANTS,
@@ -28,8 +36,12 @@ __all__ = [
     "load",
     "CHAIR_VARIANTS",
     "OBJECT_VARIANTS",
+    "PrepareConfig",
+    "PrepareReport",
     "ProceduralShape",
+    "ShapeSource",
     "TABLE_VARIANTS",
+    "folder_sources",
     "make_airplane_layout",
     "make_car_layout",
     "make_chair_layout",
@@ -43,4 +55,6 @@ __all__ = [
     "make_stack_layout",
     "make_table_layout",
     "perturb",
+    "prepare",
+    "procedural_sources",
 ]

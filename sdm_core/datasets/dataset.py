@@ -87,7 +87,7 @@ class Dataset:
 
 
 def load(path: str | PathLike) -> Dataset:
-    """Load a dataset directory written by :func:`~sdm_core.datasets.prepare.prepare`.
+    """Load a dataset directory written by :func:`~sdm_core.datasets.preparation.prepare`.
 
     Raises
     ------

@@ -16,7 +16,7 @@ import scipy.sparse as sp
 
 from ..exceptions import InvalidInputError
 
-__all__ = ["RESOLUTIONS", "Template", "get_template", "parse_resolution"]
+__all__ = ["RESOLUTIONS", "Template", "get_template", "parse_resolution", "restrict"]
 
 #: triangles of the template -> grid cells per face side (12 * cells**2 triangles)
 RESOLUTIONS = {4800: 20, 19200: 40, 76800: 80}
@@ -166,6 +166,18 @@ class Template:
             out[sel] = ((1 - fu) * (1 - fv) * corner(0, 0) + fu * (1 - fv) * corner(1, 0)
                         + fu * fv * corner(1, 1) + (1 - fu) * fv * corner(0, 1))
         return out
+
+
+def restrict(vertices: np.ndarray, fine: Template, coarse: Template) -> np.ndarray:
+    """The positions of `coarse`'s vertices picked from `fine`'s deformed `vertices` (V_fine, 3): the
+    coarse grid is a subset of the fine one (for previews and multi-resolution comparisons)."""
+    factor = fine.cells // coarse.cells
+    if factor * coarse.cells != fine.cells or factor < 1:
+        raise InvalidInputError(f"cannot restrict from {fine.cells} to {coarse.cells} cells per side; "
+                                "the finer grid must be a multiple of the coarser")
+    lookup = _lattice_index(fine.grid, fine.cells)
+    g = coarse.grid * factor
+    return np.asarray(vertices)[lookup[g[:, 0], g[:, 1], g[:, 2]]]
 
 
 def _lattice_index(grid: np.ndarray, cells: int) -> np.ndarray:

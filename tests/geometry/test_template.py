@@ -46,6 +46,16 @@ def test_prolongation_is_exact_on_affine_deformations():
     assert np.allclose(out, fine.vertices @ a.T + [1, 2, 3])
 
 
+def test_restriction_picks_the_coarse_grid_from_the_fine_one():
+    from sdm_core.geometry.template import restrict
+
+    coarse, fine = get_template("4.8k"), get_template("19.2k")
+    moved = fine.vertices * [2.0, 1.0, 0.5] + 1.0
+    assert np.allclose(restrict(moved, fine, coarse), coarse.vertices * [2.0, 1.0, 0.5] + 1.0)
+    with pytest.raises(InvalidInputError, match="cannot restrict from 20 to 40"):
+        restrict(coarse.vertices, coarse, fine)
+
+
 def test_prolongation_needs_a_multiple():
     with pytest.raises(InvalidInputError, match="cannot prolong from 40 to 20"):
         get_template("19.2k").prolong(get_template("19.2k").vertices, get_template("4.8k"))

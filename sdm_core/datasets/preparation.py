@@ -407,13 +407,14 @@ def _write_preview(out: Path, entries: list, sources, cfg: PrepareConfig) -> Non
     if not entries:
         return
     from ..geometry import get_template
+    from ..geometry.template import restrict
     from ..io.preview import render_meshes_png
 
-    tpl = get_template(cfg.resolution)
+    tpl, coarse = get_template(cfg.resolution), get_template("4.8k")  # drawn on the coarse grid's vertices
     panels, titles = [], []
     for entry in entries:
         with np.load(out / "shapes" / f"{entry['id']}.npz") as data:
-            registered = [tpl.mesh(v.astype(float)) for v in data["vertices"]]
+            registered = [coarse.mesh(restrict(v.astype(float), tpl, coarse)) for v in data["vertices"]]
         panels.append(registered)
         titles.append(f"{entry['id']} ({len(registered)} parts, registered)")
-    render_meshes_png(panels, out / "preview.png", titles=titles, columns=4)
+    render_meshes_png(panels, out / "preview.png", titles=titles, columns=4, max_faces=80000)

@@ -9,7 +9,7 @@ import trimesh
 
 from sdm_core.cli.main import main
 from sdm_core.datasets.dataset import load
-from sdm_core.datasets.prepare import (
+from sdm_core.datasets.preparation import (
     PrepareConfig,
     ShapeSource,
     folder_sources,

@@ -1,0 +1,65 @@
+"""PartVAE: one VAE per part type on the ``V x 9`` deformation features of its registered template.
+
+Encoder: two mesh convolutions (tanh after the first, the second linear, as the paper's "Network
+Architecture" says), flattened and mapped by fully connected layers to the mean and log-variance of a
+64-dimensional latent. Decoder: the mirror image with its own weights (fully connected to ``V x C``, a
+mesh convolution with tanh, a linear mesh convolution back to 9 features). Loss: ``recon_weight * MSE +
+kl_weight * KL + l2_weight * sum of squared weights``; the paper takes the PartVAE's weights from Gao et
+al. 2018 without printing them, so the defaults here are the SP-VAE's (1.0, 0.5) and 1e-5.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from torch import nn
+
+from .meshconv import MeshConv
+from .spvae import VAEBase
+
+__all__ = ["PartVAE", "PartVAEConfig"]
+
+
+@dataclass(frozen=True)
+class PartVAEConfig:
+    n_vertices: int
+    channels: int = 9  # features per vertex inside the network (the input has 9)
+    latent: int = 64
+    recon_weight: float = 1.0
+    kl_weight: float = 0.5
+    l2_weight: float = 1e-5
+
+
+class PartVAE(VAEBase):
+    """Input and output ``(B, V, 9)`` normalized features; latent ``(B, 64)``.
+
+    Parameters
+    ----------
+    config : PartVAEConfig
+    neighbors : (V, K) int array
+        The template's padded one-rings.
+    """
+
+    def __init__(self, config: PartVAEConfig, neighbors: np.ndarray):
+        super().__init__()
+        if len(neighbors) != config.n_vertices:
+            raise ValueError(f"neighbors must have one row per vertex ({config.n_vertices}); got {len(neighbors)}")
+        self.config = config
+        c, v = config.channels, config.n_vertices
+        self.enc1 = MeshConv(9, c, neighbors)
+        self.enc2 = MeshConv(c, c, neighbors)
+        self.mu = nn.Linear(v * c, config.latent)
+        self.logvar = nn.Linear(v * c, config.latent)
+        self.expand = nn.Linear(config.latent, v * c)
+        self.dec1 = MeshConv(c, c, neighbors)
+        self.dec2 = MeshConv(c, 9, neighbors)
+
+    def encode(self, x: torch.Tensor):
+        h = self.enc2(torch.tanh(self.enc1(x))).flatten(1)
+        return self.mu(h), self.logvar(h)
+
+    def decode(self, z: torch.Tensor) -> torch.Tensor:
+        h = self.expand(z).view(len(z), self.config.n_vertices, self.config.channels)
+        return self.dec2(torch.tanh(self.dec1(h)))

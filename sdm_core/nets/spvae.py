@@ -1,0 +1,81 @@
+"""SP-VAE: the structured-parts VAE on the concatenated representation vectors of all part slots.
+
+Fully connected 1024-512-256 with leaky ReLU, a 128-dimensional latent, and a mirrored decoder; the loss
+is ``lambda1 * MSE + lambda2 * KL + l2 * sum of squared weights`` with the paper's lambda1 = 1.0 and
+lambda2 = 0.5 ("Parameters").
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+
+__all__ = ["SPVAE", "SPVAEConfig", "VAEBase", "kl_divergence"]
+
+
+@dataclass(frozen=True)
+class SPVAEConfig:
+    input_dim: int
+    hidden: tuple = (1024, 512, 256)
+    latent: int = 128
+    slope: float = 0.2  # leaky ReLU
+    recon_weight: float = 1.0  # lambda1
+    kl_weight: float = 0.5  # lambda2
+    l2_weight: float = 1e-5
+
+
+def kl_divergence(mu: torch.Tensor, logvar: torch.Tensor) -> torch.Tensor:
+    """KL(N(mu, exp(logvar)) || N(0, I)), summed over the latent and averaged over the batch."""
+    return (-0.5 * (1.0 + logvar - mu.pow(2) - logvar.exp()).sum(dim=1)).mean()
+
+
+def _mlp(sizes, slope: float) -> nn.Sequential:
+    layers = []
+    for a, b in zip(sizes[:-1], sizes[1:]):
+        layers += [nn.Linear(a, b), nn.LeakyReLU(slope)]
+    return nn.Sequential(*layers)
+
+
+class VAEBase(nn.Module):
+    """Reparametrized forward pass and the weighted loss shared by the SP-VAE and the PartVAE.
+
+    Subclasses define ``encode`` (returning mean and log-variance), ``decode`` and a ``config`` with
+    ``recon_weight``, ``kl_weight`` and ``l2_weight``.
+    """
+
+    def forward(self, x: torch.Tensor, *, sample: bool = True):
+        mu, logvar = self.encode(x)
+        z = mu + torch.randn_like(mu) * (0.5 * logvar).exp() if sample else mu
+        return self.decode(z), mu, logvar
+
+    def loss(self, x: torch.Tensor, *, sample: bool = True) -> dict:
+        """The terms (``recon``: MSE, ``kl``, ``l2``: sum of squared weights) and their weighted ``total``."""
+        recon, mu, logvar = self(x, sample=sample)
+        c = self.config
+        terms = {"recon": nn.functional.mse_loss(recon, x), "kl": kl_divergence(mu, logvar),
+                 "l2": sum(p.pow(2).sum() for n, p in self.named_parameters() if n.endswith("weight"))}
+        terms["total"] = c.recon_weight * terms["recon"] + c.kl_weight * terms["kl"] + c.l2_weight * terms["l2"]
+        return terms
+
+
+class SPVAE(VAEBase):
+    """Input and output ``(B, input_dim)``; ``encode`` gives ``(mu, logvar)`` of shape ``(B, latent)``."""
+
+    def __init__(self, config: SPVAEConfig):
+        super().__init__()
+        self.config = config
+        sizes = (config.input_dim, *config.hidden)
+        self.encoder = _mlp(sizes, config.slope)
+        self.mu = nn.Linear(sizes[-1], config.latent)
+        self.logvar = nn.Linear(sizes[-1], config.latent)
+        self.decoder = _mlp((config.latent, *reversed(config.hidden)), config.slope)
+        self.out = nn.Linear(sizes[1], config.input_dim)
+
+    def encode(self, x: torch.Tensor):
+        h = self.encoder(x)
+        return self.mu(h), self.logvar(h)
+
+    def decode(self, z: torch.Tensor) -> torch.Tensor:
+        return self.out(self.decoder(z))
