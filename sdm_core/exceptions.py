@@ -17,6 +17,7 @@ __all__ = [
     "InfeasibleError",
     "SolverTimeout",
     "RefinementFailedError",
+    "CheckpointError",
 ]
 
 
@@ -58,3 +59,7 @@ class InfeasibleError(RefinementFailedError):
 
 class SolverTimeout(RefinementFailedError, TimeoutError):
     """The solver reached its time limit before certifying optimality."""
+
+
+class CheckpointError(SdmError, RuntimeError):
+    """A training checkpoint cannot be read (damaged, truncated, or of another model)."""

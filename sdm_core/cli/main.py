@@ -7,11 +7,11 @@ import logging
 import sys
 
 from ..exceptions import SdmError
-from . import analyze, bench, convert, demo, prepare, refine, register, validate
+from . import analyze, bench, convert, demo, prepare, refine, register, train, validate
 
 __all__ = ["main", "build_parser"]
 
-_COMMANDS = (validate, convert, analyze, register, prepare, refine, bench, demo)
+_COMMANDS = (validate, convert, analyze, register, prepare, train, refine, bench, demo)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,7 +1,9 @@
-"""The networks (the only package that imports torch): mesh convolution, PartVAE, SP-VAE."""
+"""The networks (the only package that imports torch): mesh convolution, PartVAE, SP-VAE, training."""
 
 from .meshconv import MeshConv, neighbor_table
 from .partvae import PartVAE, PartVAEConfig
-from .spvae import SPVAE, SPVAEConfig, kl_divergence
+from .spvae import SPVAE, SPVAEConfig, VAEBase, kl_divergence
+from .training import DEMO, PAPER, TrainConfig, load_checkpoint, train_vae
 
-__all__ = ["MeshConv", "PartVAE", "PartVAEConfig", "SPVAE", "SPVAEConfig", "kl_divergence", "neighbor_table"]
+__all__ = ["DEMO", "PAPER", "MeshConv", "PartVAE", "PartVAEConfig", "SPVAE", "SPVAEConfig", "TrainConfig", "VAEBase",
+           "kl_divergence", "load_checkpoint", "neighbor_table", "train_vae"]

@@ -45,14 +45,22 @@ class VAEBase(nn.Module):
     ``recon_weight``, ``kl_weight`` and ``l2_weight``.
     """
 
-    def forward(self, x: torch.Tensor, *, sample: bool = True):
+    def forward(self, x: torch.Tensor, *, sample: bool = True, generator: torch.Generator | None = None):
         mu, logvar = self.encode(x)
-        z = mu + torch.randn_like(mu) * (0.5 * logvar).exp() if sample else mu
-        return self.decode(z), mu, logvar
+        if not sample:
+            return self.decode(mu), mu, logvar
+        if generator is None:
+            noise = torch.randn_like(mu)
+        else:  # drawn where the generator lives (the CPU), then moved
+            noise = torch.randn(mu.shape, generator=generator, dtype=mu.dtype).to(mu.device)
+        return self.decode(mu + noise * (0.5 * logvar).exp()), mu, logvar
 
-    def loss(self, x: torch.Tensor, *, sample: bool = True) -> dict:
-        """The terms (``recon``: MSE, ``kl``, ``l2``: sum of squared weights) and their weighted ``total``."""
-        recon, mu, logvar = self(x, sample=sample)
+    def loss(self, x: torch.Tensor, *, sample: bool = True, generator: torch.Generator | None = None) -> dict:
+        """The terms (``recon``: MSE, ``kl``, ``l2``: sum of squared weights) and their weighted ``total``.
+
+        `generator` draws the reparametrization noise (training passes its own, so a resumed run
+        continues exactly)."""
+        recon, mu, logvar = self(x, sample=sample, generator=generator)
         c = self.config
         terms = {"recon": nn.functional.mse_loss(recon, x), "kl": kl_divergence(mu, logvar),
                  "l2": sum(p.pow(2).sum() for n, p in self.named_parameters() if n.endswith("weight"))}

@@ -90,3 +90,93 @@ def test_kl_divergence_is_zero_at_the_prior_and_matches_the_formula():
     mu, logvar = torch.full((1, 2), 1.0), torch.full((1, 2), np.log(4.0))
     # per dimension: 0.5 (sigma^2 + mu^2 - 1 - log sigma^2) = 0.5 (4 + 1 - 1 - log 4)
     assert float(kl_divergence(mu, logvar)) == pytest.approx(2 * 0.5 * (4 - np.log(4.0)), rel=1e-6)
+
+
+def _spvae_data():
+    torch.manual_seed(0)
+    return torch.rand(40, 37)
+
+
+def test_training_resumes_exactly(tmp_path):
+    from sdm_core.nets.training import TrainConfig, train_vae
+
+    cfg = TrainConfig(batch_size=8, checkpoint_every=5, seed=4, decay_every=7)
+    data = _spvae_data()
+
+    def fresh():
+        torch.manual_seed(11)
+        return SPVAE(SPVAEConfig(input_dim=37, hidden=(64, 32, 16), latent=8))
+
+    straight = fresh()
+    full = train_vae(straight, data, 20, cfg, checkpoint=tmp_path / "a.pt")
+    interrupted = fresh()
+    train_vae(interrupted, data, 10, cfg, checkpoint=tmp_path / "b.pt")  # the run "stops" at step 10
+    resumed = fresh()  # a new process: fresh weights, then the checkpoint
+    rest = train_vae(resumed, data, 20, cfg, checkpoint=tmp_path / "b.pt", resume=True)
+    assert [h["total"] for h in rest] == [h["total"] for h in full]
+    assert all(torch.equal(p, q) for p, q in zip(straight.parameters(), resumed.parameters()))
+    assert full[-1]["recon"] < full[0]["recon"]
+
+
+def test_checkpoint_contents_and_errors(tmp_path):
+    from sdm_core.exceptions import CheckpointError, InvalidInputError
+    from sdm_core.nets.training import DEMO, PAPER, load_checkpoint, train_vae
+
+    assert (PAPER.partvae_steps, PAPER.spvae_steps, PAPER.batch_size, PAPER.lr, PAPER.decay, PAPER.decay_every) == (
+        20000, 120000, 512, 1e-3, 0.8, 1000)
+    model = SPVAE(SPVAEConfig(input_dim=37, hidden=(16, 8, 8), latent=4))
+    train_vae(model, _spvae_data(), 3, DEMO, checkpoint=tmp_path / "c.pt")
+    state = load_checkpoint(tmp_path / "c.pt")
+    assert state["step"] == 3 and state["train_config"]["name"] == "demo"
+    assert state["model_config"]["latent"] == 4 and len(state["history"]) == 3
+    damaged = tmp_path / "bad.pt"
+    damaged.write_bytes((tmp_path / "c.pt").read_bytes()[:200])
+    with pytest.raises(CheckpointError, match="is damaged or not a checkpoint"):
+        train_vae(model, _spvae_data(), 5, DEMO, checkpoint=damaged, resume=True)
+    torch.save({"weights": torch.zeros(2)}, tmp_path / "other.pt")
+    with pytest.raises(CheckpointError, match="is not an sdm_core training checkpoint"):
+        load_checkpoint(tmp_path / "other.pt")
+    with pytest.raises(CheckpointError, match="does not exist"):
+        load_checkpoint(tmp_path / "none.pt")
+    with pytest.raises(InvalidInputError, match="`steps` must be an integer >= 0"):
+        train_vae(model, _spvae_data(), -1, DEMO)
+    with pytest.raises(InvalidInputError, match="at least one training sample"):
+        train_vae(model, torch.zeros(0, 37), 2, DEMO)
+
+
+def test_separate_training_on_a_tiny_prepared_dataset(tmp_path):
+    import json
+
+    from sdm_core.datasets import load, prepare, procedural_sources
+    from sdm_core.datasets.preparation import PrepareConfig
+    from sdm_core.nets.separate import train_separate
+    from sdm_core.nets.training import TrainConfig, load_checkpoint
+
+    quick = PrepareConfig(resolution="4.8k", iterations=2, stiffness=(10.0, 1.0), fine_stiffness=(), samples=3000,
+                          quality_points=500)
+    prepare(procedural_sources("mug", 5, seed=0), tmp_path / "data", config=quick, progress=False)
+    ds = load(tmp_path / "data")
+    cfg = TrainConfig(partvae_steps=3, spvae_steps=4, batch_size=4, checkpoint_every=2)
+    model_dir = train_separate(ds, tmp_path / "model", cfg)
+    doc = json.loads((model_dir / "model.json").read_text())
+    assert doc["format"] == "sdm-model" and doc["slots"] == ["body", "handle"] and doc["mode"] == "separate"
+    n = len(doc["slots"])
+    assert doc["spvae_config"]["input_dim"] == n * (2 * n + 9 + 64)
+    assert load_checkpoint(model_dir / "partvae_body.pt")["step"] == 3
+    assert load_checkpoint(model_dir / "spvae.pt")["step"] == 4
+    assert (model_dir / "normalization.npz").exists()
+    # a longer run resumes from the checkpoints and continues to the new totals
+    longer = TrainConfig(partvae_steps=3, spvae_steps=6, batch_size=4, checkpoint_every=2)
+    train_separate(ds, model_dir, longer, resume=True)
+    assert load_checkpoint(model_dir / "spvae.pt")["step"] == 6
+    assert len(load_checkpoint(model_dir / "spvae.pt")["history"]) == 6
+
+
+def test_cli_train_errors(tmp_path, capsys):
+    from sdm_core.cli.main import main
+
+    assert main(["train", str(tmp_path / "nothing"), "-o", str(tmp_path / "m")]) == 1
+    assert "is not a dataset directory" in capsys.readouterr().err
+    if not torch.cuda.is_available():
+        assert main(["train", str(tmp_path), "-o", str(tmp_path / "m"), "--device", "cuda"]) == 1
+        assert "no CUDA device is available" in capsys.readouterr().err

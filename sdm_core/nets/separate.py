@@ -1,0 +1,98 @@
+"""Separate training (the paper's default): one PartVAE per part type, then the SP-VAE on their latents.
+
+The SP-VAE's input for a shape is, slot by slot, the representation vector ``[existence, supports,
+supported-by, center, symmetry flag, plane, PartVAE latent mean]`` (``2n + 9 + 64`` numbers; zeros for an
+empty slot), flattened. A model directory holds::
+
+    model.json           {"format": "sdm-model", "version": 1, labels, slots, resolution, configurations}
+    normalization.npz    the dataset's per-label feature statistics (the model is self-contained)
+    partvae_<label>.pt   one checkpoint per part type
+    spvae.pt             the SP-VAE checkpoint
+
+Re-running with ``resume=True`` continues every unfinished checkpoint and skips finished ones.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from dataclasses import asdict
+from os import PathLike
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ..exceptions import InvalidInputError
+from ..io._atomic import atomic_write_text
+from .partvae import PartVAE, PartVAEConfig
+from .spvae import SPVAE, SPVAEConfig
+from .training import TrainConfig, load_checkpoint, train_vae
+
+__all__ = ["spvae_inputs", "train_separate"]
+
+MODEL_FORMAT_VERSION = 1
+
+
+def spvae_inputs(structure: np.ndarray, latents: np.ndarray) -> np.ndarray:
+    """(N, n_slots * (2n + 9 + d)) SP-VAE inputs from structure (N, n_slots, 2n + 9) and latents
+    (N, n_slots, d) (zeros where a slot is empty)."""
+    return np.concatenate([structure, latents], axis=2).reshape(len(structure), -1).astype(np.float32)
+
+
+def _finished(path: Path, steps: int) -> bool:
+    return path.exists() and int(load_checkpoint(path)["step"]) >= steps
+
+
+def train_separate(dataset, out_dir: str | PathLike, config: TrainConfig, *, resume: bool = False,
+                   progress: bool = False) -> Path:
+    """Train every PartVAE of `dataset` (a :class:`~sdm_core.datasets.Dataset`), then the SP-VAE.
+
+    Returns the model directory.
+    """
+    from ..geometry import get_template
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    train = dataset.train
+    if len(train) == 0:
+        raise InvalidInputError(f"dataset {str(dataset.path)!r} has no training shapes; prepare more shapes")
+    tpl = get_template(dataset.manifest["resolution"])
+    torch.manual_seed(config.seed)
+    n_slots = len(dataset.slots)
+    latent_dim = PartVAEConfig(n_vertices=tpl.n_vertices).latent
+    latents = np.zeros((len(train), n_slots, latent_dim), dtype=np.float32)
+    part_configs = {}
+    for label, feats in sorted(train.features.items()):
+        cfg = PartVAEConfig(n_vertices=tpl.n_vertices)
+        torch.manual_seed(config.seed)
+        vae = PartVAE(cfg, tpl.neighbors)
+        path = out / f"partvae_{label}.pt"
+        data = torch.as_tensor(feats)
+        if resume and _finished(path, config.partvae_steps):
+            vae.load_state_dict(load_checkpoint(path)["model"])
+        else:
+            train_vae(vae, data, config.partvae_steps, config, checkpoint=path, resume=resume, progress=progress,
+                      desc=f"PartVAE {label}")
+        vae.eval()
+        with torch.no_grad():
+            mu, _ = vae.encode(data)
+        owners = train.owners[label]
+        latents[owners[:, 0], owners[:, 1]] = mu.numpy()
+        part_configs[label] = asdict(cfg)
+    inputs = torch.as_tensor(spvae_inputs(train.structure, latents))
+    sp_cfg = SPVAEConfig(input_dim=inputs.shape[1])
+    torch.manual_seed(config.seed)
+    spvae = SPVAE(sp_cfg)
+    sp_path = out / "spvae.pt"
+    if not (resume and _finished(sp_path, config.spvae_steps)):
+        train_vae(spvae, inputs, config.spvae_steps, config, checkpoint=sp_path, resume=resume, progress=progress,
+                  desc="SP-VAE")
+    shutil.copyfile(dataset.path / "normalization.npz", out / "normalization.npz")
+    doc = {"format": "sdm-model", "version": MODEL_FORMAT_VERSION, "mode": "separate",
+           "category": dataset.manifest["category"], "labels": dataset.labels, "slots": dataset.slots,
+           "resolution": dataset.manifest["resolution"], "dataset": str(dataset.path),
+           "train_config": asdict(config), "partvae_configs": part_configs, "spvae_config": asdict(sp_cfg),
+           "train_shapes": list(train.ids)}
+    atomic_write_text(out / "model.json", json.dumps(doc, indent=1, default=list))
+    return out

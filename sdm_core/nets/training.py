@@ -1,0 +1,141 @@
+"""Training one VAE: seeded random batches, Adam with step decay, atomic resumable checkpoints.
+
+The paper ("Training Details"): Adam at a learning rate of 1e-3 decayed by 0.8 every 1000 steps, batches
+of 512 drawn at random from the training set, 20,000 iterations per PartVAE and 120,000 for the SP-VAE:
+:data:`PAPER`. :data:`DEMO` is a small configuration that runs on a CPU in minutes.
+
+A checkpoint holds the model and optimizer states, the scheduler, the step, the state of the batch and
+noise generator, the configurations and the loss history, and is written to a temporary file and
+renamed. Resuming from it continues exactly where the run stopped (same batches, same noise, same
+parameters as an uninterrupted run). Checkpoints are read with ``torch.load(weights_only=True)``.
+"""
+
+from __future__ import annotations
+
+import io
+import logging
+from dataclasses import asdict, dataclass
+from os import PathLike
+from pathlib import Path
+
+import torch
+
+from ..exceptions import CheckpointError, InvalidInputError
+from ..io._atomic import atomic_write_bytes
+
+__all__ = ["DEMO", "PAPER", "TrainConfig", "load_checkpoint", "train_vae"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Optimization settings of one VAE (saved with every checkpoint)."""
+
+    name: str = "demo"
+    partvae_steps: int = 300
+    spvae_steps: int = 600
+    batch_size: int = 32
+    lr: float = 1e-3
+    decay: float = 0.8
+    decay_every: int = 1000
+    checkpoint_every: int = 100
+    seed: int = 0
+    device: str = "cpu"
+
+
+PAPER = TrainConfig("paper", partvae_steps=20000, spvae_steps=120000, batch_size=512, checkpoint_every=1000)
+DEMO = TrainConfig()
+
+
+def _save(path: Path, state: dict) -> None:
+    buffer = io.BytesIO()
+    torch.save(state, buffer)
+    atomic_write_bytes(path, buffer.getvalue())
+
+
+def load_checkpoint(path: str | PathLike) -> dict:
+    """A checkpoint's contents (``weights_only=True``); a damaged file raises :class:`CheckpointError`."""
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"checkpoint {str(path)!r} does not exist")
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as err:  # torch raises RuntimeError, UnpicklingError, EOFError ... on damaged files
+        raise CheckpointError(f"checkpoint {str(path)!r} is damaged or not a checkpoint ({type(err).__name__}: "
+                              f"{err}); delete it to train from the start, or restore a copy") from None
+    if not isinstance(state, dict) or "model" not in state or "step" not in state:
+        raise CheckpointError(f"checkpoint {str(path)!r} is not an sdm_core training checkpoint (no model/step); "
+                              "delete it to train from the start")
+    return state
+
+
+def train_vae(model, data: torch.Tensor, steps: int, config: TrainConfig, *, checkpoint: str | PathLike | None = None,
+              resume: bool = False, progress: bool = False, desc: str = "train") -> list:
+    """Train `model` (an SPVAE or PartVAE) on the rows of `data` for `steps` steps.
+
+    Parameters
+    ----------
+    model : VAEBase
+    data : (N, ...) tensor
+        Training samples; each step draws ``batch_size`` rows at random (with replacement when N is
+        smaller than the batch).
+    steps : int
+        Total steps of the run (a resumed run continues up to the same total).
+    config : TrainConfig
+    checkpoint : path, optional
+        Written every ``checkpoint_every`` steps and at the end.
+    resume : bool
+        Continue from `checkpoint` if it exists.
+
+    Returns
+    -------
+    list of dict
+        Per step: the loss terms as floats.
+    """
+    from tqdm.auto import tqdm
+
+    if isinstance(steps, bool) or not isinstance(steps, int) or steps < 0:
+        raise InvalidInputError(f"`steps` must be an integer >= 0; got {steps!r}")
+    if len(data) == 0:
+        raise InvalidInputError("`data` must hold at least one training sample; got none")
+    device = torch.device(config.device)
+    model.to(device)
+    data = data.to(device)
+    optimizer = torch.optim.Adam(model.parameters(), lr=config.lr)
+    scheduler = torch.optim.lr_scheduler.StepLR(optimizer, step_size=config.decay_every, gamma=config.decay)
+    generator = torch.Generator(device="cpu").manual_seed(config.seed)
+    history, start = [], 0
+    path = Path(checkpoint) if checkpoint is not None else None
+    if resume and path is not None and path.exists():
+        state = load_checkpoint(path)
+        model.load_state_dict(state["model"])
+        optimizer.load_state_dict(state["optimizer"])
+        scheduler.load_state_dict(state["scheduler"])
+        generator.set_state(state["generator"])
+        history, start = list(state["history"]), int(state["step"])
+        log.info("resumed %s at step %d", path, start)
+
+    def save(step: int) -> None:
+        if path is not None:
+            _save(path, {"model": model.state_dict(), "optimizer": optimizer.state_dict(),
+                         "scheduler": scheduler.state_dict(), "generator": generator.get_state(), "step": step,
+                         "history": history, "train_config": asdict(config),
+                         "model_config": asdict(model.config)})
+
+    model.train()
+    bar = tqdm(range(start, steps), initial=start, total=steps, desc=desc, disable=not progress)
+    for step in bar:
+        index = torch.randint(len(data), (config.batch_size,), generator=generator).to(device)
+        optimizer.zero_grad()
+        terms = model.loss(data[index], generator=generator)
+        terms["total"].backward()
+        optimizer.step()
+        scheduler.step()
+        history.append({k: float(v.detach()) for k, v in terms.items()})
+        if progress:
+            bar.set_postfix(loss=f"{history[-1]['total']:.4g}", recon=f"{history[-1]['recon']:.3g}")
+        if path is not None and (step + 1) % config.checkpoint_every == 0:
+            save(step + 1)
+    save(max(steps, start))
+    return history
