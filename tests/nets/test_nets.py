@@ -170,6 +170,36 @@ def test_separate_training_on_a_tiny_prepared_dataset(tmp_path):
     train_separate(ds, model_dir, longer, resume=True)
     assert load_checkpoint(model_dir / "spvae.pt")["step"] == 6
     assert len(load_checkpoint(model_dir / "spvae.pt")["history"]) == 6
+    # the trained (barely) model decodes into valid, refined layouts with part meshes in their boxes
+    from sdm_core.nets.model import SDMNet
+
+    net = SDMNet.load(model_dir)
+    shapes = net.generate(3, seed=1)
+    again = net.generate(3, seed=1)
+    assert len(shapes) == 3
+    for shape, twin in zip(shapes, again):
+        assert shape.status == twin.status
+        if shape.status != "ok":
+            continue
+        assert shape.refinement.status.value in ("optimal", "infeasible", "time_limit", "error")
+        assert {name for name, _, _ in shape.parts} == set(shape.layout.names)
+        for (name, _, mesh), (_, _, mesh2) in zip(shape.parts, twin.parts):
+            box = shape.layout.part(name)
+            assert len(mesh.vertices) == 2402 and np.allclose(mesh.vertices, mesh2.vertices)
+            assert np.allclose(mesh.bounds, [box.center - box.half_size, box.center + box.half_size], atol=1e-6)
+    strip = net.interpolate(torch.zeros(128), torch.ones(128), 3, refine=False)
+    assert len(strip) == 3 and all(s.refinement is None for s in strip)
+
+
+def test_model_directory_errors(tmp_path):
+    from sdm_core.exceptions import CheckpointError
+    from sdm_core.nets.model import SDMNet
+
+    with pytest.raises(CheckpointError, match="is not a model directory"):
+        SDMNet.load(tmp_path)
+    (tmp_path / "model.json").write_text('{"format": "other"}')
+    with pytest.raises(CheckpointError, match="`format` must be 'sdm-model'"):
+        SDMNet.load(tmp_path)
 
 
 def test_cli_train_errors(tmp_path, capsys):

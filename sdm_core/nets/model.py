@@ -1,0 +1,146 @@
+"""SDMNet: a trained model directory turned into shapes (decode, generate, interpolate).
+
+Decoding goes as the paper's "Shape Generation and Refinement" section: SP-VAE decode -> per-slot
+representation vectors (existence, support and symmetry read with a 0.5 threshold) -> each existing
+part's PartVAE decodes its latent into normalized features -> features in their units -> vertex
+positions by the prefactored Laplacian reconstruction -> part boxes (the meshes' bounding boxes around
+the decoded centers) -> the exact refinement -> each part mesh moved and scaled into its refined box.
+Batched where the work allows it (one SP-VAE pass, one PartVAE pass and one reconstruction per label).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from os import PathLike
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ..exceptions import CheckpointError, LayoutError
+from .partvae import PartVAE, PartVAEConfig
+from .spvae import SPVAE, SPVAEConfig
+from .training import load_checkpoint
+
+__all__ = ["GeneratedShape", "SDMNet"]
+
+
+@dataclass
+class GeneratedShape:
+    """One decoded shape: its layout (refined when asked), part meshes, and the refinement report.
+
+    ``status`` is "ok", or the reason the decoded structure could not be made a layout.
+    """
+
+    layout: object | None
+    parts: list  # (name, label, trimesh.Trimesh)
+    refinement: object | None
+    status: str = "ok"
+
+
+class SDMNet:
+    """A trained SDM-NET (separate training) loaded from its model directory."""
+
+    def __init__(self, path: Path, doc: dict, partvaes: dict, spvae: SPVAE, minimum: dict, maximum: dict):
+        from ..categories import get_category
+        from ..geometry import get_template
+
+        self.path, self.doc = path, doc
+        self.partvaes, self.spvae = partvaes, spvae
+        self.minimum, self.maximum = minimum, maximum
+        self.spec = get_category(doc["category"])
+        self.template = get_template(doc["resolution"])
+
+    @classmethod
+    def load(cls, path: str | PathLike) -> SDMNet:
+        root = Path(path)
+        doc_path = root / "model.json"
+        if not doc_path.is_file():
+            raise CheckpointError(f"{str(root)!r} is not a model directory (no model.json); train one with `sdm train`")
+        doc = json.loads(doc_path.read_text())
+        if doc.get("format") != "sdm-model":
+            raise CheckpointError(f"{doc_path}: `format` must be 'sdm-model'; got {doc.get('format')!r}")
+        from ..geometry import get_template
+
+        tpl = get_template(doc["resolution"])
+        partvaes = {}
+        for label, cfg in doc["partvae_configs"].items():
+            vae = PartVAE(PartVAEConfig(**cfg), tpl.neighbors)
+            vae.load_state_dict(load_checkpoint(root / f"partvae_{label}.pt")["model"])
+            partvaes[label] = vae.eval()
+        spvae = SPVAE(SPVAEConfig(**{k: tuple(v) if isinstance(v, list) else v
+                                     for k, v in doc["spvae_config"].items()}))
+        spvae.load_state_dict(load_checkpoint(root / "spvae.pt")["model"])
+        with np.load(root / "normalization.npz") as data:
+            minimum = {k[:-4]: data[k] for k in data.files if k.endswith(".min")}
+            maximum = {k[:-4]: data[k] for k in data.files if k.endswith(".max")}
+        return cls(root, doc, partvaes, spvae.eval(), minimum, maximum)
+
+    @property
+    def latent_dim(self) -> int:
+        return self.spvae.config.latent
+
+    def generate(self, n: int, *, seed: int = 0, refine: bool = True) -> list[GeneratedShape]:
+        """`n` shapes from latents drawn from N(0, I) with `seed`."""
+        z = torch.randn(n, self.latent_dim, generator=torch.Generator().manual_seed(seed))
+        return self.decode(z, refine=refine)
+
+    def interpolate(self, z_a, z_b, steps: int, *, refine: bool = True) -> list[GeneratedShape]:
+        """Shapes along the straight line between two latents (both ends included)."""
+        a, b = torch.as_tensor(z_a, dtype=torch.float32), torch.as_tensor(z_b, dtype=torch.float32)
+        t = torch.linspace(0.0, 1.0, steps)[:, None]
+        return self.decode((1 - t) * a + t * b, refine=refine)
+
+    def decode(self, z, *, refine: bool = True, threshold: float = 0.5) -> list[GeneratedShape]:
+        from ..geometry import place_in_box, reconstruct
+        from ..refine import refine as refine_layout
+        from ..structures import Box
+        from ..support import decode_layout
+        from ..support.representation import slot_names
+
+        z = torch.as_tensor(z, dtype=torch.float32)
+        n = self.spec.n_slots
+        with torch.no_grad():
+            reps = self.spvae.decode(z).numpy().reshape(len(z), n, -1)
+        names = slot_names(self.spec)
+        exists = reps[:, :, 0] > threshold
+        # geometry: one PartVAE pass and one reconstruction per label over the whole batch
+        meshes = {}
+        for s, (label, _) in enumerate(self.spec.slots):
+            rows = np.flatnonzero(exists[:, s])
+            if not len(rows) or label not in self.partvaes:
+                continue
+            with torch.no_grad():
+                feats = self.partvaes[label].decode(torch.as_tensor(reps[rows, s, 2 * n + 9:])).numpy()
+            lo, hi = self.minimum[label], self.maximum[label]
+            feats = (feats.astype(np.float64) / 0.95 + 1.0) / 2.0 * np.maximum(hi - lo, 1e-6) + lo
+            for b, verts in zip(rows, reconstruct(feats, template=self.template)):
+                meshes[(b, s)] = verts
+        out = []
+        for b in range(len(z)):
+            present = [s for s in range(n) if (b, s) in meshes]
+            if not present:
+                out.append(GeneratedShape(None, [], None, "no part exists in the decoded vector"))
+                continue
+            rep = reps[b].copy()
+            rep[[s for s in range(n) if s not in present], 0] = 0.0  # slots without geometry do not exist
+            half = np.ones((n, 3))
+            for s in present:
+                v = meshes[(b, s)]
+                half[s] = np.maximum((v.max(axis=0) - v.min(axis=0)) / 2.0, 1e-6)
+            try:
+                layout = decode_layout(rep, self.spec, half_sizes=half, threshold=threshold)
+            except LayoutError as err:
+                out.append(GeneratedShape(None, [], None, f"invalid decoded structure: {err}"))
+                continue
+            result = refine_layout(layout) if refine else None
+            final = result.layout if result is not None and result.layout is not None else layout
+            parts = []
+            for s in present:
+                name = names[s]
+                part = final.part(name)
+                box = Box(part.center, np.maximum(part.half_size, 1e-9))
+                parts.append((name, part.label, self.template.mesh(place_in_box(meshes[(b, s)], box, fit="scale"))))
+            out.append(GeneratedShape(final, parts, result))
+        return out
