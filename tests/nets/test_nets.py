@@ -189,6 +189,18 @@ def test_separate_training_on_a_tiny_prepared_dataset(tmp_path):
             assert np.allclose(mesh.bounds, [box.center - box.half_size, box.center + box.half_size], atol=1e-6)
     strip = net.interpolate(torch.zeros(128), torch.ones(128), 3, refine=False)
     assert len(strip) == 3 and all(s.refinement is None for s in strip)
+    # the command writes shape folders that read back
+    from sdm_core.cli.main import main
+    from sdm_core.io.shape_folder import read_shape_folder
+
+    assert main(["generate", str(model_dir), "-n", "2", "-o", str(tmp_path / "gen")]) == 0
+    folders = sorted((tmp_path / "gen").glob("shape_*"))
+    assert folders and (tmp_path / "gen" / "index.png").exists()
+    layout, parts = read_shape_folder(folders[0])
+    assert "refinement" in layout.extra and {n for n, _, _ in parts} == set(layout.names)
+    for name in ("shape.obj", "shape.ply", "shape.glb", "parts"):
+        assert (folders[0] / name).exists()
+    assert main(["generate", str(model_dir), "-n", "0", "-o", str(tmp_path / "gen")]) == 1
 
 
 def test_model_directory_errors(tmp_path):
