@@ -81,6 +81,38 @@ class SDMNet:
     def latent_dim(self) -> int:
         return self.spvae.config.latent
 
+    def encode(self, source) -> torch.Tensor:
+        """The SP-VAE latent mean ``(128,)`` of a shape: a part folder, a shape folder (its ``parts/``) or a
+        labeled mesh file, prepared exactly as the training data was (canonical frame, analysis,
+        registration, features, normalization)."""
+        from ..datasets.preparation import PrepareConfig, ShapeSource, _prepare
+        from .separate import spvae_inputs
+
+        path = Path(source)
+        if (path / "layout.json").is_file() and (path / "parts").is_dir():
+            path = path / "parts"
+        cfg = PrepareConfig(category=self.spec.name, resolution=self.doc["resolution"])
+        _, arrays = _prepare(ShapeSource(path.stem, "path", path=str(path)), cfg)
+        n = self.spec.n_slots
+        latents = np.zeros((1, n, self.partvaes[next(iter(self.partvaes))].config.latent), dtype=np.float32)
+        for feats, label, slot in zip(arrays["features"], arrays["part_labels"], arrays["slots"]):
+            label = str(label)
+            if label not in self.partvaes or slot < 0:
+                continue
+            lo, hi = self.minimum[label], self.maximum[label]
+            x = 0.95 * (2.0 * (feats - lo) / np.maximum(hi - lo, 1e-6) - 1.0)
+            with torch.no_grad():
+                mu, _ = self.partvaes[label].encode(torch.as_tensor(x[None], dtype=torch.float32))
+            latents[0, int(slot)] = mu.numpy()[0]
+        inputs = torch.as_tensor(spvae_inputs(arrays["structure"][None], latents))
+        with torch.no_grad():
+            mu, _ = self.spvae.encode(inputs)
+        return mu[0]
+
+    def reconstruct(self, source, *, refine: bool = True) -> GeneratedShape:
+        """Encode a shape and decode it again (the network's reconstruction of it)."""
+        return self.decode(self.encode(source)[None], refine=refine)[0]
+
     def generate(self, n: int, *, seed: int = 0, refine: bool = True) -> list[GeneratedShape]:
         """`n` shapes from latents drawn from N(0, I) with `seed`."""
         z = torch.randn(n, self.latent_dim, generator=torch.Generator().manual_seed(seed))

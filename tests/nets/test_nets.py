@@ -144,7 +144,7 @@ def test_checkpoint_contents_and_errors(tmp_path):
         train_vae(model, torch.zeros(0, 37), 2, DEMO)
 
 
-def test_separate_training_on_a_tiny_prepared_dataset(tmp_path):
+def test_separate_training_on_a_tiny_prepared_dataset(tmp_path, capsys):
     import json
 
     from sdm_core.datasets import load, prepare, procedural_sources
@@ -201,6 +201,20 @@ def test_separate_training_on_a_tiny_prepared_dataset(tmp_path):
     for name in ("shape.obj", "shape.ply", "shape.glb", "parts"):
         assert (folders[0] / name).exists()
     assert main(["generate", str(model_dir), "-n", "0", "-o", str(tmp_path / "gen")]) == 1
+    # encode a shape folder; reconstruct and interpolate through the commands. A barely trained SP-VAE may
+    # decode no existing part: then the command says so and exits 1 (nothing half-written)
+    z = net.encode(folders[0])
+    assert z.shape == (128,) and torch.isfinite(z).all()
+    code = main(["reconstruct", str(model_dir), str(folders[0]), "-o", str(tmp_path / "rec")])
+    if code == 0:
+        assert read_shape_folder(tmp_path / "rec")[0].names
+    else:
+        assert "skipped (no part exists" in capsys.readouterr().out and not (tmp_path / "rec").exists()
+    code = main(["interpolate", str(model_dir), str(folders[0]), str(folders[-1]), "--steps", "3",
+                 "-o", str(tmp_path / "lerp")])
+    assert code in (0, 1) and ((tmp_path / "lerp" / "strip.png").exists() == (code == 0))
+    assert main(["interpolate", str(model_dir), str(folders[0]), str(folders[-1]), "--steps", "1",
+                 "-o", str(tmp_path / "lerp")]) == 1
 
 
 def test_model_directory_errors(tmp_path):
