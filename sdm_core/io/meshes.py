@@ -188,8 +188,10 @@ def _obj_groups(path: Path) -> list[tuple[str, object]]:
 
 
 def load_shape(source: str | PathLike, *, category=None) -> Shape:
-    """A folder of part files or a labeled mesh file, whichever `source` is."""
+    """A folder of part files, a shape folder (its ``parts/``), or a labeled mesh file."""
     source = Path(source)
     if source.is_dir():
+        if (source / "layout.json").is_file() and (source / "parts").is_dir():  # a shape folder
+            source = source / "parts"
         return load_part_folder(source, category=category)
     return load_labeled_mesh(source, category=category)

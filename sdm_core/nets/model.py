@@ -88,9 +88,7 @@ class SDMNet:
         from ..datasets.preparation import PrepareConfig, ShapeSource, _prepare
         from .separate import spvae_inputs
 
-        path = Path(source)
-        if (path / "layout.json").is_file() and (path / "parts").is_dir():
-            path = path / "parts"
+        path = Path(source)  # load_shape reads part folders, shape folders and labeled mesh files
         cfg = PrepareConfig(category=self.spec.name, resolution=self.doc["resolution"])
         _, arrays = _prepare(ShapeSource(path.stem, "path", path=str(path)), cfg)
         n = self.spec.n_slots

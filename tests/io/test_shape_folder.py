@@ -25,6 +25,15 @@ def test_round_trip_and_formats(tmp_path):
     assert (root / "preview.png").read_bytes()[:4] == b"\x89PNG"
 
 
+def test_analysis_reads_a_shape_folder(tmp_path):
+    from sdm_core.io.meshes import load_shape
+
+    s = make_shape("table", 1)
+    root = write_shape_folder(tmp_path / "t", s.layout, [(p.name, p.label, p.mesh) for p in s.shape.parts],
+                              preview=False)
+    assert set(load_shape(root).names) == set(s.layout.names)  # parts/, not shape.obj/ply/glb
+
+
 def test_errors(tmp_path):
     s = make_shape("mug", 0)
     with pytest.raises(InvalidInputError, match="`parts` must hold at least one"):
