@@ -22,7 +22,7 @@ from refine_solvers import write_section
 
 from sdm_core.categories import get_category
 from sdm_core.geometry import get_template
-from sdm_core.nets import PAPER, PartVAE, PartVAEConfig, SPVAE, SPVAEConfig
+from sdm_core.nets import PAPER, SPVAE, PartVAE, PartVAEConfig, SPVAEConfig
 
 
 def step_time(model, data, steps: int) -> float:
