@@ -123,16 +123,27 @@ class SDMNet:
         return self.decode((1 - t) * a + t * b, refine=refine)
 
     def decode(self, z, *, refine: bool = True, threshold: float = 0.5) -> list[GeneratedShape]:
+        """Shapes from SP-VAE latents ``(B, 128)``."""
+        z = torch.as_tensor(z, dtype=torch.float32)
+        with torch.no_grad():
+            reps = self.spvae.decode(z).numpy().reshape(len(z), self.spec.n_slots, -1)
+        return self.decode_vectors(reps, refine=refine, threshold=threshold)
+
+    def decode_vectors(self, reps, *, refine: bool = True, threshold: float = 0.5) -> list[GeneratedShape]:
+        """Shapes from representation vectors ``(B, n_slots, 2n + 9 + 64)`` (what the SP-VAE decodes; a
+        pipeline with its own structure generator can hand them in directly)."""
+        from ..exceptions import InvalidInputError
         from ..geometry import place_in_box, reconstruct
         from ..refine import refine as refine_layout
         from ..structures import Box
         from ..support import decode_layout
         from ..support.representation import slot_names
 
-        z = torch.as_tensor(z, dtype=torch.float32)
         n = self.spec.n_slots
-        with torch.no_grad():
-            reps = self.spvae.decode(z).numpy().reshape(len(z), n, -1)
+        reps = np.asarray(reps, dtype=np.float32)
+        width = self.spvae.config.input_dim // n  # 2n + 9 structure numbers + the PartVAE latent
+        if reps.ndim != 3 or reps.shape[1:] != (n, width):
+            raise InvalidInputError(f"representation vectors must have shape (B, {n}, {width}); got {reps.shape}")
         names = slot_names(self.spec)
         exists = reps[:, :, 0] > threshold
         # geometry: one PartVAE pass and one reconstruction per label over the whole batch
@@ -148,7 +159,7 @@ class SDMNet:
             for b, verts in zip(rows, reconstruct(feats, template=self.template)):
                 meshes[(b, s)] = verts
         out = []
-        for b in range(len(z)):
+        for b in range(len(reps)):
             present = [s for s in range(n) if (b, s) in meshes]
             if not present:
                 out.append(GeneratedShape(None, [], None, "no part exists in the decoded vector"))

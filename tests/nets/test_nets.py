@@ -187,6 +187,18 @@ def test_separate_training_on_a_tiny_prepared_dataset(tmp_path, capsys):
             box = shape.layout.part(name)
             assert len(mesh.vertices) == 2402 and np.allclose(mesh.vertices, mesh2.vertices)
             assert np.allclose(mesh.bounds, [box.center - box.half_size, box.center + box.half_size], atol=1e-6)
+    # representation vectors handed in directly: the encoded truth of a procedural mug decodes to its structure
+    from sdm_core.categories import get_category
+    from sdm_core.datasets import make_shape
+    from sdm_core.exceptions import InvalidInputError
+    from sdm_core.support import encode_layout
+
+    truth = make_shape("mug", 1, variant="handle").layout
+    direct = net.decode_vectors(encode_layout(truth, get_category("mug"))[None])[0]
+    assert direct.status == "ok" and set(direct.layout.names) == {"body", "handle"}
+    assert {(e.supporter, e.supported) for e in direct.layout.support} == {("ground", "body"), ("body", "handle")}
+    with pytest.raises(InvalidInputError, match=r"representation vectors must have shape \(B, 2, 77\)"):
+        net.decode_vectors(np.zeros((1, 2, 10)))
     strip = net.interpolate(torch.zeros(128), torch.ones(128), 3, refine=False)
     assert len(strip) == 3 and all(s.refinement is None for s in strip)
     # the command writes shape folders that read back
