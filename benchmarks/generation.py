@@ -26,7 +26,7 @@ import sdm_core
 from sdm_core.categories import get_category
 from sdm_core.datasets import make_shape, perturb
 from sdm_core.geometry import extract_features, get_template, place_in_box, reconstruct, register_part
-from sdm_core.nets import PartVAE, PartVAEConfig, SPVAE, SPVAEConfig
+from sdm_core.nets import SPVAE, PartVAE, PartVAEConfig, SPVAEConfig
 
 
 def timed(fn, repeats: int = 3) -> float:
