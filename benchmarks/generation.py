@@ -14,12 +14,12 @@ Writes the section "Generation" of benchmarks/RESULTS.md. Run:
 from __future__ import annotations
 
 import argparse
-import statistics
 import sys
 import time
 
 import numpy as np
 import torch
+from geometry import timing
 from refine_solvers import write_section
 
 import sdm_core
@@ -30,13 +30,9 @@ from sdm_core.nets import SPVAE, PartVAE, PartVAEConfig, SPVAEConfig
 
 
 def timed(fn, repeats: int = 3) -> float:
+    """Median seconds of `repeats` calls after one warm-up call."""
     fn()
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
+    return timing(fn, repeats)
 
 
 def main(argv=None) -> int:
