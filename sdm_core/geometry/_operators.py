@@ -27,17 +27,11 @@ class TemplateOperators:
     """
 
     template: Template
-    src: np.ndarray  # (2E,) directed edges i -> j
-    dst: np.ndarray
-    weight: np.ndarray  # (2E,) cotangent weights
-    rest_edges: np.ndarray  # (2E, 3) template edge vectors p_i - p_j
     grad_rhs: sp.csr_matrix  # (3V, V): P[:, r] -> 2 sum_j w_ij (P_i - P_j)[r] e_ij
     h_inv: np.ndarray  # (V, 3, 3) inverses of the one-ring normal matrices
     constraint: sp.csr_matrix  # (V-1, 3V)
     laplacian_rows: sp.csr_matrix  # (V-1, V) rows 1.. of the cotangent Laplacian
     schur: object  # factor of C H^-1 C^T (splu)
-    planar: np.ndarray  # (V,) bool: one-ring lies in one face of the cube
-    face_axis: np.ndarray  # (V,) int: the cube face's axis for planar vertices, -1 otherwise
     rhs_from_gradients: sp.csr_matrix  # (V, 9V): vec(T[:, r, :]) -> (L q)[:, r]
     pinned_laplacian: object  # splu of L[1:, 1:]
     bfs_levels: tuple  # ((vertices, parents), ...) from vertex 0 outwards
@@ -106,11 +100,9 @@ def template_operators(template: Template) -> TemplateOperators:
         levels.append((members, pred[members]))
 
     face_fill = tuple(_face_fill(template, axis, side) for axis in range(3) for side in (0, template.cells))
-    for arr in (src, dst, weight, e, h_inv, planar, face_axis):
-        arr.flags.writeable = False
-    return TemplateOperators(template, src, dst, weight, e, grad_rhs.tocsr(), h_inv, constraint,
-                             laplacian[1:], schur_lu, planar, face_axis, gradients_to_rhs, pinned,
-                             tuple(levels), face_fill)
+    h_inv.flags.writeable = False
+    return TemplateOperators(template, grad_rhs.tocsr(), h_inv, constraint, laplacian[1:], schur_lu,
+                             gradients_to_rhs, pinned, tuple(levels), face_fill)
 
 
 def _face_fill(template: Template, axis: int, side: int):
