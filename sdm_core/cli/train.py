@@ -1,6 +1,7 @@
 """`sdm train DATASET_DIR -o MODEL_DIR`: train the PartVAEs and the SP-VAE on a prepared dataset.
 
-Separate training (the paper's default): one PartVAE per part type, then the SP-VAE on their latents.
+Separate training (the paper's default): one PartVAE per part type, then the SP-VAE on their latents;
+``--mode end-to-end`` optimizes all of them together (the paper's ablation).
 ``--config paper`` is the paper's schedule (20,000 / 120,000 steps, batches of 512); ``demo`` is small.
 Checkpoints are written as training goes; ``--resume`` continues an interrupted run exactly.
 """
@@ -14,11 +15,14 @@ def add_parser(sub) -> None:
     p.add_argument("dataset", help="dataset directory written by `sdm prepare`")
     p.add_argument("-o", "--output", required=True, help="model directory (checkpoints, model.json)")
     p.add_argument("--config", choices=("demo", "paper"), default="demo", help="training schedule (default demo)")
-    p.add_argument("--mode", choices=("separate",), default="separate",
-                   help="separate: PartVAEs first, then the SP-VAE on their latents (the paper's default)")
+    p.add_argument("--mode", choices=("separate", "end-to-end"), default="separate",
+                   help="separate: PartVAEs first, then the SP-VAE on their latents (the paper's default); "
+                        "end-to-end: all networks optimized together")
     p.add_argument("--resume", action="store_true", help="continue from the checkpoints in the model directory")
     p.add_argument("--seed", type=int, default=None, help="override the configuration's seed")
     p.add_argument("--device", default="cpu", help="cpu (default) or cuda")
+    for name in ("partvae-steps", "spvae-steps", "end-to-end-steps", "batch-size"):
+        p.add_argument(f"--{name}", type=int, default=None, help=f"override the configuration's {name}")
     p.set_defaults(run=run)
 
 
@@ -32,17 +36,26 @@ def run(args) -> int:
         import torch
     except ImportError as err:  # pragma: no cover - torch is a hard dependency
         raise InvalidInputError(f"training needs torch: {err}") from None
+    from ..nets.end_to_end import train_end_to_end
     from ..nets.separate import train_separate
     from ..nets.training import DEMO, PAPER
 
     config = {"demo": DEMO, "paper": PAPER}[args.config]
     if args.seed is not None:
         config = replace(config, seed=args.seed)
+    for name in ("partvae_steps", "spvae_steps", "end_to_end_steps", "batch_size"):
+        value = getattr(args, name)
+        if value is not None:
+            if value < (1 if name == "batch_size" else 0):
+                flag = "--" + name.replace("_", "-")
+                raise InvalidInputError(f"{flag} must be >= {1 if name == 'batch_size' else 0}; got {value}")
+            config = replace(config, **{name: value})
     if args.device != "cpu":
         if args.device == "cuda" and not torch.cuda.is_available():
             raise InvalidInputError("--device cuda was asked for but no CUDA device is available; use --device cpu")
         config = replace(config, device=args.device)
     dataset = load(args.dataset)
-    out = train_separate(dataset, args.output, config, resume=args.resume, progress=True)
-    print(f"wrote {out / 'model.json'} ({len(dataset.train)} training shapes, {config.name} schedule)")
+    trainer = train_end_to_end if args.mode == "end-to-end" else train_separate
+    out = trainer(dataset, args.output, config, resume=args.resume, progress=True)
+    print(f"wrote {out / 'model.json'} ({len(dataset.train)} training shapes, {config.name} schedule, {args.mode})")
     return 0

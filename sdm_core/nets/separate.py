@@ -29,7 +29,7 @@ from .partvae import PartVAE, PartVAEConfig
 from .spvae import SPVAE, SPVAEConfig
 from .training import TrainConfig, load_checkpoint, train_vae
 
-__all__ = ["spvae_inputs", "train_separate"]
+__all__ = ["spvae_inputs", "train_separate", "write_model"]
 
 MODEL_FORMAT_VERSION = 1
 
@@ -88,11 +88,17 @@ def train_separate(dataset, out_dir: str | PathLike, config: TrainConfig, *, res
     if not (resume and _finished(sp_path, config.spvae_steps)):
         train_vae(spvae, inputs, config.spvae_steps, config, checkpoint=sp_path, resume=resume, progress=progress,
                   desc="SP-VAE")
+    return write_model(out, dataset, config, "separate", part_configs, sp_cfg)
+
+
+def write_model(out: Path, dataset, config: TrainConfig, mode: str, part_configs: dict, sp_cfg: SPVAEConfig, *,
+                extra: dict | None = None) -> Path:
+    """Write ``normalization.npz`` and ``model.json`` (last, so a model directory with it is complete)."""
     shutil.copyfile(dataset.path / "normalization.npz", out / "normalization.npz")
-    doc = {"format": "sdm-model", "version": MODEL_FORMAT_VERSION, "mode": "separate",
+    doc = {"format": "sdm-model", "version": MODEL_FORMAT_VERSION, "mode": mode,
            "category": dataset.manifest["category"], "labels": dataset.labels, "slots": dataset.slots,
            "resolution": dataset.manifest["resolution"], "dataset": str(dataset.path),
            "train_config": asdict(config), "partvae_configs": part_configs, "spvae_config": asdict(sp_cfg),
-           "train_shapes": list(train.ids)}
+           "train_shapes": list(dataset.train.ids), **(extra or {})}
     atomic_write_text(out / "model.json", json.dumps(doc, indent=1, default=list))
     return out

@@ -35,6 +35,7 @@ class TrainConfig:
     name: str = "demo"
     partvae_steps: int = 300
     spvae_steps: int = 600
+    end_to_end_steps: int = 300
     batch_size: int = 32
     lr: float = 1e-3
     decay: float = 0.8
@@ -44,7 +45,9 @@ class TrainConfig:
     device: str = "cpu"
 
 
-PAPER = TrainConfig("paper", partvae_steps=20000, spvae_steps=120000, batch_size=512, checkpoint_every=1000)
+# the paper gives no count for its end-to-end ablation: the SP-VAE's is used
+PAPER = TrainConfig("paper", partvae_steps=20000, spvae_steps=120000, end_to_end_steps=120000, batch_size=512,
+                    checkpoint_every=1000)
 DEMO = TrainConfig()
 
 
@@ -76,7 +79,9 @@ def train_vae(model, data: torch.Tensor, steps: int, config: TrainConfig, *, che
 
     Parameters
     ----------
-    model : VAEBase
+    model : VAEBase or JointSDMNet
+        Anything with ``config`` (a dataclass) and ``loss(batch, generator=)``; the joint model's rows
+        are shape indices.
     data : (N, ...) tensor
         Training samples; each step draws ``batch_size`` rows at random (with replacement when N is
         smaller than the batch).

@@ -144,18 +144,26 @@ def test_checkpoint_contents_and_errors(tmp_path):
         train_vae(model, torch.zeros(0, 37), 2, DEMO)
 
 
-def test_separate_training_on_a_tiny_prepared_dataset(tmp_path, capsys):
-    import json
-
+@pytest.fixture(scope="module")
+def mug_data(tmp_path_factory):
+    """A tiny prepared dataset: 5 procedural mugs at 4.8K with a quick registration."""
     from sdm_core.datasets import load, prepare, procedural_sources
     from sdm_core.datasets.preparation import PrepareConfig
-    from sdm_core.nets.separate import train_separate
-    from sdm_core.nets.training import TrainConfig, load_checkpoint
 
     quick = PrepareConfig(resolution="4.8k", iterations=2, stiffness=(10.0, 1.0), fine_stiffness=(), samples=3000,
                           quality_points=500)
-    prepare(procedural_sources("mug", 5, seed=0), tmp_path / "data", config=quick, progress=False)
-    ds = load(tmp_path / "data")
+    root = tmp_path_factory.mktemp("mugs") / "data"
+    prepare(procedural_sources("mug", 5, seed=0), root, config=quick, progress=False)
+    return load(root)
+
+
+def test_separate_training_on_a_tiny_prepared_dataset(tmp_path, capsys, mug_data):
+    import json
+
+    from sdm_core.nets.separate import train_separate
+    from sdm_core.nets.training import TrainConfig, load_checkpoint
+
+    ds = mug_data
     cfg = TrainConfig(partvae_steps=3, spvae_steps=4, batch_size=4, checkpoint_every=2)
     model_dir = train_separate(ds, tmp_path / "model", cfg)
     doc = json.loads((model_dir / "model.json").read_text())
@@ -229,6 +237,56 @@ def test_separate_training_on_a_tiny_prepared_dataset(tmp_path, capsys):
                  "-o", str(tmp_path / "lerp")]) == 1
 
 
+def test_end_to_end_training_gradients_resume_and_model(tmp_path, mug_data):
+    import json
+
+    from sdm_core.nets.end_to_end import EndToEndConfig, JointSDMNet, train_end_to_end
+    from sdm_core.nets.model import SDMNet
+    from sdm_core.nets.training import TrainConfig, load_checkpoint, train_vae
+
+    ds = mug_data
+    slot_labels = ["body", "handle"]
+    tpl = get_template("4.8k")
+
+    def fresh():
+        torch.manual_seed(3)
+        vaes = {k: PartVAE(PartVAEConfig(n_vertices=tpl.n_vertices), tpl.neighbors) for k in ds.train.features}
+        width = ds.train.structure.shape[2] + 64
+        return JointSDMNet(EndToEndConfig(), vaes, SPVAE(SPVAEConfig(input_dim=2 * width)), slot_labels,
+                           ds.train.structure, ds.train.features, ds.train.owners)
+
+    model = fresh()
+    terms = model.loss(torch.tensor([0, 1, 2]), sample=False)
+    assert set(terms) == {"recon", "kl", "l2", "part", "chain", "total"}
+    # the chain term (geometry through both levels) reaches the PartVAE encoders and the SP-VAE decoder
+    terms["chain"].backward()
+    assert model.partvaes["body"].enc1.own.weight.grad.abs().sum() > 0
+    assert model.spvae.out.weight.grad.abs().sum() > 0
+    # exact resume of the joint run
+    cfg = TrainConfig(batch_size=3, checkpoint_every=2, seed=2)
+    index = torch.arange(len(ds.train))
+    full = train_vae(fresh(), index, 4, cfg, checkpoint=tmp_path / "a.pt")
+    train_vae(fresh(), index, 2, cfg, checkpoint=tmp_path / "b.pt")
+    resumed = fresh()
+    rest = train_vae(resumed, index, 4, cfg, checkpoint=tmp_path / "b.pt", resume=True)
+    assert [h["total"] for h in rest] == [h["total"] for h in full]
+    # the whole command path writes a model directory SDMNet loads
+    out = train_end_to_end(ds, tmp_path / "model", TrainConfig(end_to_end_steps=3, batch_size=3, checkpoint_every=2))
+    doc = json.loads((out / "model.json").read_text())
+    assert doc["mode"] == "end-to-end" and doc["end_to_end_config"] == {"part_weight": 1.0, "chain_weight": 1.0}
+    assert load_checkpoint(out / "end_to_end.pt")["step"] == 3 and load_checkpoint(out / "spvae.pt")["step"] == 3
+    net = SDMNet.load(out)
+    joint = load_checkpoint(out / "end_to_end.pt")["model"]
+    assert torch.equal(net.spvae.out.weight, joint["spvae.out.weight"])
+    assert torch.equal(net.partvaes["handle"].mu.weight, joint["partvaes.handle.mu.weight"])
+    assert len(net.generate(2, seed=0)) == 2
+    from sdm_core.cli.main import main
+
+    assert main(["train", str(ds.path), "-o", str(tmp_path / "cli"), "--mode", "end-to-end", "--end-to-end-steps",
+                 "2", "--batch-size", "2"]) == 0
+    assert json.loads((tmp_path / "cli" / "model.json").read_text())["train_config"]["end_to_end_steps"] == 2
+
+
 def test_model_directory_errors(tmp_path):
     from sdm_core.exceptions import CheckpointError
     from sdm_core.nets.model import SDMNet
@@ -248,3 +306,5 @@ def test_cli_train_errors(tmp_path, capsys):
     if not torch.cuda.is_available():
         assert main(["train", str(tmp_path), "-o", str(tmp_path / "m"), "--device", "cuda"]) == 1
         assert "no CUDA device is available" in capsys.readouterr().err
+    assert main(["train", str(tmp_path), "-o", str(tmp_path / "m"), "--batch-size", "0"]) == 1
+    assert "--batch-size must be >= 1; got 0" in capsys.readouterr().err

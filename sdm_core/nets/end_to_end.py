@@ -1,0 +1,155 @@
+"""End-to-end training: every PartVAE and the SP-VAE optimized together (the paper's ablation).
+
+The paper ("Separate vs. end-to-end training") trains the two levels separately by default and compares
+against "optimizing both PartVAEs and SP-VAE simultaneously". Here one step of the joint model, on a
+batch of shapes, is:
+
+1. every existing part of the batch goes through its PartVAE (reparametrized): the part-level loss
+   ``recon + KL + L2`` of each PartVAE, as in separate training;
+2. the parts' latent means, with their gradients, fill the latent fields of the shapes' representation
+   vectors, which go through the SP-VAE: its loss ``lambda1 MSE + lambda2 KL + L2`` (the MSE target is
+   the representation vector without gradients, so the encoders are moved only by what they encode);
+3. the latent fields the SP-VAE decodes go through the PartVAE decoders and are compared with the
+   parts' features (the ``chain`` term): geometry reconstructed through both levels.
+
+``total = spvae total + part_weight * mean over labels of the PartVAE totals + chain_weight * chain MSE``.
+The steps are :attr:`TrainConfig.end_to_end_steps`; the joint checkpoint ``end_to_end.pt`` resumes
+exactly like the separate ones (its rows are shape indices drawn by :func:`train_vae`). At the end the
+sub-networks are written as the same ``partvae_<label>.pt`` and ``spvae.pt`` as separate training, so
+:class:`~sdm_core.nets.model.SDMNet` loads either.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from os import PathLike
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from ..exceptions import InvalidInputError
+from .partvae import PartVAE, PartVAEConfig
+from .spvae import SPVAE, SPVAEConfig, kl_divergence
+from .training import TrainConfig, _save, load_checkpoint, train_vae
+
+__all__ = ["EndToEndConfig", "JointSDMNet", "train_end_to_end"]
+
+
+@dataclass(frozen=True)
+class EndToEndConfig:
+    """Weights of the joint loss (saved with the checkpoint)."""
+
+    part_weight: float = 1.0
+    chain_weight: float = 1.0
+
+
+class JointSDMNet(nn.Module):
+    """The PartVAEs and the SP-VAE as one module whose ``loss`` takes a batch of shape indices.
+
+    Parameters
+    ----------
+    config : EndToEndConfig
+    partvaes : dict of label -> PartVAE
+    spvae : SPVAE
+    slot_labels : sequence of str
+        The label of each slot.
+    structure : (N, n_slots, 2 n_slots + 9) array
+        The training shapes' representation vectors without latents.
+    features : dict of label -> (M, V, 9) array
+        Normalized part features.
+    owners : dict of label -> (M, 2) int array
+        ``(shape index, slot)`` of each feature row.
+    """
+
+    def __init__(self, config: EndToEndConfig, partvaes: dict, spvae: SPVAE, slot_labels, structure, features,
+                 owners):
+        super().__init__()
+        self.config = config
+        self.partvaes = nn.ModuleDict(partvaes)
+        self.spvae = spvae
+        self.structure = torch.as_tensor(np.asarray(structure, dtype=np.float32))
+        n, n_slots = len(self.structure), self.structure.shape[1]
+        self.features = {k: torch.as_tensor(np.asarray(v, dtype=np.float32)) for k, v in features.items()}
+        self.rows = torch.full((n, n_slots), -1, dtype=torch.long)  # feature row of (shape, slot), -1: empty
+        for label, own in owners.items():
+            own = torch.as_tensor(np.asarray(own), dtype=torch.long)
+            self.rows[own[:, 0], own[:, 1]] = torch.arange(len(own))
+        self.slots = {label: torch.tensor([s for s, lab in enumerate(slot_labels) if lab == label])
+                      for label in self.partvaes}
+        self.latent = next(iter(self.partvaes.values())).config.latent
+
+    def loss(self, index: torch.Tensor, *, sample: bool = True, generator: torch.Generator | None = None) -> dict:
+        device = next(self.parameters()).device
+        index = index.long().cpu()
+        struct = self.structure[index].to(device)
+        rows = self.rows[index]
+        batch, n_slots, width = struct.shape
+        latents = torch.zeros(batch, n_slots, self.latent, device=device)
+        parts, part_totals = [], []
+        for label, vae in self.partvaes.items():
+            sub = rows[:, self.slots[label]]
+            b, k = (sub >= 0).nonzero(as_tuple=True)
+            if not len(b):
+                continue
+            x = self.features[label][sub[b, k]].to(device)
+            terms = vae.loss(x, sample=sample, generator=generator)
+            part_totals.append(terms["total"])
+            mu, _ = vae.encode(x)
+            slot = self.slots[label][k]
+            latents = latents.index_put((b.to(device), slot.to(device)), mu)
+            parts.append((vae, b, slot, x))
+        inputs = torch.cat([struct, latents], dim=2).reshape(batch, -1)
+        recon, mu, logvar = self.spvae(inputs, sample=sample, generator=generator)
+        sp = self.spvae.config
+        terms = {"recon": nn.functional.mse_loss(recon, inputs.detach()), "kl": kl_divergence(mu, logvar),
+                 "l2": sum(p.pow(2).sum() for n, p in self.spvae.named_parameters() if n.endswith("weight"))}
+        decoded = recon.view(batch, n_slots, -1)[:, :, width:]
+        chain = [nn.functional.mse_loss(vae.decode(decoded[b.to(device), slot.to(device)]), x)
+                 for vae, b, slot, x in parts]
+        zero = torch.zeros((), device=device)
+        terms["part"] = torch.stack(part_totals).mean() if part_totals else zero
+        terms["chain"] = torch.stack(chain).mean() if chain else zero
+        c = self.config
+        terms["total"] = (sp.recon_weight * terms["recon"] + sp.kl_weight * terms["kl"] + sp.l2_weight * terms["l2"]
+                          + c.part_weight * terms["part"] + c.chain_weight * terms["chain"])
+        return terms
+
+
+def train_end_to_end(dataset, out_dir: str | PathLike, config: TrainConfig, *, joint: EndToEndConfig | None = None,
+                     resume: bool = False, progress: bool = False) -> Path:
+    """Train the PartVAEs and the SP-VAE of `dataset` jointly from scratch; returns the model directory."""
+    from ..categories import get_category
+    from ..geometry import get_template
+    from .separate import write_model
+
+    joint = joint or EndToEndConfig()
+    out = Path(out_dir)
+    train = dataset.train
+    if len(train) == 0:
+        raise InvalidInputError(f"dataset {str(dataset.path)!r} has no training shapes; prepare more shapes")
+    out.mkdir(parents=True, exist_ok=True)
+    tpl = get_template(dataset.manifest["resolution"])
+    slot_labels = [label for label, _ in get_category(dataset.manifest["category"]).slots]
+    torch.manual_seed(config.seed)
+    part_cfg = PartVAEConfig(n_vertices=tpl.n_vertices)
+    partvaes = {label: PartVAE(part_cfg, tpl.neighbors) for label in sorted(train.features)}
+    n_slots = len(slot_labels)
+    sp_cfg = SPVAEConfig(input_dim=n_slots * (train.structure.shape[2] + part_cfg.latent))
+    model = JointSDMNet(joint, partvaes, SPVAE(sp_cfg), slot_labels, train.structure, train.features, train.owners)
+    path = out / "end_to_end.pt"
+    steps = config.end_to_end_steps
+    if resume and path.exists() and int(load_checkpoint(path)["step"]) >= steps:
+        model.load_state_dict(load_checkpoint(path)["model"])
+    else:
+        train_vae(model, torch.arange(len(train)), steps, config, checkpoint=path, resume=resume, progress=progress,
+                  desc="end-to-end")
+    model.eval()
+    for label, vae in model.partvaes.items():
+        _save(out / f"partvae_{label}.pt", {"model": vae.state_dict(), "step": steps, "mode": "end-to-end",
+                                             "train_config": asdict(config), "model_config": asdict(vae.config)})
+    _save(out / "spvae.pt", {"model": model.spvae.state_dict(), "step": steps, "mode": "end-to-end",
+                             "train_config": asdict(config), "model_config": asdict(sp_cfg)})
+    return write_model(out, dataset, config, "end-to-end", {label: asdict(part_cfg) for label in partvaes}, sp_cfg,
+                       extra={"end_to_end_config": asdict(joint)})
