@@ -1,5 +1,9 @@
 """`sdm refine IN.json -o OUT.json`: the exact refinement of an sdm-layout document.
 
+With ``--meshes`` the input is a shape folder (``layout.json`` and ``parts/``, as `sdm generate` writes
+them) and the output is one too: each part mesh goes with its box, by the axis-aligned map from the
+input box onto the refined one.
+
 Exit codes: 0 optimal; 3 infeasible (no OUT; the conflicting relations are printed); 4 time limit (OUT
 written with status ``time_limit`` when a solution exists); 1 bad input or a solver error.
 """
@@ -15,8 +19,10 @@ from ..io import atomic_write_text, read_layout, write_layout
 def add_parser(sub) -> None:
     p = sub.add_parser("refine", help="refine part boxes exactly (support, symmetry, equal length, stability)",
                        description=__doc__.split("\n\n")[0])
-    p.add_argument("layout", nargs="?", help="input sdm-layout JSON file")
-    p.add_argument("-o", "--output", help="refined sdm-layout JSON file to write")
+    p.add_argument("layout", nargs="?", help="input sdm-layout JSON file (a shape folder with --meshes)")
+    p.add_argument("-o", "--output", help="refined sdm-layout JSON file to write (a shape folder with --meshes)")
+    p.add_argument("--meshes", action="store_true",
+                   help="input and output are shape folders: the part meshes move with their boxes")
     p.add_argument("--backend", default="auto", help="solver backend (default auto; see --list-backends)")
     p.add_argument("--alpha", type=float, default=10.0, help="weight of size changes (default 10)")
     p.add_argument("--eps", type=float, default=0.1, help="contact band in supported half sizes (default 0.1)")
@@ -55,7 +61,24 @@ def run(args) -> int:
             print(f"error: {err}", file=sys.stderr)
             return 1
 
-    layout = read_layout(args.layout)
+    from pathlib import Path
+
+    source = Path(args.layout)
+    if source.is_dir() and not args.meshes:
+        print(f"error: {str(source)!r} is a directory; add --meshes to refine a shape folder with its part meshes, "
+              "or give its layout.json", file=sys.stderr)
+        return 1
+    if args.meshes and not source.is_dir():
+        print(f"error: --meshes needs a shape folder (a directory with layout.json and parts/); got {str(source)!r}",
+              file=sys.stderr)
+        return 1
+    parts = None
+    if args.meshes:
+        from ..io.shape_folder import read_shape_folder
+
+        layout, parts = read_shape_folder(source)
+    else:
+        layout = read_layout(args.layout)
     if args.export:
         path = export_problem(build_problem(layout, alpha=args.alpha, eps=args.eps, ground_y=args.ground_y),
                               args.export)
@@ -63,7 +86,7 @@ def run(args) -> int:
         if not args.output:
             return 0
     if not args.output:
-        print("error: give -o OUT.json for the refined layout")
+        print("error: give -o OUT.json for the refined layout" + (" (-o OUT_FOLDER with --meshes)" if parts else ""))
         return 1
     result = refine(layout, backend=args.backend, alpha=args.alpha, eps=args.eps, ground_y=args.ground_y,
                     time_limit=args.time_limit)
@@ -82,8 +105,19 @@ def run(args) -> int:
     if result.layout is None:
         print(f"no solution: {result.message}")
         return 4 if result.status is Status.TIME_LIMIT else 1
-    refined = result.layout.replace(extra={**result.layout.extra, "refinement": report})
-    write_layout(refined, args.output)
+    if parts is not None:
+        import trimesh
+
+        from ..geometry import map_between_boxes
+        from ..io.shape_folder import write_shape_folder
+
+        moved = [(name, label, trimesh.Trimesh(map_between_boxes(mesh.vertices, layout.part(name).box,
+                                                                   result.layout.part(name).box), mesh.faces,
+                                                 process=False)) for name, label, mesh in parts]
+        write_shape_folder(args.output, result.layout, moved, refinement=result)
+    else:
+        refined = result.layout.replace(extra={**result.layout.extra, "refinement": report})
+        write_layout(refined, args.output)
     print(f"wrote {args.output}")
     if result.status is Status.TIME_LIMIT:
         print(f"time limit reached: best solution written (gap {result.gap:.3g})")

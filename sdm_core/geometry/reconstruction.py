@@ -17,7 +17,7 @@ from ._operators import template_operators
 from .features import N_FEATURES, _check_features, _gradient_columns
 from .template import Template, get_template
 
-__all__ = ["place_in_box", "reconstruct"]
+__all__ = ["map_between_boxes", "place_in_box", "reconstruct"]
 
 #: parts per solve: 24 right-hand sides is where SuperLU's multi-column solve is fastest per column
 _CHUNK = 8
@@ -98,3 +98,18 @@ def place_in_box(vertices, box: Box, *, fit: str = "center") -> np.ndarray:
     half = 0.5 * (hi - lo)
     scale = np.divide(box.half_size, half, out=np.ones(3), where=half > 0)
     return (v - mid) * scale + box.center
+
+
+def map_between_boxes(vertices, source: Box, target: Box) -> np.ndarray:
+    """`vertices` (n, 3) under the axis-aligned affine map taking box `source` onto box `target`.
+
+    What a refinement or an edit does to a part's mesh when it changes the part's box: the mesh keeps
+    its place relative to its box (a mesh that does not fill its box still does not). Along an axis
+    where `source` is flat (half size 0) the mesh is only moved.
+    """
+    v = np.asarray(vertices, dtype=float)
+    if v.ndim != 2 or v.shape[1] != 3:
+        raise InvalidInputError(f"vertices must have shape (n, 3); got {v.shape}")
+    src_half, dst_half = np.asarray(source.half_size, float), np.asarray(target.half_size, float)
+    scale = np.divide(dst_half, src_half, out=np.ones(3), where=src_half > 0)
+    return (v - source.center) * scale + target.center

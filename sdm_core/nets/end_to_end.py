@@ -73,7 +73,7 @@ class JointSDMNet(nn.Module):
         n, n_slots = len(self.structure), self.structure.shape[1]
         self.features = {k: torch.as_tensor(np.asarray(v, dtype=np.float32)) for k, v in features.items()}
         self.rows = torch.full((n, n_slots), -1, dtype=torch.long)  # feature row of (shape, slot), -1: empty
-        for label, own in owners.items():
+        for own in owners.values():
             own = torch.as_tensor(np.asarray(own), dtype=torch.long)
             self.rows[own[:, 0], own[:, 1]] = torch.arange(len(own))
         self.slots = {label: torch.tensor([s for s, lab in enumerate(slot_labels) if lab == label])
