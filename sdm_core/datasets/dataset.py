@@ -76,6 +76,45 @@ class Dataset:
     def slots(self) -> list:
         return list(self.manifest["slots"])
 
+    def arrays(self, shape_id: str) -> dict:
+        """The prepared arrays of one shape (``shapes/<id>.npz``: features, vertices, boxes, slots,
+        structure, part_names, part_labels), features in their own units."""
+        path = self.path / "shapes" / f"{shape_id}.npz"
+        if not path.is_file():
+            raise InvalidInputError(f"shape {shape_id!r} is not prepared in {str(self.path)!r} (no {path.name})")
+        with np.load(path) as data:
+            return {k: data[k] for k in data.files}
+
+    def record(self, shape_id: str) -> dict:
+        """The JSON record of one shape (source, normalization, analyzed layout, registration quality)."""
+        path = self.path / "shapes" / f"{shape_id}.json"
+        if not path.is_file():
+            raise InvalidInputError(f"shape {shape_id!r} is not prepared in {str(self.path)!r} (no {path.name})")
+        return json.loads(path.read_text())
+
+    def source_shape(self, shape_id: str):
+        """The input shape (its part meshes) in the dataset's canonical frame, as it was registered: the
+        procedural generator run again, or the user's files read again, then moved and scaled by the
+        recorded normalization."""
+        from ..io.meshes import load_shape
+        from ..structures import Shape, part_from_mesh
+        from .procedural_shapes import make_shape
+
+        record = self.record(shape_id)
+        source = record["source"]
+        if source["kind"] == "procedural":
+            shape = make_shape(source["category"], source["seed"]).shape
+        else:
+            shape = load_shape(source["path"], category=self.manifest["category"])
+        norm = record["normalization"]
+        offset, scale = np.asarray(norm["offset"], dtype=float), float(norm["scale"])
+        parts = []
+        for p in shape.parts:
+            mesh = p.mesh.copy()
+            mesh.vertices = (np.asarray(mesh.vertices, dtype=float) - offset) * scale
+            parts.append(part_from_mesh(p.name, p.label, mesh))
+        return Shape(tuple(parts), shape.category)
+
     def normalize(self, label: str, features: np.ndarray) -> np.ndarray:
         lo, hi = self.minimum[label], self.maximum[label]
         return (0.95 * (2.0 * (features - lo) / np.maximum(hi - lo, _RANGE_FLOOR) - 1.0)).astype(np.float32)

@@ -53,6 +53,9 @@ log = logging.getLogger(__name__)
 
 FORMAT_VERSION = 1
 _GENERATOR_VERSION = 1  # bump when the procedural shapes change
+#: bump when the analysis, registration or features change what a prepared shape holds (enters the
+#: cache key, so older records are prepared again)
+PIPELINE_VERSION = 2  # 2: symmetric pairs need equal (not permuted) box sizes
 
 
 @dataclass(frozen=True)
@@ -166,7 +169,8 @@ def _fingerprint(source: ShapeSource) -> dict:
 
 
 def _key(source: ShapeSource, config: PrepareConfig) -> str:
-    doc = {"source": _fingerprint(source), "config": asdict(config), "format": FORMAT_VERSION}
+    doc = {"source": _fingerprint(source), "config": asdict(config), "format": FORMAT_VERSION,
+           "pipeline": PIPELINE_VERSION}
     return hashlib.sha256(json.dumps(doc, sort_keys=True, default=list).encode()).hexdigest()
 
 

@@ -91,7 +91,9 @@ def layout_from_dict(doc: Any) -> Layout:
             raise LayoutError(f"`{path}.name` must not be {GROUND!r}, the reserved virtual floor part; "
                               "rename the part")
         label = check_name(raw["label"], f"{path}.label", error=LayoutError)
-        box = Box.checked(raw["center"], raw["half_size"], path=path, error=LayoutError)
+        # a refinement's output (it carries its report) may hold parts its relations collapsed to zero size
+        box = Box.checked(raw["center"], raw["half_size"], path=path, error=LayoutError,
+                          allow_zero="refinement" in doc)
         parts.append(Part(name, label, box, extra=_extra(raw, _PART)))
     support = []
     for k, raw in enumerate(_list(doc, "support")):

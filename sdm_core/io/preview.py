@@ -119,7 +119,8 @@ def render_meshes_png(panels: Sequence, path: str | PathLike, *, titles: Sequenc
     columns : int, default=4
     dpi : int, default=90
     max_faces : int, default=40000
-        Faces drawn per panel at most (evenly subsampled beyond; matplotlib sorts polygons in Python).
+        Faces drawn per panel at most (matplotlib sorts polygons in Python): beyond it, closed meshes are
+        simplified (manifold3d) to 0.2 % of the panel size, and what is still over is evenly subsampled.
     support : sequence of Layout or None, optional
         Per panel, a layout whose support edges are drawn over the meshes (as in `render_layouts_png`).
     """
@@ -139,24 +140,49 @@ def render_meshes_png(panels: Sequence, path: str | PathLike, *, titles: Sequenc
 
     def draw(ax, k):
         meshes = panels[k]
-        keep = max(1, -(-sum(len(m.faces) for m in meshes) // max_faces))
-        lows, highs = [], []
-        for index, mesh in enumerate(meshes):
-            v = np.asarray(mesh.vertices, dtype=float)
-            tri = v[np.asarray(mesh.faces)[::keep]]
+        lows = np.min([np.asarray(m.vertices).min(axis=0) for m in meshes], axis=0)
+        highs = np.max([np.asarray(m.vertices).max(axis=0) for m in meshes], axis=0)
+        tris = _drawable_triangles(meshes, max_faces, float(np.linalg.norm(highs - lows)))
+        for index, tri in enumerate(tris):
             n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
             n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
             shade = 0.35 + 0.65 * np.abs(n @ light)
             colours = np.clip(shade[:, None] * np.array(cmap(index % 10)[:3]), 0, 1)
             ax.add_collection3d(Poly3DCollection(tri @ _TO_PLOT, facecolors=colours, edgecolor="none",
                                                  alpha=0.45 if support is not None else 1.0))
-            lows.append(v.min(axis=0))
-            highs.append(v.max(axis=0))
         if support is not None and support[k] is not None:
             _draw_support(ax, support[k])
-        return np.min(lows, axis=0), np.max(highs, axis=0), titles[k] if titles is not None else None
+        return lows, highs, titles[k] if titles is not None else None
 
     return _render_sheet(len(panels), path, columns=columns, dpi=dpi, draw=draw)
+
+
+def _drawable_triangles(meshes, max_faces: int, size: float) -> list:
+    """Per mesh, the (m, 3, 3) triangles to draw: all of them when the panel is within `max_faces`;
+    otherwise each closed mesh simplified by manifold3d to a tolerance of 0.2 % of the panel size (a flat
+    side becomes two triangles, a curved one keeps what a picture can show);
+    meshes manifold3d cannot read (open, non-manifold) and anything still over the budget are evenly
+    subsampled."""
+    arrays = [(np.asarray(m.vertices, dtype=float), np.asarray(m.faces, dtype=np.int64)) for m in meshes]
+    if sum(len(f) for _, f in arrays) > max_faces:
+        import manifold3d
+
+        simplified = []
+        for v, f in arrays:
+            try:
+                solid = manifold3d.Manifold(manifold3d.Mesh(np.ascontiguousarray(v, dtype=np.float32),
+                                                            np.ascontiguousarray(f, dtype=np.uint32)))
+            except (RuntimeError, ValueError, TypeError):
+                solid = None
+            if solid is None or solid.status() != manifold3d.Error.NoError or solid.num_tri() == 0:
+                simplified.append((v, f))
+                continue
+            out = solid.simplify(0.002 * size).to_mesh()
+            simplified.append((np.asarray(out.vert_properties, dtype=float)[:, :3],
+                               np.asarray(out.tri_verts, dtype=np.int64)))
+        arrays = simplified
+    keep = max(1, -(-sum(len(f) for _, f in arrays) // max_faces))
+    return [v[f[::keep]] for v, f in arrays]
 
 
 def _draw_support(ax, layout: Layout) -> None:

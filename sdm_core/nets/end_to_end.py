@@ -12,7 +12,8 @@ batch of shapes, is:
 3. the latent fields the SP-VAE decodes go through the PartVAE decoders and are compared with the
    parts' features (the ``chain`` term): geometry reconstructed through both levels.
 
-``total = spvae total + part_weight * mean over labels of the PartVAE totals + chain_weight * chain MSE``.
+``total = spvae total + part_weight * mean over labels of the PartVAE totals + chain_weight * chain error``
+(squared errors reduced as the networks' ``recon_reduction`` says).
 The steps are :attr:`TrainConfig.end_to_end_steps`; the joint checkpoint ``end_to_end.pt`` resumes
 exactly like the separate ones (its rows are shape indices drawn by :func:`train_vae`). At the end the
 sub-networks are written as the same ``partvae_<label>.pt`` and ``spvae.pt`` as separate training, so
@@ -31,7 +32,7 @@ from torch import nn
 
 from ..exceptions import InvalidInputError
 from .partvae import PartVAE, PartVAEConfig
-from .spvae import SPVAE, SPVAEConfig, kl_divergence
+from .spvae import SPVAE, SPVAEConfig, kl_divergence, squared_error
 from .training import TrainConfig, _save, load_checkpoint, train_vae
 
 __all__ = ["EndToEndConfig", "JointSDMNet", "train_end_to_end"]
@@ -103,10 +104,12 @@ class JointSDMNet(nn.Module):
         inputs = torch.cat([struct, latents], dim=2).reshape(batch, -1)
         recon, mu, logvar = self.spvae(inputs, sample=sample, generator=generator)
         sp = self.spvae.config
-        terms = {"recon": nn.functional.mse_loss(recon, inputs.detach()), "kl": kl_divergence(mu, logvar),
+        target = inputs.detach()
+        terms = {"recon": squared_error(recon, target, sp.recon_reduction),
+                 "mse": nn.functional.mse_loss(recon, target).detach(), "kl": kl_divergence(mu, logvar),
                  "l2": sum(p.pow(2).sum() for n, p in self.spvae.named_parameters() if n.endswith("weight"))}
         decoded = recon.view(batch, n_slots, -1)[:, :, width:]
-        chain = [nn.functional.mse_loss(vae.decode(decoded[b.to(device), slot.to(device)]), x)
+        chain = [squared_error(vae.decode(decoded[b.to(device), slot.to(device)]), x, vae.config.recon_reduction)
                  for vae, b, slot, x in parts]
         zero = torch.zeros((), device=device)
         terms["part"] = torch.stack(part_totals).mean() if part_totals else zero

@@ -11,7 +11,7 @@ Batched where the work allows it (one SP-VAE pass, one PartVAE pass and one reco
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from os import PathLike
 from pathlib import Path
 
@@ -84,28 +84,45 @@ class SDMNet:
     def encode(self, source) -> torch.Tensor:
         """The SP-VAE latent mean ``(128,)`` of a shape: a part folder, a shape folder (its ``parts/``) or a
         labeled mesh file, prepared exactly as the training data was (canonical frame, analysis,
-        registration, features, normalization)."""
+        registration with the training set's parameters, features, normalization)."""
         from ..datasets.preparation import PrepareConfig, ShapeSource, _prepare
-        from .separate import spvae_inputs
 
         path = Path(source)  # load_shape reads part folders, shape folders and labeled mesh files
-        cfg = PrepareConfig(category=self.spec.name, resolution=self.doc["resolution"])
+        known = {f.name for f in fields(PrepareConfig)}
+        stored = {k: tuple(v) if isinstance(v, list) else v
+                  for k, v in (self.doc.get("prepare_config") or {}).items() if k in known}
+        # the registration the training data had (older model directories: the defaults)
+        cfg = PrepareConfig(**{**stored, "category": self.spec.name, "resolution": self.doc["resolution"]})
         _, arrays = _prepare(ShapeSource(path.stem, "path", path=str(path)), cfg)
+        return self.encode_arrays([arrays])[0]
+
+    def encode_arrays(self, shapes) -> torch.Tensor:
+        """SP-VAE latent means ``(N, 128)`` of prepared shapes: mappings with ``features`` (P, V, 9) in their
+        own units, ``part_labels``, ``slots`` and ``structure``, as :meth:`Dataset.arrays
+        <sdm_core.datasets.Dataset.arrays>` returns them (no registration is run again). Parts are encoded
+        in one PartVAE pass per label."""
+        from .separate import spvae_inputs
+
+        shapes = list(shapes)
         n = self.spec.n_slots
-        latents = np.zeros((1, n, self.partvaes[next(iter(self.partvaes))].config.latent), dtype=np.float32)
-        for feats, label, slot in zip(arrays["features"], arrays["part_labels"], arrays["slots"]):
-            label = str(label)
-            if label not in self.partvaes or slot < 0:
-                continue
+        latent = self.partvaes[next(iter(self.partvaes))].config.latent
+        latents = np.zeros((len(shapes), n, latent), dtype=np.float32)
+        rows = {}
+        for b, arrays in enumerate(shapes):
+            for feats, label, slot in zip(arrays["features"], arrays["part_labels"], arrays["slots"]):
+                if str(label) in self.partvaes and slot >= 0:
+                    rows.setdefault(str(label), []).append((b, int(slot), feats))
+        for label, items in rows.items():
             lo, hi = self.minimum[label], self.maximum[label]
-            x = 0.95 * (2.0 * (feats - lo) / np.maximum(hi - lo, 1e-6) - 1.0)
+            x = np.stack([0.95 * (2.0 * (f - lo) / np.maximum(hi - lo, 1e-6) - 1.0) for _, _, f in items])
             with torch.no_grad():
-                mu, _ = self.partvaes[label].encode(torch.as_tensor(x[None], dtype=torch.float32))
-            latents[0, int(slot)] = mu.numpy()[0]
-        inputs = torch.as_tensor(spvae_inputs(arrays["structure"][None], latents))
+                mu, _ = self.partvaes[label].encode(torch.as_tensor(x, dtype=torch.float32))
+            for (b, slot, _), m in zip(items, mu.numpy()):
+                latents[b, slot] = m
+        structure = np.stack([np.asarray(a["structure"], dtype=np.float32) for a in shapes])
         with torch.no_grad():
-            mu, _ = self.spvae.encode(inputs)
-        return mu[0]
+            mu, _ = self.spvae.encode(torch.as_tensor(spvae_inputs(structure, latents)))
+        return mu
 
     def reconstruct(self, source, *, refine: bool = True) -> GeneratedShape:
         """Encode a shape and decode it again (the network's reconstruction of it)."""

@@ -3,9 +3,11 @@
 Encoder: two mesh convolutions (tanh after the first, the second linear, as the paper's "Network
 Architecture" says), flattened and mapped by fully connected layers to the mean and log-variance of a
 64-dimensional latent. Decoder: the mirror image with its own weights (fully connected to ``V x C``, a
-mesh convolution with tanh, a linear mesh convolution back to 9 features). Loss: ``recon_weight * MSE +
-kl_weight * KL + l2_weight * sum of squared weights``; the paper takes the PartVAE's weights from Gao et
-al. 2018 without printing them, so the defaults here are the SP-VAE's (1.0, 0.5) and 1e-5.
+mesh convolution with tanh, a linear mesh convolution back to 9 features). Loss: ``recon_weight * squared
+error + kl_weight * KL + l2_weight * sum of squared weights``; the paper takes the PartVAE's weights from
+Gao et al. 2018 without printing them, so the defaults here are the SP-VAE's (1.0, 0.5) and 1e-5, with
+the squared error summed over a part's ``V x 9`` numbers (``recon_reduction``; see
+:mod:`sdm_core.nets.spvae` for why not the per-number mean).
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ class PartVAEConfig:
     recon_weight: float = 1.0
     kl_weight: float = 0.5
     l2_weight: float = 1e-5
+    recon_reduction: str = "sum"  # see sdm_core.nets.spvae
 
 
 class PartVAE(VAEBase):

@@ -73,7 +73,7 @@ def train_separate(dataset, out_dir: str | PathLike, config: TrainConfig, *, res
             vae.load_state_dict(load_checkpoint(path)["model"])
         else:
             train_vae(vae, data, config.partvae_steps, config, checkpoint=path, resume=resume, progress=progress,
-                      desc=f"PartVAE {label}")
+                      desc=f"PartVAE {label}", lr=config.partvae_lr)
         vae.eval()
         with torch.no_grad():
             mu, _ = vae.encode(data)
@@ -99,6 +99,7 @@ def write_model(out: Path, dataset, config: TrainConfig, mode: str, part_configs
            "category": dataset.manifest["category"], "labels": dataset.labels, "slots": dataset.slots,
            "resolution": dataset.manifest["resolution"], "dataset": str(dataset.path),
            "train_config": asdict(config), "partvae_configs": part_configs, "spvae_config": asdict(sp_cfg),
-           "train_shapes": list(dataset.train.ids), **(extra or {})}
+           "prepare_config": dataset.manifest.get("config"), "train_shapes": list(dataset.train.ids),
+           **(extra or {})}
     atomic_write_text(out / "model.json", json.dumps(doc, indent=1, default=list))
     return out

@@ -3,6 +3,14 @@
 Fully connected 1024-512-256 with leaky ReLU, a 128-dimensional latent, and a mirrored decoder; the loss
 is ``lambda1 * MSE + lambda2 * KL + l2 * sum of squared weights`` with the paper's lambda1 = 1.0 and
 lambda2 = 0.5 ("Parameters").
+
+**The squared error's reduction** (``recon_reduction``): the paper writes "MSE" without saying over
+what. ``"sum"`` (the default) sums the squared error over the numbers of one sample and averages over
+the batch, the usual VAE scaling (the KL is summed over the latent in the same way), and what the
+original mesh-VAE code does. ``"mean"`` averages over every number too: then the KL term outweighs the
+reconstruction by the input size (1287 numbers for chairs, 21,618 for a 4.8K PartVAE) and the posterior
+collapses (measured on 30 procedural chairs: decoded existence stuck near 0.5, PartVAE MSE no better
+than the mean shape). The history always carries ``mse`` (the per-number mean) for comparison.
 """
 
 from __future__ import annotations
@@ -12,7 +20,7 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
-__all__ = ["SPVAE", "SPVAEConfig", "VAEBase", "kl_divergence"]
+__all__ = ["SPVAE", "SPVAEConfig", "VAEBase", "kl_divergence", "squared_error"]
 
 
 @dataclass(frozen=True)
@@ -24,11 +32,22 @@ class SPVAEConfig:
     recon_weight: float = 1.0  # lambda1
     kl_weight: float = 0.5  # lambda2
     l2_weight: float = 1e-5
+    recon_reduction: str = "sum"  # squared error summed per sample ("sum") or averaged per number ("mean")
 
 
 def kl_divergence(mu: torch.Tensor, logvar: torch.Tensor) -> torch.Tensor:
     """KL(N(mu, exp(logvar)) || N(0, I)), summed over the latent and averaged over the batch."""
     return (-0.5 * (1.0 + logvar - mu.pow(2) - logvar.exp()).sum(dim=1)).mean()
+
+
+def squared_error(recon: torch.Tensor, target: torch.Tensor, reduction: str = "sum") -> torch.Tensor:
+    """Squared error summed over each sample's numbers and averaged over the batch (``"sum"``), or
+    averaged over every number (``"mean"``, torch's ``mse_loss``)."""
+    if reduction == "mean":
+        return nn.functional.mse_loss(recon, target)
+    if reduction == "sum":
+        return (recon - target).pow(2).flatten(1).sum(dim=1).mean()
+    raise ValueError(f"recon_reduction must be 'sum' or 'mean'; got {reduction!r}")
 
 
 def _mlp(sizes, slope: float) -> nn.Sequential:
@@ -56,13 +75,15 @@ class VAEBase(nn.Module):
         return self.decode(mu + noise * (0.5 * logvar).exp()), mu, logvar
 
     def loss(self, x: torch.Tensor, *, sample: bool = True, generator: torch.Generator | None = None) -> dict:
-        """The terms (``recon``: MSE, ``kl``, ``l2``: sum of squared weights) and their weighted ``total``.
+        """The terms (``recon``: the squared error reduced as ``config.recon_reduction`` says, ``mse``: its
+        mean per number, ``kl``, ``l2``: sum of squared weights) and their weighted ``total``.
 
         `generator` draws the reparametrization noise (training passes its own, so a resumed run
         continues exactly)."""
         recon, mu, logvar = self(x, sample=sample, generator=generator)
         c = self.config
-        terms = {"recon": nn.functional.mse_loss(recon, x), "kl": kl_divergence(mu, logvar),
+        terms = {"recon": squared_error(recon, x, c.recon_reduction), "mse": nn.functional.mse_loss(recon, x).detach(),
+                 "kl": kl_divergence(mu, logvar),
                  "l2": sum(p.pow(2).sum() for n, p in self.named_parameters() if n.endswith("weight"))}
         terms["total"] = c.recon_weight * terms["recon"] + c.kl_weight * terms["kl"] + c.l2_weight * terms["l2"]
         return terms

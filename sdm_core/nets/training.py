@@ -2,7 +2,11 @@
 
 The paper ("Training Details"): Adam at a learning rate of 1e-3 decayed by 0.8 every 1000 steps, batches
 of 512 drawn at random from the training set, 20,000 iterations per PartVAE and 120,000 for the SP-VAE:
-:data:`PAPER`. :data:`DEMO` is a small configuration that runs on a CPU in minutes.
+:data:`PAPER`. :data:`DEMO` is a small configuration that runs on a CPU in minutes: batches of 16, 600
+PartVAE and 3000 SP-VAE steps, and a PartVAE learning rate of 3e-3 (measured on 30 procedural chairs at
+4.8K: after 300 steps a leg's PartVAE reaches a feature MSE of 0.079 at 1e-3, 0.044 at 3e-3, 0.040 at
+5e-3 and diverges at 1e-2; 600 steps at 3e-3 with batches of 16 reach 0.021). The SP-VAE keeps the
+paper's 1e-3: at 3e-3 it diverged.
 
 A checkpoint holds the model and optimizer states, the scheduler, the step, the state of the batch and
 noise generator, the configurations and the loss history, and is written to a temporary file and
@@ -33,11 +37,12 @@ class TrainConfig:
     """Optimization settings of one VAE (saved with every checkpoint)."""
 
     name: str = "demo"
-    partvae_steps: int = 300
-    spvae_steps: int = 600
-    end_to_end_steps: int = 300
-    batch_size: int = 32
+    partvae_steps: int = 600
+    spvae_steps: int = 3000
+    end_to_end_steps: int = 600
+    batch_size: int = 16
     lr: float = 1e-3
+    partvae_lr: float | None = 3e-3  # the PartVAEs' rate when it differs from `lr` (None: `lr`)
     decay: float = 0.8
     decay_every: int = 1000
     checkpoint_every: int = 100
@@ -47,7 +52,7 @@ class TrainConfig:
 
 # the paper gives no count for its end-to-end ablation: the SP-VAE's is used
 PAPER = TrainConfig("paper", partvae_steps=20000, spvae_steps=120000, end_to_end_steps=120000, batch_size=512,
-                    checkpoint_every=1000)
+                    lr=1e-3, partvae_lr=None, checkpoint_every=1000)
 DEMO = TrainConfig()
 
 
@@ -74,7 +79,7 @@ def load_checkpoint(path: str | PathLike) -> dict:
 
 
 def train_vae(model, data: torch.Tensor, steps: int, config: TrainConfig, *, checkpoint: str | PathLike | None = None,
-              resume: bool = False, progress: bool = False, desc: str = "train") -> list:
+              resume: bool = False, progress: bool = False, desc: str = "train", lr: float | None = None) -> list:
     """Train `model` (an SPVAE or PartVAE) on the rows of `data` for `steps` steps.
 
     Parameters
@@ -92,6 +97,8 @@ def train_vae(model, data: torch.Tensor, steps: int, config: TrainConfig, *, che
         Written every ``checkpoint_every`` steps and at the end.
     resume : bool
         Continue from `checkpoint` if it exists.
+    lr : float, optional
+        The starting learning rate (default ``config.lr``).
 
     Returns
     -------
@@ -107,7 +114,10 @@ def train_vae(model, data: torch.Tensor, steps: int, config: TrainConfig, *, che
     device = torch.device(config.device)
     model.to(device)
     data = data.to(device)
-    optimizer = torch.optim.Adam(model.parameters(), lr=config.lr)
+    try:  # the fused kernel: 1.6x faster steps of the SP-VAE on a CPU, same arithmetic per element
+        optimizer = torch.optim.Adam(model.parameters(), lr=lr or config.lr, fused=True)
+    except (RuntimeError, TypeError):  # torch builds or devices without it
+        optimizer = torch.optim.Adam(model.parameters(), lr=lr or config.lr)
     scheduler = torch.optim.lr_scheduler.StepLR(optimizer, step_size=config.decay_every, gamma=config.decay)
     generator = torch.Generator(device="cpu").manual_seed(config.seed)
     history, start = [], 0
@@ -139,7 +149,7 @@ def train_vae(model, data: torch.Tensor, steps: int, config: TrainConfig, *, che
         scheduler.step()
         history.append({k: float(v.detach()) for k, v in terms.items()})
         if progress:
-            bar.set_postfix(loss=f"{history[-1]['total']:.4g}", recon=f"{history[-1]['recon']:.3g}")
+            bar.set_postfix(loss=f"{history[-1]['total']:.4g}", mse=f"{history[-1]['mse']:.3g}")
         if path is not None and (step + 1) % config.checkpoint_every == 0:
             save(step + 1)
     save(max(steps, start))

@@ -78,7 +78,8 @@ class Box:
         """Build a box whose errors name `path` (``parts[2]``) and raise `error`.
 
         ``allow_zero=True`` admits zero half sizes: only refinement results use it, for parts that the
-        relations collapse (reported, and rejected again when such a document is read back).
+        relations collapse (reported; a document is read back with them only when it carries its
+        refinement report).
         """
         box = object.__new__(cls)
         object.__setattr__(box, "center", center)

@@ -125,9 +125,10 @@ class Layout:
                                   f"{edge.kind.value!r}. The floor only holds parts from below")
             if edge.kind is SupportKind.SIDE:
                 a = axis_index(edge.axis)
-                ci = float(self.parts[index[edge.supporter]].center[a])
-                cj = float(self.parts[index[edge.supported]].center[a])
-                if ci == cj:
+                pi, pj = self.parts[index[edge.supporter]], self.parts[index[edge.supported]]
+                ci, cj = float(pi.center[a]), float(pj.center[a])
+                # parts a refinement collapsed along the axis (zero size, reported) have no side to keep
+                if ci == cj and pi.half_size[a] > 0 and pj.half_size[a] > 0:
                     raise LayoutError(f"`{path}` is a 'side' support along {edge.axis} whose two centers are "
                                       f"equal along {edge.axis} (both {ci}), so the side is undefined. "
                                       "Use the axis along which the parts sit side by side")
@@ -291,7 +292,7 @@ class Layout:
 
         Parts keep their names, labels, meshes and extra fields; relations are re-validated.
         ``allow_degenerate=True`` admits zero half sizes (refinement results whose relations collapse a
-        part); such a layout can be written but not read back.
+        part); such a layout is written with its refinement report, and read back only with it.
         """
         centers = np.asarray(centers, dtype=float)
         half_sizes = np.asarray(half_sizes, dtype=float)

@@ -173,5 +173,24 @@ def _pairs(array, spec, present, centers, names, threshold) -> list[Symmetry]:
         candidates.sort(key=lambda t: (spec.slots[t][0] != partner_label, np.linalg.norm(centers[t] - target)))
         t = candidates[0]
         free.discard(t)
-        out.append(Symmetry((names[s], names[t]), planes[s]))
+        out.append(Symmetry((names[s], names[t]), _snap_plane(planes[s])))
     return out
+
+
+#: decoded plane normals within this angle of a coordinate axis are snapped onto it
+SNAP_DEGREES = 15.0
+
+
+def _snap_plane(plane: np.ndarray) -> np.ndarray:
+    """A decoded plane normalized, its normal snapped onto the nearest coordinate axis when within
+    :data:`SNAP_DEGREES` (a network decodes [0.99, 0.04, -0.1, d] for the x = 0 plane; a reflection maps an
+    axis-aligned box onto one of the same size only across an axis-aligned plane)."""
+    plane = np.asarray(plane, dtype=float)
+    scale = np.linalg.norm(plane[:3])
+    normal, offset = plane[:3] / scale, plane[3] / scale
+    axis = int(np.argmax(np.abs(normal)))
+    if abs(normal[axis]) >= np.cos(np.radians(SNAP_DEGREES)):
+        sign = np.sign(normal[axis])
+        offset = offset / abs(normal[axis])  # keep the plane's crossing of the axis through the origin
+        normal = sign * np.eye(3)[axis]
+    return np.array([*normal, offset])

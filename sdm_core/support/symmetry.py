@@ -7,7 +7,8 @@ best candidate within `tolerance` is the shape's plane.
 
 Pairs: part ``i`` mirrors part ``j`` across a plane when the reflected samples of ``i`` and the samples
 of ``j`` are close both ways (mean nearest-neighbour distance, in units of the diagonal). The global
-plane is tried first; otherwise the bisector plane of the two parts' centers (local symmetry). Each part
+plane is tried first; otherwise the bisector plane of the two parts' centers (local symmetry). Only parts
+with equal box sizes axis by axis are compared (what the refinement's symmetry rows require). Each part
 gets at most one partner: pairs whose labels are partners in the category come first, then by distance.
 A part that maps onto itself is self-symmetric, never a pair.
 """
@@ -92,8 +93,11 @@ def detect_symmetric_pairs(shape: Shape, *, plane=None, tolerance: float = 0.02,
     for i in range(shape.n_parts):
         for j in range(i + 1, shape.n_parts):
             pi, pj = shape.parts[i], shape.parts[j]
-            if np.any(np.abs(np.sort(pi.half_size) - np.sort(pj.half_size)) > 2 * tolerance * D):
-                continue  # sizes too different to mirror
+            if np.any(np.abs(pi.half_size - pj.half_size) > 2 * tolerance * D):
+                # sizes too different to mirror as boxes: a reflection that maps one axis-aligned box
+                # onto another keeps its sizes axis by axis (the refinement requires q_i = q_j); a seat
+                # and a back of the same dimensions mirror across a tilted plane but are no pair
+                continue
             planes = [plane] if plane is not None else []
             if np.linalg.norm(pi.center - pj.center) > 1e-9 * D:
                 planes.append(_canonical(pj.center - pi.center, (pi.center + pj.center) / 2.0))

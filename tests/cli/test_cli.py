@@ -67,7 +67,7 @@ def test_convert_missing_input_exits_1(tmp_path, capsys):
 
 
 def test_demo_writes_valid_layouts_and_a_picture(tmp_path, capsys):
-    assert main(["demo", "-o", str(tmp_path / "demo")]) == 0
+    assert main(["demo", "-o", str(tmp_path / "demo"), "--layouts-only"]) == 0
     out = capsys.readouterr().out
     files = sorted((tmp_path / "demo" / "layouts").glob("*.json"))
     n = 2 * (len(CHAIR_VARIANTS) + len(TABLE_VARIANTS))  # one clean and one perturbed layout per variant

@@ -178,8 +178,18 @@ def test_separate_training_on_a_tiny_prepared_dataset(tmp_path, capsys, mug_data
     train_separate(ds, model_dir, longer, resume=True)
     assert load_checkpoint(model_dir / "spvae.pt")["step"] == 6
     assert len(load_checkpoint(model_dir / "spvae.pt")["history"]) == 6
-    # the trained (barely) model decodes into valid, refined layouts with part meshes in their boxes
+    # a barely trained SP-VAE may decode no existing part at all: make every slot exist (existence
+    # output pinned to 1 by its bias) so that the decoding path below is exercised for certain
     from sdm_core.nets.model import SDMNet
+    from sdm_core.nets.training import _save
+
+    state = load_checkpoint(model_dir / "spvae.pt")
+    width = 2 * n + 9 + 64
+    for slot in range(n):
+        state["model"]["out.weight"][slot * width] = 0.0
+        state["model"]["out.bias"][slot * width] = 1.0
+    _save(model_dir / "spvae.pt", state)
+    # the trained (barely) model decodes into valid, refined layouts with part meshes in their boxes
 
     net = SDMNet.load(model_dir)
     shapes = net.generate(3, seed=1)
@@ -257,7 +267,7 @@ def test_end_to_end_training_gradients_resume_and_model(tmp_path, mug_data):
 
     model = fresh()
     terms = model.loss(torch.tensor([0, 1, 2]), sample=False)
-    assert set(terms) == {"recon", "kl", "l2", "part", "chain", "total"}
+    assert set(terms) == {"recon", "mse", "kl", "l2", "part", "chain", "total"}
     # the chain term (geometry through both levels) reaches the PartVAE encoders and the SP-VAE decoder
     terms["chain"].backward()
     assert model.partvaes["body"].enc1.own.weight.grad.abs().sum() > 0
@@ -308,3 +318,55 @@ def test_cli_train_errors(tmp_path, capsys):
         assert "no CUDA device is available" in capsys.readouterr().err
     assert main(["train", str(tmp_path), "-o", str(tmp_path / "m"), "--batch-size", "0"]) == 1
     assert "--batch-size must be >= 1; got 0" in capsys.readouterr().err
+
+
+def test_squared_error_reductions():
+    from sdm_core.nets.spvae import squared_error
+
+    a, b = torch.arange(12.0).view(2, 2, 3), torch.zeros(2, 2, 3)
+    assert float(squared_error(a, b)) == pytest.approx(sum(k * k for k in range(12)) / 2)  # per sample, batch mean
+    assert float(squared_error(a, b, "mean")) == pytest.approx(sum(k * k for k in range(12)) / 12)
+    with pytest.raises(ValueError, match="recon_reduction must be 'sum' or 'mean'; got 'max'"):
+        squared_error(a, b, "max")
+
+
+def test_prepared_arrays_encoding_and_held_out_reconstruction(tmp_path, mug_data):
+    from sdm_core.datasets import make_shape
+    from sdm_core.exceptions import InvalidInputError
+    from sdm_core.io.shape_folder import write_shape_folder
+    from sdm_core.nets.evaluation import reconstruction_errors, summarize_reconstruction
+    from sdm_core.nets.model import SDMNet
+    from sdm_core.nets.separate import train_separate
+    from sdm_core.nets.training import TrainConfig
+
+    ds = mug_data
+    sid = ds.test.ids[0]
+    # the input shape comes back in the canonical frame: its part boxes are the prepared ones
+    arrays, source = ds.arrays(sid), ds.source_shape(sid)
+    for part, box in zip(source.parts, arrays["boxes"]):
+        assert np.allclose(part.center, box[:3], atol=1e-6) and np.allclose(part.half_size, box[3:], atol=1e-6)
+    with pytest.raises(InvalidInputError, match="shape 'nope' is not prepared"):
+        ds.arrays("nope")
+    net = SDMNet.load(train_separate(ds, tmp_path / "model", TrainConfig(partvae_steps=3, spvae_steps=3,
+                                                                           batch_size=4)))
+    # encoding the shape's files (registered again, with the training set's registration parameters)
+    # agrees with encoding its prepared arrays
+    procedural = make_shape("mug", ds.record(sid)["source"]["seed"])
+    parts = [(p.name, p.label, p.mesh) for p in procedural.shape.parts]
+    write_shape_folder(tmp_path / "mug", procedural.layout, parts, preview=False)
+    z_files, z_arrays = net.encode(tmp_path / "mug"), net.encode_arrays([arrays])[0]
+    assert torch.allclose(z_files, z_arrays, atol=1e-3)
+    rows = reconstruction_errors(net, ds, split="test", points=500)
+    assert [r["id"] for r in rows] == list(ds.test.ids)
+    for row in rows:
+        assert row["parts_in"] == sorted(str(n) for n in ds.arrays(row["id"])["part_names"])
+        assert 0 <= row["registration_chamfer"] < 1e-2
+        if row["status"] == "ok":
+            assert row["chamfer"] > 0 and row["refinement"] in ("optimal", "infeasible", "time_limit", "error")
+    summary = summarize_reconstruction(rows)
+    assert summary["shapes"] == len(rows) and summary["decoded"] == sum(r["status"] == "ok" for r in rows)
+    values = [r["registration_chamfer"] for r in rows if r["status"] == "ok"]
+    if values:
+        assert summary["registration_chamfer"]["median"] == pytest.approx(float(np.median(values)))
+    with pytest.raises(InvalidInputError, match="split must be 'train' or 'test'; got 'val'"):
+        reconstruction_errors(net, ds, split="val")

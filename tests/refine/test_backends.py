@@ -154,3 +154,29 @@ def test_partners_held_side_by_side_along_their_plane_collapse_and_are_reported(
     assert result.status is Status.OPTIMAL, result.message
     assert "collapsed to zero size" in result.message
     assert result.layout.part("p0").half_size[2] == 0.0 == result.layout.part("p1").half_size[2]
+
+
+def test_a_refinement_with_collapsed_parts_is_written_and_read_back_with_its_report(tmp_path):
+    from sdm_core.exceptions import LayoutError
+    from sdm_core.io import layout_to_dict, read_layout, write_layout
+    from sdm_core.structures import Box, Layout, Part, Support, Symmetry
+
+    parts = [Part("p0", "x", Box([0, 1, 0], [0.156, 0.25, 0.344])), Part("p1", "x", Box([0, 0.25, 0.25], [0.25] * 3)),
+             Part("p2", "x", Box([0.25, 0, 0.844], [0.25, 0.25, 0.219]))]
+    support = [Support("p0", "p1", "side", "z"), Support("p1", "p2"), Support("ground", "p0"),
+               Support("ground", "p1"), Support("ground", "p2")]
+    result = refine(Layout(parts, support, [Symmetry(("p0", "p1"), [1, 0, 0, 0])]), backend="disjunctive")
+    doc = result.layout.replace(extra={**result.layout.extra, "refinement": result.report()})
+    back = read_layout(write_layout(doc, tmp_path / "refined.json"))
+    assert np.array_equal(back.half_sizes, result.layout.half_sizes) and back.part("p0").half_size[2] == 0.0
+    assert [(e.supporter, e.supported) for e in back.support] == [(e.supporter, e.supported) for e in layout_support(
+        result.layout)]
+    # without the report a zero size is still an input error
+    write_layout(result.layout, tmp_path / "bare.json")
+    with pytest.raises(LayoutError, match=r"`parts\[0\].half_size` must be > 0 on every axis"):
+        read_layout(tmp_path / "bare.json")
+    assert "refinement" in layout_to_dict(doc)
+
+
+def layout_support(layout):
+    return layout.support

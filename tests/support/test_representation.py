@@ -109,3 +109,22 @@ def test_equal_length_groups_keep_only_agreeing_lengths():
     assert {g.parts for g in equal_length_groups(uneven, tolerance=0.3)} == {legs}
     with pytest.raises(InvalidInputError, match=r"`tolerance` must be a float in the range \(0.0, 1.0\)"):
         equal_length_groups(layout, tolerance=0)
+
+
+def test_decoded_planes_near_an_axis_are_snapped_onto_it():
+    spec = get_category("chair")
+    layout = make_chair_layout(0, base="legs", arms=True, stretchers="none")
+    array, _ = round_trip(layout, spec)
+    n = spec.n_slots
+    arm = list(slot_names(spec)).index("arm_left")
+    # what a network decodes for the x = 0.02 plane: a normal 10 degrees off the x axis, not normalized
+    tilt = np.radians(10.0)
+    array[arm, 2 * n + 5:2 * n + 9] = 2.0 * np.array([np.cos(tilt), np.sin(tilt), 0.0, -0.02 * np.cos(tilt)])
+    half = np.ones((n, 3))
+    pair = [s for s in decode_layout(array, spec, half_sizes=half).symmetry if "arm_left" in s.parts][0]
+    assert np.allclose(pair.plane, [1.0, 0.0, 0.0, -0.02])  # the plane still crosses the x axis at 0.02
+    # 20 degrees off is left as decoded (normalized)
+    tilt = np.radians(20.0)
+    array[arm, 2 * n + 5:2 * n + 9] = [np.cos(tilt), np.sin(tilt), 0.0, 0.0]
+    pair = [s for s in decode_layout(array, spec, half_sizes=half).symmetry if "arm_left" in s.parts][0]
+    assert np.allclose(pair.plane, [np.cos(tilt), np.sin(tilt), 0.0, 0.0])
