@@ -10,6 +10,7 @@ Batched where the work allows it (one SP-VAE pass, one PartVAE pass and one reco
 
 from __future__ import annotations
 
+import io
 import json
 from dataclasses import dataclass, fields
 from os import PathLike
@@ -50,6 +51,7 @@ class SDMNet:
         self.partvaes, self.spvae = partvaes, spvae
         self.minimum, self.maximum = minimum, maximum
         self.spec = get_category(doc["category"])
+        self._steps = {}
         self.template = get_template(doc["resolution"])
 
     @classmethod
@@ -64,18 +66,48 @@ class SDMNet:
         from ..geometry import get_template
 
         tpl = get_template(doc["resolution"])
-        partvaes = {}
+        partvaes, steps = {}, {}
         for label, cfg in doc["partvae_configs"].items():
             vae = PartVAE(PartVAEConfig(**cfg), tpl.neighbors)
-            vae.load_state_dict(load_checkpoint(root / f"partvae_{label}.pt")["model"])
-            partvaes[label] = vae.eval()
+            state = load_checkpoint(root / f"partvae_{label}.pt")
+            vae.load_state_dict(state["model"])
+            partvaes[label], steps[f"partvae_{label}.pt"] = vae.eval(), state["step"]
         spvae = SPVAE(SPVAEConfig(**{k: tuple(v) if isinstance(v, list) else v
                                      for k, v in doc["spvae_config"].items()}))
-        spvae.load_state_dict(load_checkpoint(root / "spvae.pt")["model"])
+        state = load_checkpoint(root / "spvae.pt")
+        spvae.load_state_dict(state["model"])
+        steps["spvae.pt"] = state["step"]
         with np.load(root / "normalization.npz") as data:
             minimum = {k[:-4]: data[k] for k in data.files if k.endswith(".min")}
             maximum = {k[:-4]: data[k] for k in data.files if k.endswith(".max")}
-        return cls(root, doc, partvaes, spvae.eval(), minimum, maximum)
+        net = cls(root, doc, partvaes, spvae.eval(), minimum, maximum)
+        net._steps = steps
+        return net
+
+    def save(self, path: str | PathLike) -> Path:
+        """Write this model as a model directory at `path` (``model.json`` last, every file atomically);
+        :meth:`load` reads it back. The checkpoints hold the weights only (no optimizer state: training
+        resumes from the directory `sdm train` wrote)."""
+        from ..io._atomic import atomic_write_bytes, atomic_write_text
+        from .training import _save
+
+        out = Path(path)
+        if out.resolve() == self.path.resolve():
+            raise CheckpointError(f"cannot save a model onto its own directory {str(out)!r}; choose another path")
+        out.mkdir(parents=True, exist_ok=True)
+        for label, vae in self.partvaes.items():
+            _save(out / f"partvae_{label}.pt", {"model": vae.state_dict(), "step": self._step(f"partvae_{label}.pt")})
+        _save(out / "spvae.pt", {"model": self.spvae.state_dict(), "step": self._step("spvae.pt")})
+        buffer = io.BytesIO()
+        np.savez(buffer, **{f"{k}.min": v for k, v in self.minimum.items()},
+                 **{f"{k}.max": v for k, v in self.maximum.items()})
+        atomic_write_bytes(out / "normalization.npz", buffer.getvalue())
+        atomic_write_text(out / "model.json", json.dumps({**self.doc, "saved_from": str(self.path)}, indent=1,
+                                                         default=list))
+        return out
+
+    def _step(self, name: str) -> int:
+        return int(self._steps.get(name, 0))
 
     @property
     def latent_dim(self) -> int:

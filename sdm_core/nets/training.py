@@ -2,11 +2,11 @@
 
 The paper ("Training Details"): Adam at a learning rate of 1e-3 decayed by 0.8 every 1000 steps, batches
 of 512 drawn at random from the training set, 20,000 iterations per PartVAE and 120,000 for the SP-VAE:
-:data:`PAPER`. :data:`DEMO` is a small configuration that runs on a CPU in minutes: batches of 16, 600
-PartVAE and 3000 SP-VAE steps, and a PartVAE learning rate of 3e-3 (measured on 30 procedural chairs at
-4.8K: after 300 steps a leg's PartVAE reaches a feature MSE of 0.079 at 1e-3, 0.044 at 3e-3, 0.040 at
-5e-3 and diverges at 1e-2; 600 steps at 3e-3 with batches of 16 reach 0.021). The SP-VAE keeps the
-paper's 1e-3: at 3e-3 it diverged.
+:data:`PAPER`. :data:`DEMO` is a small configuration that runs on a CPU in minutes (about 5 for 30
+chairs at 4.8K): batches of 16, 500 PartVAE and 2500 SP-VAE steps, and a PartVAE learning rate of 3e-3
+(measured on 30 procedural chairs at 4.8K: after 300 steps a leg's PartVAE reaches a feature MSE of
+0.079 at 1e-3, 0.044 at 3e-3, 0.040 at 5e-3 and diverges at 1e-2; 600 steps at 3e-3 with batches of 16
+reach 0.021). The SP-VAE keeps the paper's 1e-3: at 3e-3 it diverged.
 
 A checkpoint holds the model and optimizer states, the scheduler, the step, the state of the batch and
 noise generator, the configurations and the loss history, and is written to a temporary file and
@@ -37,9 +37,9 @@ class TrainConfig:
     """Optimization settings of one VAE (saved with every checkpoint)."""
 
     name: str = "demo"
-    partvae_steps: int = 600
-    spvae_steps: int = 3000
-    end_to_end_steps: int = 600
+    partvae_steps: int = 500
+    spvae_steps: int = 2500
+    end_to_end_steps: int = 500
     batch_size: int = 16
     lr: float = 1e-3
     partvae_lr: float | None = 3e-3  # the PartVAEs' rate when it differs from `lr` (None: `lr`)

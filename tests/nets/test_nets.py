@@ -370,3 +370,14 @@ def test_prepared_arrays_encoding_and_held_out_reconstruction(tmp_path, mug_data
         assert summary["registration_chamfer"]["median"] == pytest.approx(float(np.median(values)))
     with pytest.raises(InvalidInputError, match="split must be 'train' or 'test'; got 'val'"):
         reconstruction_errors(net, ds, split="val")
+    # save writes a model directory that loads into the same network
+    from sdm_core.exceptions import CheckpointError
+
+    copy = SDMNet.load(net.save(tmp_path / "copy"))
+    assert torch.equal(copy.encode_arrays([arrays]), net.encode_arrays([arrays]))
+    z = torch.randn(2, 128, generator=torch.Generator().manual_seed(0))
+    with torch.no_grad():
+        assert torch.equal(copy.spvae.decode(z), net.spvae.decode(z))
+    assert copy.doc["saved_from"] == str(net.path)
+    with pytest.raises(CheckpointError, match="cannot save a model onto its own directory"):
+        net.save(net.path)
