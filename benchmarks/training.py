@@ -25,8 +25,8 @@ from sdm_core.geometry import get_template
 from sdm_core.nets import PAPER, SPVAE, PartVAE, PartVAEConfig, SPVAEConfig
 
 
-def step_time(model, data, steps: int) -> float:
-    opt = torch.optim.Adam(model.parameters(), lr=1e-3)
+def step_time(model, data, steps: int, *, fused: bool = True) -> float:
+    opt = torch.optim.Adam(model.parameters(), lr=1e-3, fused=fused)  # train_vae uses the fused kernel
     times = []
     for k in range(steps + 1):
         start = time.perf_counter()
@@ -49,23 +49,27 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     torch.manual_seed(0)
     started = time.time()
-    rows = ["| network | input | batch | s per step | steps/s | peak MiB (process) |", "|---|---|---:|---:|---:|---:|"]
+    rows = ["| network | input | batch | s per step | steps/s | unfused Adam s per step | fused speed-up | "
+            "peak MiB (process) |", "|---|---|---:|---:|---:|---:|---:|---:|"]
     per_step = {}
     for res in ("4.8k", "19.2k"):
         tpl = get_template(res)
         model = PartVAE(PartVAEConfig(n_vertices=tpl.n_vertices), tpl.neighbors)
         data = torch.rand(args.batch, tpl.n_vertices, 9) * 1.9 - 0.95
         seconds = step_time(model, data, args.steps)
+        plain = step_time(model, data, args.steps, fused=False)
         per_step[res] = seconds
         rows.append(f"| PartVAE | {tpl.name} template ({tpl.n_vertices} x 9) | {args.batch} | {seconds:.3f} | "
-                    f"{1 / seconds:.2f} | {peak_mib():.0f} |")
+                    f"{1 / seconds:.2f} | {plain:.3f} | {plain / seconds:.2f}x | {peak_mib():.0f} |")
         print(rows[-1], flush=True)
     spec = get_category("chair")
     dim = spec.n_slots * (2 * spec.n_slots + 9 + 64)
     sp = SPVAE(SPVAEConfig(input_dim=dim))
-    sp_seconds = step_time(sp, torch.rand(args.batch, dim), max(args.steps, 20))
+    sp_data = torch.rand(args.batch, dim)
+    sp_seconds = step_time(sp, sp_data, max(args.steps, 20))
+    sp_plain = step_time(sp, sp_data, max(args.steps, 20), fused=False)
     rows.append(f"| SP-VAE | chair, {spec.n_slots} slots ({dim} numbers) | {args.batch} | {sp_seconds:.4f} | "
-                f"{1 / sp_seconds:.1f} | {peak_mib():.0f} |")
+                f"{1 / sp_seconds:.1f} | {sp_plain:.4f} | {sp_plain / sp_seconds:.2f}x | {peak_mib():.0f} |")
     print(rows[-1], flush=True)
     labels = len(spec.labels)
     estimate = {res: (PAPER.partvae_steps * labels * t + PAPER.spvae_steps * sp_seconds) / 3600
@@ -76,7 +80,7 @@ def main(argv=None) -> int:
             f"\n\nThe `paper` schedule for chairs ({PAPER.partvae_steps} steps x {labels} PartVAEs + "
             f"{PAPER.spvae_steps} SP-VAE steps) would take about {estimate['4.8k']:.0f} h at 4.8K and "
             f"{estimate['19.2k']:.0f} h at 19.2K on this CPU (the paper: about 5 h on a GTX 1080Ti); the `demo` "
-            "schedule (batches of 32, a few hundred steps) is what fits a CPU.\n\n"
+            "schedule (batches of 16, 500 PartVAE and 2500 SP-VAE steps) is what fits a CPU.\n\n"
             f"Total {time.time() - started:.0f} s.\n")
     write_section("Training throughput", body)
     print(body)

@@ -27,17 +27,13 @@ def run(args) -> int:
     from ..categories import get_category
     from ..io import write_layout
     from ..io.meshes import load_shape
-    from ..structures import Box, Layout, Part
-    from ..support import analyze_support, detect_symmetric_pairs, equal_length_groups
+    from ..support import analyze_layout
     from ._summary import summarize_layout
 
     spec = get_category(args.category) if args.category else None
     shape = load_shape(args.input, category=spec)
-    analysis = analyze_support(shape, category=spec, tolerance=args.tolerance)
-    parts = [Part(p.name, p.label, Box(p.center, p.half_size)) for p in shape.parts]
-    symmetry = detect_symmetric_pairs(shape, category=spec)
-    layout = Layout(parts, analysis.support, symmetry, category=spec.name if spec else None)
-    layout = layout.replace(equal_length=equal_length_groups(layout, tolerance=args.length_tolerance))
+    layout, analysis = analyze_layout(shape, category=spec, tolerance=args.tolerance,
+                                      length_tolerance=args.length_tolerance, return_analysis=True)
     write_layout(layout, args.output)
     print(f"wrote {args.output}: {len(analysis.contacts)} contacts")
     for line in analysis.broken:

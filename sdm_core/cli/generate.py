@@ -14,6 +14,7 @@ def add_parser(sub) -> None:
     p.add_argument("-o", "--output", required=True, help="output folder")
     p.add_argument("--seed", type=int, default=0, help="seed of the latent draws (default 0)")
     p.add_argument("--no-refine", action="store_true", help="skip the structure refinement")
+    p.add_argument("--watertight", action="store_true", help="also write watertight.obj (the union of the parts)")
     p.set_defaults(run=run)
 
 
@@ -36,7 +37,7 @@ def run(args) -> int:
             print(f"shape_{k:03d}: skipped ({shape.status})")
             continue
         write_shape_folder(out / f"shape_{k:03d}", shape.layout, shape.parts, refinement=shape.refinement,
-                           preview=False)
+                           preview=False, watertight=args.watertight)
         status = shape.refinement.status.value if shape.refinement is not None else "not refined"
         panels.append([m for _, _, m in shape.parts])
         titles.append(f"shape_{k:03d} ({status})")

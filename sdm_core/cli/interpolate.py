@@ -23,16 +23,17 @@ def add_parser(sub) -> None:
     r.add_argument("shape", help="part folder, shape folder or labeled mesh file")
     r.add_argument("-o", "--output", required=True, help="shape folder to write")
     r.add_argument("--no-refine", action="store_true", help="skip the structure refinement")
+    r.add_argument("--watertight", action="store_true", help="also write watertight.obj (the union of the parts)")
     r.set_defaults(run=run_reconstruct)
 
 
-def _write(shape, folder) -> bool:
+def _write(shape, folder, watertight: bool = False) -> bool:
     from ..io.shape_folder import write_shape_folder
 
     if shape.status != "ok":
         print(f"{folder}: skipped ({shape.status})")
         return False
-    write_shape_folder(folder, shape.layout, shape.parts, refinement=shape.refinement)
+    write_shape_folder(folder, shape.layout, shape.parts, refinement=shape.refinement, watertight=watertight)
     return True
 
 
@@ -62,7 +63,7 @@ def run_reconstruct(args) -> int:
     from ..nets.model import SDMNet
 
     shape = SDMNet.load(args.model).reconstruct(args.shape, refine=not args.no_refine)
-    ok = _write(shape, args.output)
+    ok = _write(shape, args.output, watertight=args.watertight)
     if ok:
         print(f"wrote {args.output}")
     return 0 if ok else 1

@@ -7,11 +7,24 @@ import logging
 import sys
 
 from ..exceptions import SdmError
-from . import analyze, bench, convert, demo, generate, interpolate, prepare, refine, register, train, validate
+from . import (
+    analyze,
+    bench,
+    convert,
+    demo,
+    edit,
+    generate,
+    interpolate,
+    prepare,
+    refine,
+    register,
+    train,
+    validate,
+)
 
 __all__ = ["main", "build_parser"]
 
-_COMMANDS = (validate, convert, analyze, register, prepare, train, generate, interpolate, refine, bench, demo)
+_COMMANDS = (validate, convert, analyze, register, prepare, train, generate, interpolate, refine, edit, bench, demo)
 
 
 def build_parser() -> argparse.ArgumentParser:

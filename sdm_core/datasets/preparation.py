@@ -235,8 +235,7 @@ def _prepare(source: ShapeSource, config: PrepareConfig):
     from ..geometry import extract_features, get_template, register_part
     from ..io import layout_to_dict
     from ..io.meshes import load_shape
-    from ..structures import Box, Layout, Part
-    from ..support import analyze_support, detect_symmetric_pairs, encode_layout, equal_length_groups
+    from ..support import analyze_layout, encode_layout
     from .procedural_shapes import make_shape
 
     truth = None
@@ -248,11 +247,7 @@ def _prepare(source: ShapeSource, config: PrepareConfig):
         shape = load_shape(source.path, category=category)
     spec = get_category(category) if category else None
     shape, scale, offset = _canonical(shape)
-    analysis = analyze_support(shape, category=spec, tolerance=config.tolerance)
-    parts = [Part(p.name, p.label, Box(p.center, p.half_size)) for p in shape.parts]
-    layout = Layout(parts, analysis.support, detect_symmetric_pairs(shape, category=spec),
-                    category=spec.name if spec else None)
-    layout = layout.replace(equal_length=equal_length_groups(layout))
+    layout = analyze_layout(shape, category=spec, tolerance=config.tolerance)
     tpl = get_template(config.resolution)
     reg_config = config.registration()
     regs = [register_part(p.mesh, resolution=tpl, config=reg_config, name=p.name, min_extent=0.01)

@@ -8,6 +8,7 @@ A shape folder holds::
     shape.ply          all parts, per-part vertex colours
     shape.glb          all parts as named nodes
     preview.png        a picture of the parts
+    watertight.obj     optional: the union of the parts as one closed mesh
 
 Every file is written atomically; ``read_shape_folder`` returns the layout and the part meshes (a folder
 of parts without ``layout.json`` is left to :func:`~sdm_core.io.meshes.load_part_folder`).
@@ -30,7 +31,8 @@ _COLOURS = np.array([[31, 119, 180], [255, 127, 14], [44, 160, 44], [214, 39, 40
                      [140, 86, 75], [227, 119, 194], [127, 127, 127], [188, 189, 34], [23, 190, 207]], np.uint8)
 
 
-def write_shape_folder(path: str | PathLike, layout, parts, *, refinement=None, preview: bool = True) -> Path:
+def write_shape_folder(path: str | PathLike, layout, parts, *, refinement=None, preview: bool = True,
+                       watertight: bool = False) -> Path:
     """Write a shape folder.
 
     Parameters
@@ -43,6 +45,9 @@ def write_shape_folder(path: str | PathLike, layout, parts, *, refinement=None, 
     refinement : RefineResult, optional
         Its report is stored in ``layout.json`` under ``"refinement"``.
     preview : bool, default True
+    watertight : bool, default False
+        Also write ``watertight.obj``, the union of the parts as one closed mesh (manifold3d), with its
+        volume, genus and repairs under ``"watertight"`` in ``layout.json``.
     """
     import trimesh
 
@@ -53,9 +58,17 @@ def write_shape_folder(path: str | PathLike, layout, parts, *, refinement=None, 
     missing = sorted({name for name, _, _ in parts} - set(layout.names))
     if missing:
         raise InvalidInputError(f"parts {missing} are not in the layout (names: {list(layout.names)})")
+    union = None
+    if watertight:  # before anything is written: a part that cannot be made solid leaves no folder behind
+        from ..geometry.watertight import watertight_union
+
+        union = watertight_union(parts)
     (root / "parts").mkdir(parents=True, exist_ok=True)
     if refinement is not None:
         layout = layout.replace(extra={**layout.extra, "refinement": refinement.report()})
+    if union is not None:
+        atomic_write_text(root / "watertight.obj", union.mesh.export(file_type="obj"))
+        layout = layout.replace(extra={**layout.extra, "watertight": union.report()})
     write_layout(layout, root / "layout.json")
     lines, offset = [], 0
     for name, _, mesh in parts:

@@ -1,0 +1,110 @@
+"""`sdm edit SHAPE_DIR -o OUT_DIR --remove arm_left --resize leg_front_left y=0.3 ...`: structure-aware edits.
+
+SHAPE_DIR is a shape folder (``layout.json`` + ``parts/``, as `sdm generate` writes it); a folder of
+labeled part meshes without ``layout.json`` (or a labeled mesh file) is analyzed first. Operations run in
+this order: the ``--script`` file (a JSON list of operations, see :mod:`sdm_core.geometry.editing`),
+then every ``--remove``, ``--resize`` and ``--move`` in the order given on the command line. Each edit
+is refined exactly with the edited values held; OUT_DIR is the edited shape folder, with ``edits.png``
+(the shape before and after every edit) and ``edits.json`` (each edit's refinement report).
+
+Exit codes: 0 all edits applied; 3 an edit is impossible (the conflicting relations are printed and
+nothing is written); 1 bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+
+class _Ordered(argparse.Action):
+    """Collects --remove/--resize/--move in command-line order."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        ops = getattr(namespace, "ops", None) or []
+        ops.append((self.dest, values))
+        namespace.ops = ops
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("edit", help="edit a shape (remove, resize, move, deform) with exact refinement",
+                       description=__doc__.split("\n\n")[0])
+    p.add_argument("shape", help="shape folder (or a folder of labeled part meshes, analyzed first)")
+    p.add_argument("-o", "--output", required=True, help="shape folder to write")
+    p.add_argument("--remove", action=_Ordered, metavar="PART", help="remove a part and its symmetric partner")
+    p.add_argument("--resize", action=_Ordered, nargs=2, metavar=("PART", "AXIS=HALF[,AXIS=HALF]"),
+                   help="set half sizes (its equal-length group follows)")
+    p.add_argument("--move", action=_Ordered, nargs=2, metavar=("PART", "AXIS=VALUE[,AXIS=VALUE]"),
+                   help="set center coordinates")
+    p.add_argument("--script", help="JSON file: a list of operations applied first")
+    p.add_argument("--category", help="category of a part folder that has no layout.json")
+    p.add_argument("--backend", default="auto", help="refinement backend (default auto)")
+    p.add_argument("--watertight", action="store_true", help="also write watertight.obj (the union of the parts)")
+    p.add_argument("--no-png", action="store_true", help="skip edits.png")
+    p.set_defaults(run=run, ops=None)
+
+
+def _axes(text: str, flag: str) -> dict:
+    from ..exceptions import InvalidInputError
+
+    out = {}
+    for item in text.split(","):
+        axis, sep, value = item.partition("=")
+        try:
+            out[axis.strip()] = float(value)
+        except ValueError:
+            sep = ""
+        if not sep or axis.strip() not in ("x", "y", "z"):
+            raise InvalidInputError(f"{flag} values must look like y=0.3 or x=0.1,z=0.2; got {text!r}")
+    return out
+
+
+def run(args) -> int:
+    from pathlib import Path
+
+    from ..exceptions import InvalidInputError
+    from ..geometry.editing import ShapeEditor, StructuredShape
+    from ..io import atomic_write_text
+
+    operations = []
+    if args.script:
+        try:
+            script = json.loads(Path(args.script).read_text())
+        except (OSError, json.JSONDecodeError) as err:
+            raise InvalidInputError(f"--script {args.script!r} is not a readable JSON file: {err}") from None
+        if not isinstance(script, list):
+            raise InvalidInputError(f"--script {args.script!r} must hold a JSON list of operations; got "
+                                    f"{type(script).__name__}")
+        operations += script
+    for kind, values in args.ops or []:
+        if kind == "remove":
+            operations.append({"op": "remove", "part": values})
+        elif kind == "resize":
+            operations.append({"op": "resize", "part": values[0], "half_size": _axes(values[1], "--resize")})
+        else:
+            operations.append({"op": "move", "part": values[0], "center": _axes(values[1], "--move")})
+    if not operations:
+        raise InvalidInputError("no edit given: use --remove, --resize, --move or --script")
+    shape = StructuredShape.read(args.shape, category=args.category)
+    editor = ShapeEditor(shape, backend=args.backend)
+    states, titles = [shape], ["input"]
+    for op in operations:
+        result = editor.apply(op)
+        print(result.message)
+        if not result.accepted:
+            print("nothing written")
+            return 3
+        states.append(result.shape)
+        titles.append(f"{op['op']} {op['part']}")
+    out = Path(args.output)
+    editor.shape.write(out, refinement=editor.history[-1].refinement, watertight=args.watertight, preview=True)
+    reports = [{"operation": r.operation, "removed": list(r.removed), "refinement": r.refinement.report()}
+               for r in editor.history]
+    atomic_write_text(out / "edits.json", json.dumps(reports, indent=1, default=float) + "\n")
+    if not args.no_png:
+        from ..io.preview import render_meshes_png
+
+        render_meshes_png([[m for _, _, m in s.parts] for s in states], out / "edits.png", titles=titles,
+                          columns=min(len(states), 5))
+    print(f"wrote {out} ({len(editor.history)} edits)")
+    return 0

@@ -1,0 +1,37 @@
+"""The whole structure analysis of labeled part meshes in one call: what `sdm analyze`, the preparation
+of a training set and the editor of a part folder all run."""
+
+from __future__ import annotations
+
+from ..structures import Box, Layout, Part, Shape
+
+__all__ = ["analyze_layout"]
+
+
+def analyze_layout(shape: Shape, *, category=None, tolerance: float = 0.005,
+                   length_tolerance: float = 0.05, return_analysis: bool = False):
+    """The layout of `shape`: the parts' bounding boxes, the support relations, the mirrored pairs and the
+    equal-length groups.
+
+    Parameters
+    ----------
+    shape : Shape
+    category : CategorySpec, optional
+        Checks labels and supplies the support look-up table and the partner table.
+    tolerance : float, default 0.005
+        Contact gap in units of the shape's diagonal.
+    length_tolerance : float, default 0.05
+        Relative length difference that splits an equal-length group.
+    return_analysis : bool, default False
+        Also return the :class:`SupportAnalysis` (contacts, broken relations).
+    """
+    from .equal_length import equal_length_groups
+    from .graph import analyze_support
+    from .symmetry import detect_symmetric_pairs
+
+    analysis = analyze_support(shape, category=category, tolerance=tolerance)
+    parts = [Part(p.name, p.label, Box(p.center, p.half_size)) for p in shape.parts]
+    layout = Layout(parts, analysis.support, detect_symmetric_pairs(shape, category=category),
+                    category=category.name if category is not None else None)
+    layout = layout.replace(equal_length=equal_length_groups(layout, tolerance=length_tolerance))
+    return (layout, analysis) if return_analysis else layout
