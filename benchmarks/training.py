@@ -22,7 +22,7 @@ from refine_solvers import write_section
 
 from sdm_core.categories import get_category
 from sdm_core.geometry import get_template
-from sdm_core.nets import PAPER, SPVAE, PartVAE, PartVAEConfig, SPVAEConfig
+from sdm_core.nets import DEMO, PAPER, SPVAE, PartVAE, PartVAEConfig, SPVAEConfig
 
 
 def step_time(model, data, steps: int, *, fused: bool = True) -> float:
@@ -65,12 +65,15 @@ def main(argv=None) -> int:
     spec = get_category("chair")
     dim = spec.n_slots * (2 * spec.n_slots + 9 + 64)
     sp = SPVAE(SPVAEConfig(input_dim=dim))
-    sp_data = torch.rand(args.batch, dim)
-    sp_seconds = step_time(sp, sp_data, max(args.steps, 20))
-    sp_plain = step_time(sp, sp_data, max(args.steps, 20), fused=False)
-    rows.append(f"| SP-VAE | chair, {spec.n_slots} slots ({dim} numbers) | {args.batch} | {sp_seconds:.4f} | "
-                f"{1 / sp_seconds:.1f} | {sp_plain:.4f} | {sp_plain / sp_seconds:.2f}x | {peak_mib():.0f} |")
-    print(rows[-1], flush=True)
+    for batch in (args.batch, DEMO.batch_size):  # the optimizer's share grows as the batch shrinks
+        sp_data = torch.rand(batch, dim)
+        seconds = step_time(sp, sp_data, max(args.steps, 20))
+        sp_plain = step_time(sp, sp_data, max(args.steps, 20), fused=False)
+        rows.append(f"| SP-VAE | chair, {spec.n_slots} slots ({dim} numbers) | {batch} | {seconds:.4f} | "
+                    f"{1 / seconds:.1f} | {sp_plain:.4f} | {sp_plain / seconds:.2f}x | {peak_mib():.0f} |")
+        print(rows[-1], flush=True)
+        if batch == args.batch:
+            sp_seconds = seconds
     labels = len(spec.labels)
     estimate = {res: (PAPER.partvae_steps * labels * t + PAPER.spvae_steps * sp_seconds) / 3600
                 for res, t in per_step.items()}

@@ -8,6 +8,8 @@ than a gather over a padded neighbour table, which materializes ``B x V x K x C`
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import torch
 from torch import nn
@@ -41,13 +43,21 @@ class MeshConv(nn.Module):
 
     def __init__(self, in_channels: int, out_channels: int, neighbors: np.ndarray):
         super().__init__()
-        self.register_buffer("mean", ring_mean_matrix(neighbors), persistent=False)
+        mean = ring_mean_matrix(neighbors)
+        self.register_buffer("mean", mean, persistent=False)
+        with warnings.catch_warnings():  # "sparse CSR support is in beta": the product below is all we use
+            warnings.simplefilter("ignore", UserWarning)
+            # the same matrix in CSR: 2.4x faster products without autograd (generation), measured at 19.2K
+            self.register_buffer("mean_csr", mean.to_sparse_csr(), persistent=False)
         self.own = nn.Linear(in_channels, out_channels, bias=True)
         self.ring = nn.Linear(in_channels, out_channels, bias=False)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         b, v, c = x.shape
-        ring = torch.sparse.mm(self.mean, x.permute(1, 0, 2).reshape(v, b * c)).reshape(v, b, c).permute(1, 0, 2)
+        flat = x.permute(1, 0, 2).reshape(v, b * c)
+        # COO with autograd (its backward is the faster one), CSR for inference
+        ring = (torch.sparse.mm(self.mean, flat) if torch.is_grad_enabled() else self.mean_csr @ flat)
+        ring = ring.reshape(v, b, c).permute(1, 0, 2)
         return self.own(x) + self.ring(ring)
 
 

@@ -28,6 +28,8 @@ def test_mesh_convolution_matches_a_loop(tpl):
             ring = [int(j) for j in tpl.neighbors[v] if j >= 0]
             expected = w_own @ xs[batch, v] + b + w_ring @ xs[batch, ring].mean(axis=0)
             assert np.allclose(y[batch, v], expected, atol=1e-5)
+    with torch.no_grad():  # inference takes the CSR product: the same numbers
+        assert np.allclose(conv(x).numpy(), y, atol=1e-6)
 
 
 def test_neighbor_table_rejects_isolated_vertices():
