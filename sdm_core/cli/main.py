@@ -13,6 +13,7 @@ from . import (
     convert,
     demo,
     edit,
+    evaluate,
     generate,
     interpolate,
     prepare,
@@ -24,7 +25,7 @@ from . import (
 
 __all__ = ["main", "build_parser"]
 
-_COMMANDS = (validate, convert, analyze, register, prepare, train, generate, interpolate, refine, edit, bench, demo)
+_COMMANDS = (validate, convert, analyze, register, prepare, train, generate, interpolate, refine, edit, evaluate, bench, demo)
 
 
 def build_parser() -> argparse.ArgumentParser:

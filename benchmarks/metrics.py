@@ -1,0 +1,110 @@
+"""Cost of the set metrics on 2 cores, and the bias of the approximate EMD against the exact one.
+
+Generated and reference sets are surface samples of procedural chairs (seeds 0.. and 1000..), normalized
+into the unit-diameter sphere. Measured side by side in one run:
+
+- CD-based metrics (the three all-pairs Chamfer matrices, MMD, COV, 1-NNA) and JSD for 200 x 200 shapes
+  at 2048 points (the issue's target: under a minute);
+- exact EMD per pair at 2048 points (median of 5 pairs), and the time of the 50 x 50 cross matrix
+  extrapolated from it (the full 1-NNA needs the two within-set matrices too);
+- the approximate EMD (exact assignment on 512-point subsets) against the exact EMD on 20 pairs: ratio
+  (bias) and the time per pair.
+
+Writes the section "Metrics" of benchmarks/RESULTS.md. Run:
+    .venv/bin/python benchmarks/metrics.py [--shapes 200] [--points 2048]
+"""
+
+from __future__ import annotations
+
+import argparse
+import resource
+import statistics
+import sys
+import time
+
+import numpy as np
+from refine_solvers import write_section
+
+from sdm_core.datasets import make_shape
+from sdm_core.geometry import sample_surface
+from sdm_core.metrics import (
+    coverage,
+    emd_approx,
+    emd_exact,
+    jsd,
+    minimum_matching_distance,
+    normalize,
+    one_nna,
+    pairwise_chamfer,
+)
+
+
+def clouds(first: int, n: int, points: int) -> np.ndarray:
+    import trimesh
+
+    out = []
+    for seed in range(first, first + n):
+        mesh = trimesh.util.concatenate([p.mesh for p in make_shape("chair", seed).shape.parts])
+        out.append(normalize(sample_surface(mesh, points, seed=seed)[0]))
+    return np.stack(out)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--shapes", type=int, default=200)
+    parser.add_argument("--points", type=int, default=2048)
+    args = parser.parse_args(argv)
+    started = time.time()
+    gen, ref = clouds(0, args.shapes, args.points), clouds(1000, args.shapes, args.points)
+    t = time.perf_counter()
+    rg, rr, gg = pairwise_chamfer(ref, gen), pairwise_chamfer(ref), pairwise_chamfer(gen)
+    cd_matrices = time.perf_counter() - t
+    t = time.perf_counter()
+    figures = {"mmd_cd": minimum_matching_distance(rg.T), "cov_cd": coverage(rg.T), "1nna_cd": one_nna(rr, rg, gg)}
+    set_time = time.perf_counter() - t
+    t = time.perf_counter()
+    figures["jsd"] = jsd(gen, ref)
+    jsd_time = time.perf_counter() - t
+    exact_times, exact, approx, approx_times = [], [], [], []
+    for k in range(20):
+        if k < 5:
+            t = time.perf_counter()
+            exact.append(emd_exact(gen[k], ref[k]))
+            exact_times.append(time.perf_counter() - t)
+        else:
+            exact.append(emd_exact(gen[k], ref[k]))
+        t = time.perf_counter()
+        approx.append(emd_approx(gen[k], ref[k], points=512, seed=k))
+        approx_times.append(time.perf_counter() - t)
+    ratio = np.array(approx) / np.array(exact)
+    per_pair = statistics.median(exact_times)
+    total_cd = cd_matrices + set_time + jsd_time
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    body = (
+        f"`benchmarks/metrics.py`, {time.strftime('%Y-%m-%d')}, 2 CPU cores, {args.shapes} generated x "
+        f"{args.shapes} reference procedural chairs at {args.points} points (unit-diameter sphere).\n\n"
+        "| step | seconds |\n|---|---:|\n"
+        f"| three all-pairs Chamfer matrices (R x G, R x R, G x G; KD-trees, float64) | {cd_matrices:.1f} |\n"
+        f"| MMD, COV, 1-NNA from them | {set_time:.3f} |\n"
+        f"| JSD (28^3 grid) | {jsd_time:.2f} |\n"
+        f"| **CD-based metrics and JSD** | **{total_cd:.1f}** |\n\n"
+        f"Target: under 60 s ({'met' if total_cd < 60 else 'not met'}). Peak memory {peak:.0f} MiB. "
+        f"Figures: MMD-CD {figures['mmd_cd']:.5f}, COV-CD {figures['cov_cd']:.3f}, 1-NNA-CD "
+        f"{figures['1nna_cd']:.3f}, JSD {figures['jsd']:.4f} (two disjoint seed ranges of the same generator: "
+        "COV high, 1-NNA near 0.5).\n\n"
+        "| EMD | per pair | 50 x 50 cross matrix |\n|---|---:|---:|\n"
+        f"| exact (optimal assignment, {args.points} points), median of 5 | {per_pair:.3f} s | "
+        f"{2500 * per_pair / 60:.0f} min (extrapolated: 2500 pairs; 1-NNA also needs 2 x 1225 within-set pairs) |\n"
+        f"| approximate (exact assignment on 512-point subsets), median of 20 | "
+        f"{statistics.median(approx_times) * 1e3:.1f} ms | {2500 * statistics.median(approx_times):.0f} s |\n\n"
+        f"Bias of the approximate EMD on 20 pairs: approx / exact = {ratio.mean():.3f} on average "
+        f"(min {ratio.min():.3f}, max {ratio.max():.3f}); it overestimates the EMD (subsets match less closely) "
+        "and `sdm evaluate --emd approx` labels its report accordingly.\n\n"
+        f"Total {time.time() - started:.0f} s.\n")
+    write_section("Metrics", body)
+    print(body)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,111 @@
+"""Evaluation metrics: point-cloud distances (CD, EMD), set metrics (MMD, COV, 1-NNA, JSD) and the report of
+`sdm evaluate` (see :mod:`.pointclouds` and :mod:`.sets` for every convention)."""
+
+from __future__ import annotations
+
+import time
+from os import PathLike
+from pathlib import Path
+
+import numpy as np
+
+from ..exceptions import InvalidInputError
+from .pointclouds import chamfer, emd_approx, emd_exact, pairwise_chamfer, pairwise_emd
+from .sets import coverage, jsd, minimum_matching_distance, normalize, occupancy_grid, one_nna
+
+__all__ = ["chamfer", "coverage", "emd_approx", "emd_exact", "evaluate_sets", "jsd", "load_clouds",
+           "minimum_matching_distance", "normalize", "occupancy_grid", "one_nna", "pairwise_chamfer",
+           "pairwise_emd"]
+
+_MESHES = (".obj", ".ply", ".glb", ".gltf", ".off", ".stl")
+
+
+def _load_one(path: Path, points: int, seed: int) -> np.ndarray:
+    import trimesh
+
+    from ..geometry import sample_surface
+
+    if path.suffix == ".npy":
+        arr = np.load(path)
+        if arr.ndim != 2 or arr.shape[1] != 3:
+            raise InvalidInputError(f"{path}: a point cloud file must hold an (N, 3) array; got shape {arr.shape}")
+        return arr.astype(np.float64)
+    loaded = trimesh.load(path, process=False)
+    if isinstance(loaded, trimesh.Scene):
+        loaded = loaded.to_geometry() if hasattr(loaded, "to_geometry") else loaded.dump(concatenate=True)
+    if isinstance(loaded, trimesh.PointCloud):
+        return np.asarray(loaded.vertices, dtype=np.float64)
+    if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
+        raise InvalidInputError(f"{path}: neither a mesh with faces nor a point cloud")
+    return sample_surface(loaded, points, seed=seed)[0]
+
+
+def load_clouds(folder: str | PathLike, *, points: int = 2048, seed: int = 0) -> tuple[list, list]:
+    """The shapes of `folder`: ``(names, clouds)``. Meshes (OBJ/PLY/GLB/OFF/STL) are sampled uniformly on
+    their surfaces with `points` points and `seed`; point clouds (``.npy`` (N, 3) arrays, PLY without
+    faces) are used as given. Shape folders (``<shape>/shape.obj``, as `sdm generate` writes them) count
+    as one shape each."""
+    root = Path(folder)
+    if not root.is_dir():
+        raise InvalidInputError(f"{str(root)!r} is not a folder of shapes")
+    files = []
+    for entry in sorted(root.iterdir()):
+        if entry.is_dir() and (entry / "shape.obj").is_file():
+            files.append((entry.name, entry / "shape.obj"))
+        elif entry.is_file() and (entry.suffix.lower() in _MESHES or entry.suffix == ".npy"):
+            files.append((entry.stem, entry))
+    if not files:
+        raise InvalidInputError(f"{str(root)!r} holds no shape (meshes {', '.join(_MESHES)}, .npy point clouds or "
+                                "shape folders with shape.obj)")
+    return [n for n, _ in files], [_load_one(p, points, seed) for _, p in files]
+
+
+def _same_size(clouds, points: int, seed: int) -> np.ndarray:
+    """Stack clouds, subsampling (seeded) the larger ones to the smallest count present (at most `points`)."""
+    n = min(min(len(c) for c in clouds), points)
+    rng = np.random.default_rng(seed)
+    return np.stack([c if len(c) == n else c[rng.choice(len(c), n, replace=False)] for c in clouds])
+
+
+def evaluate_sets(generated, reference, *, emd: str = "exact", normalization: str = "unit-sphere",
+                  points: int = 2048, seed: int = 0, emd_points: int = 512) -> dict:
+    """The set metrics of `generated` against `reference` (lists of (n_i, 3) clouds).
+
+    Returns the report `sdm evaluate` writes: ``mmd_cd``, ``cov_cd``, ``1nna_cd``, ``mmd_emd``,
+    ``cov_emd``, ``1nna_emd`` (None with ``emd="none"``), ``jsd``, ``n_generated``, ``n_reference``,
+    ``points``, ``normalization``, ``emd`` and ``seconds`` per stage.
+    """
+    if emd not in ("exact", "approx", "none"):
+        raise InvalidInputError(f"emd must be 'exact', 'approx' or 'none'; got {emd!r}")
+    if not len(generated) or not len(reference):
+        raise InvalidInputError("both sets need at least one shape")
+    gen = _same_size([normalize(c, normalization) for c in generated], points, seed)
+    ref = _same_size([normalize(c, normalization) for c in reference], points, seed + 1)
+    if gen.shape[1] != ref.shape[1]:
+        n = min(gen.shape[1], ref.shape[1])
+        gen, ref = _same_size(list(gen), n, seed), _same_size(list(ref), n, seed + 1)
+    seconds = {}
+    t = time.perf_counter()
+    rg, rr, gg = pairwise_chamfer(ref, gen), pairwise_chamfer(ref), pairwise_chamfer(gen)
+    seconds["cd"] = time.perf_counter() - t
+    report = {"mmd_cd": minimum_matching_distance(rg.T), "cov_cd": coverage(rg.T), "1nna_cd": one_nna(rr, rg, gg)}
+    if emd == "none":
+        report.update(mmd_emd=None, cov_emd=None, **{"1nna_emd": None})
+    else:
+        t = time.perf_counter()
+        erg = pairwise_emd(ref, gen, method=emd, points=emd_points, seed=seed)
+        err, egg = pairwise_emd(ref, method=emd, points=emd_points, seed=seed), pairwise_emd(
+            gen, method=emd, points=emd_points, seed=seed)
+        seconds["emd"] = time.perf_counter() - t
+        report.update(mmd_emd=minimum_matching_distance(erg.T), cov_emd=coverage(erg.T),
+                      **{"1nna_emd": one_nna(err, erg, egg)})
+    t = time.perf_counter()
+    try:
+        report["jsd"] = jsd(gen, ref)
+    except InvalidInputError as err:  # clouds left outside the JSD grid's sphere by --normalize none
+        report["jsd"], report["jsd_skipped"] = None, str(err)
+    seconds["jsd"] = time.perf_counter() - t
+    report.update(n_generated=len(gen), n_reference=len(ref), points=int(gen.shape[1]),
+                  normalization=normalization, emd=emd if emd != "approx" else f"approx ({emd_points}-point subsets)",
+                  seed=seed, seconds={k: round(v, 3) for k, v in seconds.items()})
+    return report

@@ -1,0 +1,215 @@
+"""Metrics against hand-computed cases, brute force, and loop transcriptions of the public conventions."""
+
+import itertools
+import json
+
+import numpy as np
+import pytest
+import trimesh
+
+from sdm_core.cli.main import main
+from sdm_core.exceptions import InvalidInputError
+from sdm_core.metrics import (
+    chamfer,
+    coverage,
+    emd_approx,
+    emd_exact,
+    evaluate_sets,
+    jsd,
+    minimum_matching_distance,
+    normalize,
+    occupancy_grid,
+    one_nna,
+    pairwise_chamfer,
+    pairwise_emd,
+)
+
+
+def _brute_chamfer(a, b):
+    d = ((a[:, None, :] - b[None, :, :]) ** 2).sum(-1)
+    return d.min(axis=1).mean() + d.min(axis=0).mean()
+
+
+def test_chamfer_hand_case_and_brute_force():
+    a = np.array([[0.0, 0, 0], [1, 0, 0]])
+    b = np.array([[0.0, 0, 0], [0, 2, 0], [1, 0, 0]])
+    # a -> b: 0, 0; b -> a: 0, min(4, 5) = 4, 0  =>  0 + 4/3
+    assert chamfer(a, b) == pytest.approx(4.0 / 3.0)
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        x, y = rng.normal(size=(50, 3)), rng.normal(size=(70, 3))
+        assert chamfer(x, y) == pytest.approx(_brute_chamfer(x, y), abs=1e-12)
+
+
+def test_pairwise_chamfer_matches_every_pair():
+    rng = np.random.default_rng(1)
+    A, B = rng.normal(size=(4, 30, 3)), rng.normal(size=(3, 30, 3))
+    D = pairwise_chamfer(A, B)
+    assert D.shape == (4, 3)
+    for i, j in itertools.product(range(4), range(3)):
+        assert D[i, j] == pytest.approx(_brute_chamfer(A[i], B[j]), abs=1e-12)
+    S = pairwise_chamfer(A)
+    assert np.allclose(S, S.T) and np.allclose(np.diag(S), 0.0)
+    assert S[0, 1] == pytest.approx(_brute_chamfer(A[0], A[1]), abs=1e-12)
+
+
+def test_exact_emd_against_every_permutation():
+    rng = np.random.default_rng(2)
+    for _ in range(5):
+        a, b = rng.normal(size=(6, 3)), rng.normal(size=(6, 3))
+        cost = np.linalg.norm(a[:, None] - b[None], axis=-1)
+        best = min(cost[np.arange(6), list(p)].mean() for p in itertools.permutations(range(6)))
+        assert emd_exact(a, b) == pytest.approx(best, abs=1e-12)
+    # a translation by t moves every point by |t|
+    a = rng.normal(size=(40, 3))
+    assert emd_exact(a, a + [0.3, 0.0, 0.4]) == pytest.approx(0.5, abs=1e-12)
+    with pytest.raises(InvalidInputError, match="EMD needs clouds of the same size; got 40 and 3"):
+        emd_exact(a, a[:3])
+
+
+def test_approximate_emd_is_exact_on_small_clouds_and_labelled_approx_in_reports():
+    rng = np.random.default_rng(3)
+    a, b = rng.normal(size=(100, 3)), rng.normal(size=(100, 3))
+    assert emd_approx(a, b, points=100) == emd_exact(a, b)
+    assert emd_approx(a, b, points=30, seed=1) == emd_approx(a, b, points=30, seed=1)  # seeded
+    M = pairwise_emd(np.stack([a, b]), method="approx", points=30)
+    assert M[0, 0] == 0.0 and M[0, 1] == M[1, 0] > 0
+    with pytest.raises(InvalidInputError, match="EMD method must be 'exact' or 'approx'"):
+        pairwise_emd(np.stack([a, b]), method="sinkhorn")
+    report = evaluate_sets([a * 0.1, b * 0.1], [b * 0.1, a * 0.1], emd="approx", points=100, emd_points=30)
+    assert report["emd"].startswith("approx")
+
+
+def _loop_mmd_cov(d):  # d[i, j]: generated i, reference j (PointFlow's lgan_mmd_cov, written as loops)
+    mmd = np.mean([min(d[i, j] for i in range(d.shape[0])) for j in range(d.shape[1])])
+    matched = {min(range(d.shape[1]), key=lambda j: d[i, j]) for i in range(d.shape[0])}
+    return mmd, len(matched) / d.shape[1]
+
+
+def test_mmd_and_coverage_hand_case_and_loops():
+    d = np.array([[1.0, 5.0, 9.0],
+                  [2.0, 0.5, 7.0]])  # 2 generated, 3 references
+    assert minimum_matching_distance(d) == pytest.approx((1.0 + 0.5 + 7.0) / 3)
+    assert coverage(d) == pytest.approx(2 / 3)  # generated 0 -> ref 0, generated 1 -> ref 1
+    rng = np.random.default_rng(4)
+    for _ in range(5):
+        m = rng.random((7, 5))
+        mmd, cov = _loop_mmd_cov(m)
+        assert minimum_matching_distance(m) == pytest.approx(mmd, abs=1e-12) and coverage(m) == pytest.approx(cov)
+
+
+def _loop_1nna(rr, rg, gg):
+    n_r, n_g = len(rr), len(gg)
+    dist = np.block([[rr, rg], [rg.T, gg]])
+    labels = [1] * n_r + [0] * n_g
+    correct = 0
+    for i in range(n_r + n_g):
+        nearest = min((j for j in range(n_r + n_g) if j != i), key=lambda j: dist[j, i])
+        correct += labels[nearest] == labels[i]
+    return correct / (n_r + n_g)
+
+
+def test_one_nna_hand_cases_and_loops():
+    # two well separated sets: every nearest neighbour is of the same set -> accuracy 1
+    ref = np.array([[0.0, 0, 0], [0.1, 0, 0]])[:, None, :]
+    gen = np.array([[5.0, 0, 0], [5.1, 0, 0]])[:, None, :]
+    d = lambda x, y: np.linalg.norm(x[:, None, 0] - y[None, :, 0], axis=-1)  # noqa: E731
+    assert one_nna(d(ref, ref), d(ref, gen), d(gen, gen)) == 1.0
+    # interleaved sets: every nearest neighbour is of the other set -> accuracy 0
+    r = np.array([[0.0], [2.0]])
+    g = np.array([[1.0], [3.0]])
+    dd = lambda x, y: np.abs(x - y.T)  # noqa: E731
+    assert one_nna(dd(r, r), dd(r, g), dd(g, g)) == 0.0
+    rng = np.random.default_rng(5)
+    for _ in range(5):
+        pts_r, pts_g = rng.random((6, 2)), rng.random((4, 2))
+        f = lambda x, y: np.linalg.norm(x[:, None] - y[None], axis=-1)  # noqa: E731
+        assert one_nna(f(pts_r, pts_r), f(pts_r, pts_g), f(pts_g, pts_g)) == pytest.approx(
+            _loop_1nna(f(pts_r, pts_r), f(pts_r, pts_g), f(pts_g, pts_g)))
+
+
+def _loop_occupancy(clouds, resolution):  # latent_3d_points' grid and nearest-grid-point counting, as loops
+    spacing = 1.0 / (resolution - 1)
+    grid = [(i * spacing - 0.5, j * spacing - 0.5, k * spacing - 0.5) for i in range(resolution)
+            for j in range(resolution) for k in range(resolution)]
+    grid = np.array([g for g in grid if np.linalg.norm(g) <= 0.5])
+    counts = np.zeros(len(grid))
+    for cloud in clouds:
+        for p in cloud:
+            counts[np.argmin(((grid - p) ** 2).sum(axis=1))] += 1
+    return counts
+
+
+def test_jsd_is_symmetric_zero_on_identical_sets_and_matches_the_grid_convention():
+    from scipy.stats import entropy
+
+    rng = np.random.default_rng(6)
+    a = [normalize(rng.normal(size=(200, 3))) for _ in range(3)]
+    b = [normalize(rng.normal(size=(200, 3)) * [1, 0.3, 1]) for _ in range(3)]
+    assert jsd(a, a) == pytest.approx(0.0, abs=1e-12)
+    assert jsd(a, b) == pytest.approx(jsd(b, a), abs=1e-12) and 0 < jsd(a, b) <= 1
+    counts_a, counts_b = _loop_occupancy(a, 8), _loop_occupancy(b, 8)
+    assert np.array_equal(occupancy_grid(a, 8), counts_a)
+    p, q = counts_a / counts_a.sum(), counts_b / counts_b.sum()
+    m = (p + q) / 2
+    expected = entropy(m, base=2) - (entropy(p, base=2) + entropy(q, base=2)) / 2
+    assert jsd(a, b, resolution=8) == pytest.approx(expected, abs=1e-12)
+    # disjoint supports: the maximum, 1 bit
+    left, right = [np.array([[-0.3, 0.0, 0.0]])], [np.array([[0.3, 0.0, 0.0]])]
+    assert jsd(left, right) == pytest.approx(1.0, abs=1e-12)
+    with pytest.raises(InvalidInputError, match="inside the sphere of radius 0.5"):
+        jsd([np.array([[1.0, 0, 0]])], left)
+
+
+def test_normalizations():
+    rng = np.random.default_rng(7)
+    p = rng.normal(size=(100, 3)) * [3, 1, 2] + 5
+    s = normalize(p, "unit-sphere")
+    assert np.linalg.norm(s, axis=1).max() == pytest.approx(0.5)
+    assert np.allclose((s.min(axis=0) + s.max(axis=0)) / 2, 0)
+    box = normalize(p, "unit-bbox")
+    assert np.linalg.norm(np.ptp(box, axis=0)) == pytest.approx(1.0)
+    assert np.array_equal(normalize(p, "none"), p)
+    with pytest.raises(InvalidInputError, match="normalization must be 'unit-sphere', 'unit-bbox' or 'none'"):
+        normalize(p, "unit-cube")
+    with pytest.raises(InvalidInputError, match="coincident points"):
+        normalize(np.zeros((4, 3)))
+
+
+def test_sdm_evaluate_on_meshes_and_point_clouds(tmp_path, capsys):
+    gen, ref = tmp_path / "gen", tmp_path / "ref"
+    gen.mkdir()
+    ref.mkdir()
+    rng = np.random.default_rng(8)
+    for k in range(3):
+        trimesh.creation.box(extents=[1, 1 + 0.1 * k, 1]).export(gen / f"box_{k}.obj")
+        np.save(ref / f"cloud_{k}.npy", rng.normal(size=(300, 3)))
+    (gen / "notes.txt").write_text("ignored")
+    assert main(["evaluate", str(gen), str(ref), "-o", str(tmp_path / "r.json"), "--points", "256",
+                 "--markdown"]) == 0
+    report = json.loads((tmp_path / "r.json").read_text())
+    for key in ("mmd_cd", "cov_cd", "1nna_cd", "mmd_emd", "cov_emd", "1nna_emd", "jsd"):
+        assert isinstance(report[key], float)
+    assert report["n_generated"] == 3 and report["n_reference"] == 3 and report["points"] == 256
+    assert report["normalization"] == "unit-sphere" and report["emd"] == "exact"
+    assert 0 <= report["cov_cd"] <= 1 and 0 <= report["1nna_cd"] <= 1
+    assert "| mmd_cd |" in capsys.readouterr().out
+    # the same sets with exact metrics computed directly
+    from sdm_core.metrics import load_clouds
+
+    _, g = load_clouds(gen, points=256, seed=0)
+    _, r = load_clouds(ref, points=256, seed=1000)
+    direct = evaluate_sets(g, r, points=256)
+    assert direct["mmd_cd"] == pytest.approx(report["mmd_cd"], abs=1e-12)
+    assert main(["evaluate", str(gen), str(ref), "-o", str(tmp_path / "n.json"), "--emd", "none",
+                 "--normalize", "none"]) == 0
+    report = json.loads((tmp_path / "n.json").read_text())
+    assert report["mmd_emd"] is None and report["jsd"] is None and "radius 0.5" in report["jsd_skipped"]
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert main(["evaluate", str(empty), str(ref), "-o", str(tmp_path / "x.json")]) == 1
+    assert "holds no shape" in capsys.readouterr().err
+    np.save(ref / "bad.npy", np.zeros((4, 2)))
+    assert main(["evaluate", str(gen), str(ref), "-o", str(tmp_path / "x.json")]) == 1
+    assert "must hold an (N, 3) array; got shape (4, 2)" in capsys.readouterr().err
+    assert not (tmp_path / "x.json").exists()
