@@ -184,7 +184,7 @@ def _export(shapes, folder: Path, prefix: str) -> list:
     for k, shape in enumerate(shapes):
         name = f"{prefix}_{k:02d}"
         if shape.status == "ok":
-            write_shape_folder(folder / name, shape.layout, shape.parts, refinement=shape.refinement, preview=False)
+            write_shape_folder(folder / name, shape.layout, shape.parts, refinement=shape.refinement, preview=True)
         named.append((name, shape))
     return named
 

@@ -37,7 +37,7 @@ def run(args) -> int:
             print(f"shape_{k:03d}: skipped ({shape.status})")
             continue
         write_shape_folder(out / f"shape_{k:03d}", shape.layout, shape.parts, refinement=shape.refinement,
-                           preview=False, watertight=args.watertight)
+                           preview=True, watertight=args.watertight)
         status = shape.refinement.status.value if shape.refinement is not None else "not refined"
         panels.append([m for _, _, m in shape.parts])
         titles.append(f"shape_{k:03d} ({status})")

@@ -1,5 +1,6 @@
-"""Evaluation metrics: point-cloud distances (CD, EMD), set metrics (MMD, COV, 1-NNA, JSD) and the report of
-`sdm evaluate` (see :mod:`.pointclouds` and :mod:`.sets` for every convention)."""
+"""Evaluation metrics: point-cloud distances (CD, EMD), set metrics (MMD, COV, 1-NNA, JSD), the report of
+`sdm evaluate` (see :mod:`.pointclouds` and :mod:`.sets` for every convention), and structure metrics
+(constraint violations, physical stability, relation precision/recall: :mod:`.structure`)."""
 
 from __future__ import annotations
 
@@ -12,10 +13,11 @@ import numpy as np
 from ..exceptions import InvalidInputError
 from .pointclouds import chamfer, emd_approx, emd_exact, pairwise_chamfer, pairwise_emd
 from .sets import coverage, jsd, minimum_matching_distance, normalize, occupancy_grid, one_nna
+from .structure import constraint_violations, physical_stability, relation_scores
 
-__all__ = ["chamfer", "coverage", "emd_approx", "emd_exact", "evaluate_sets", "jsd", "load_clouds",
-           "minimum_matching_distance", "normalize", "occupancy_grid", "one_nna", "pairwise_chamfer",
-           "pairwise_emd"]
+__all__ = ["chamfer", "constraint_violations", "coverage", "emd_approx", "emd_exact", "evaluate_sets", "jsd",
+           "load_clouds", "minimum_matching_distance", "normalize", "occupancy_grid", "one_nna", "pairwise_chamfer",
+           "pairwise_emd", "physical_stability", "relation_scores"]
 
 _MESHES = (".obj", ".ply", ".glb", ".gltf", ".off", ".stl")
 

@@ -230,7 +230,7 @@ def test_separate_training_on_a_tiny_prepared_dataset(tmp_path, capsys, mug_data
     assert folders and (tmp_path / "gen" / "index.png").exists()
     layout, parts = read_shape_folder(folders[0])
     assert "refinement" in layout.extra and {n for n, _, _ in parts} == set(layout.names)
-    for name in ("shape.obj", "shape.ply", "shape.glb", "parts"):
+    for name in ("shape.obj", "shape.ply", "shape.glb", "parts", "preview.png"):
         assert (folders[0] / name).exists()
     assert main(["generate", str(model_dir), "-n", "0", "-o", str(tmp_path / "gen")]) == 1
     # encode a shape folder; reconstruct and interpolate through the commands. A barely trained SP-VAE may
