@@ -35,10 +35,11 @@ def _mass(parts, layout):
     volumes, centroids = [], []
     for k, part in enumerate(parts if parts is not None else layout.parts):
         mesh = part[2] if isinstance(part, tuple) else getattr(part, "mesh", None)
-        if mesh is not None and getattr(mesh, "is_volume", False) and mesh.volume > 0:
+        extent = np.ptp(np.asarray(mesh.vertices), axis=0) if mesh is not None and len(mesh.vertices) else np.zeros(3)
+        if mesh is not None and getattr(mesh, "is_volume", False) and mesh.volume > 1e-9 * max(np.prod(extent), 1e-300):
             volumes.append(float(mesh.volume))
             centroids.append(np.asarray(mesh.center_mass, dtype=float))
-        else:
+        else:  # open, flat (a collapsed part) or absent mesh: its box
             box = layout.parts[k] if parts is None else layout.part(part[0])
             volumes.append(float(np.prod(2.0 * box.half_size)))
             centroids.append(np.asarray(box.center, dtype=float))
