@@ -19,6 +19,8 @@ def add_parser(sub) -> None:
                    help="separate: PartVAEs first, then the SP-VAE on their latents (the paper's default); "
                         "end-to-end: all networks optimized together")
     p.add_argument("--resume", action="store_true", help="continue from the checkpoints in the model directory")
+    p.add_argument("--shared-partvae", action="store_true",
+                   help="ablation: one PartVAE for all part types (separate mode only)")
     p.add_argument("--seed", type=int, default=None, help="override the configuration's seed")
     p.add_argument("--device", default="cpu", help="cpu (default) or cuda")
     for name in ("partvae-steps", "spvae-steps", "end-to-end-steps", "batch-size"):
@@ -54,8 +56,13 @@ def run(args) -> int:
         if args.device == "cuda" and not torch.cuda.is_available():
             raise InvalidInputError("--device cuda was asked for but no CUDA device is available; use --device cpu")
         config = replace(config, device=args.device)
+    if args.shared_partvae and args.mode != "separate":
+        raise InvalidInputError("--shared-partvae is an option of --mode separate")
     dataset = load(args.dataset)
-    trainer = train_end_to_end if args.mode == "end-to-end" else train_separate
-    out = trainer(dataset, args.output, config, resume=args.resume, progress=True)
+    if args.mode == "end-to-end":
+        out = train_end_to_end(dataset, args.output, config, resume=args.resume, progress=True)
+    else:
+        out = train_separate(dataset, args.output, config, resume=args.resume, progress=True,
+                             shared_partvae=args.shared_partvae)
     print(f"wrote {out / 'model.json'} ({len(dataset.train)} training shapes, {config.name} schedule, {args.mode})")
     return 0

@@ -66,12 +66,16 @@ class SDMNet:
         from ..geometry import get_template
 
         tpl = get_template(doc["resolution"])
-        partvaes, steps = {}, {}
+        partvaes, steps, by_file = {}, {}, {}
+        files = doc.get("partvae_files") or {}
         for label, cfg in doc["partvae_configs"].items():
-            vae = PartVAE(PartVAEConfig(**cfg), tpl.neighbors)
-            state = load_checkpoint(root / f"partvae_{label}.pt")
-            vae.load_state_dict(state["model"])
-            partvaes[label], steps[f"partvae_{label}.pt"] = vae.eval(), state["step"]
+            name = files.get(label, f"partvae_{label}.pt")  # one file per label, or one shared by all
+            if name not in by_file:
+                vae = PartVAE(PartVAEConfig(**cfg), tpl.neighbors)
+                state = load_checkpoint(root / name)
+                vae.load_state_dict(state["model"])
+                by_file[name], steps[name] = vae.eval(), state["step"]
+            partvaes[label] = by_file[name]
         spvae = SPVAE(SPVAEConfig(**{k: tuple(v) if isinstance(v, list) else v
                                      for k, v in doc["spvae_config"].items()}))
         state = load_checkpoint(root / "spvae.pt")
@@ -95,8 +99,10 @@ class SDMNet:
         if out.resolve() == self.path.resolve():
             raise CheckpointError(f"cannot save a model onto its own directory {str(out)!r}; choose another path")
         out.mkdir(parents=True, exist_ok=True)
+        files = self.doc.get("partvae_files") or {}
         for label, vae in self.partvaes.items():
-            _save(out / f"partvae_{label}.pt", {"model": vae.state_dict(), "step": self._step(f"partvae_{label}.pt")})
+            name = files.get(label, f"partvae_{label}.pt")
+            _save(out / name, {"model": vae.state_dict(), "step": self._step(name)})
         _save(out / "spvae.pt", {"model": self.spvae.state_dict(), "step": self._step("spvae.pt")})
         buffer = io.BytesIO()
         np.savez(buffer, **{f"{k}.min": v for k, v in self.minimum.items()},

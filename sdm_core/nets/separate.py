@@ -45,8 +45,13 @@ def _finished(path: Path, steps: int) -> bool:
 
 
 def train_separate(dataset, out_dir: str | PathLike, config: TrainConfig, *, resume: bool = False,
-                   progress: bool = False) -> Path:
+                   progress: bool = False, shared_partvae: bool = False) -> Path:
     """Train every PartVAE of `dataset` (a :class:`~sdm_core.datasets.Dataset`), then the SP-VAE.
+
+    ``shared_partvae=True`` is the ablation "one PartVAE for all part types": a single network trained
+    on the parts of every label together (features still normalized per label) for ``partvae_steps``
+    times the number of labels (the same total budget), written once as ``partvae_shared.pt`` and named
+    for every label in ``model.json`` (``partvae_files``).
 
     Returns the model directory.
     """
@@ -62,24 +67,31 @@ def train_separate(dataset, out_dir: str | PathLike, config: TrainConfig, *, res
     n_slots = len(dataset.slots)
     latent_dim = PartVAEConfig(n_vertices=tpl.n_vertices).latent
     latents = np.zeros((len(train), n_slots, latent_dim), dtype=np.float32)
-    part_configs = {}
-    for label, feats in sorted(train.features.items()):
+    part_configs, files = {}, {}
+    labels = sorted(train.features)
+    if shared_partvae:
+        groups = [("shared", labels, config.partvae_steps * len(labels))]
+    else:
+        groups = [(label, [label], config.partvae_steps) for label in labels]
+    for key, members, steps in groups:
         cfg = PartVAEConfig(n_vertices=tpl.n_vertices)
         torch.manual_seed(config.seed)
         vae = PartVAE(cfg, tpl.neighbors)
-        path = out / f"partvae_{label}.pt"
-        data = torch.as_tensor(feats)
-        if resume and _finished(path, config.partvae_steps):
+        path = out / f"partvae_{key}.pt"
+        data = torch.as_tensor(np.concatenate([train.features[label] for label in members]))
+        if resume and _finished(path, steps):
             vae.load_state_dict(load_checkpoint(path)["model"])
         else:
-            train_vae(vae, data, config.partvae_steps, config, checkpoint=path, resume=resume, progress=progress,
-                      desc=f"PartVAE {label}", lr=config.partvae_lr)
+            train_vae(vae, data, steps, config, checkpoint=path, resume=resume, progress=progress,
+                      desc=f"PartVAE {key}", lr=config.partvae_lr)
         vae.eval()
-        with torch.no_grad():
-            mu, _ = vae.encode(data)
-        owners = train.owners[label]
-        latents[owners[:, 0], owners[:, 1]] = mu.numpy()
-        part_configs[label] = asdict(cfg)
+        for label in members:
+            with torch.no_grad():
+                mu, _ = vae.encode(torch.as_tensor(train.features[label]))
+            owners = train.owners[label]
+            latents[owners[:, 0], owners[:, 1]] = mu.numpy()
+            part_configs[label] = asdict(cfg)
+            files[label] = path.name
     inputs = torch.as_tensor(spvae_inputs(train.structure, latents))
     sp_cfg = SPVAEConfig(input_dim=inputs.shape[1])
     torch.manual_seed(config.seed)
@@ -88,7 +100,8 @@ def train_separate(dataset, out_dir: str | PathLike, config: TrainConfig, *, res
     if not (resume and _finished(sp_path, config.spvae_steps)):
         train_vae(spvae, inputs, config.spvae_steps, config, checkpoint=sp_path, resume=resume, progress=progress,
                   desc="SP-VAE")
-    return write_model(out, dataset, config, "separate", part_configs, sp_cfg)
+    return write_model(out, dataset, config, "separate", part_configs, sp_cfg,
+                       extra={"partvae_files": files, "shared_partvae": shared_partvae})
 
 
 def write_model(out: Path, dataset, config: TrainConfig, mode: str, part_configs: dict, sp_cfg: SPVAEConfig, *,

@@ -320,6 +320,27 @@ def test_cli_train_errors(tmp_path, capsys):
         assert "no CUDA device is available" in capsys.readouterr().err
     assert main(["train", str(tmp_path), "-o", str(tmp_path / "m"), "--batch-size", "0"]) == 1
     assert "--batch-size must be >= 1; got 0" in capsys.readouterr().err
+    assert main(["train", str(tmp_path), "-o", str(tmp_path / "m"), "--mode", "end-to-end", "--shared-partvae"]) == 1
+    assert "--shared-partvae is an option of --mode separate" in capsys.readouterr().err
+
+
+def test_one_partvae_for_all_part_types(tmp_path, mug_data):
+    import json
+
+    from sdm_core.cli.main import main
+    from sdm_core.nets.model import SDMNet
+    from sdm_core.nets.training import load_checkpoint
+
+    assert main(["train", str(mug_data.path), "-o", str(tmp_path / "shared"), "--shared-partvae", "--partvae-steps",
+                 "2", "--spvae-steps", "2", "--batch-size", "2"]) == 0
+    doc = json.loads((tmp_path / "shared" / "model.json").read_text())
+    assert doc["shared_partvae"] and doc["partvae_files"] == {"body": "partvae_shared.pt", "handle": "partvae_shared.pt"}
+    assert sorted(p.name for p in (tmp_path / "shared").glob("partvae_*.pt")) == ["partvae_shared.pt"]
+    assert load_checkpoint(tmp_path / "shared" / "partvae_shared.pt")["step"] == 4  # 2 steps x 2 labels
+    net = SDMNet.load(tmp_path / "shared")
+    assert net.partvaes["body"] is net.partvaes["handle"]
+    copy = SDMNet.load(net.save(tmp_path / "copy"))
+    assert copy.partvaes["body"] is copy.partvaes["handle"] and len(net.generate(2)) == 2
 
 
 def test_squared_error_reductions():
