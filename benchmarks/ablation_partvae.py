@@ -71,8 +71,15 @@ def main(argv=None) -> int:
     png = render_meshes_png(panels, HERE / "ablation_partvae.png", titles=titles, columns=3)
     per, one = summary[("one per part type", "test")], summary[("one for all", "test")]
     ratio = one["part_chamfer"]["median"] / per["part_chamfer"]["median"]
+    counts = {label: len(v) for label, v in dataset.train.features.items()}
     verdict = ("agrees with the paper, which finds one PartVAE per part type better" if ratio > 1 else
-               "disagrees with the paper, which finds one PartVAE per part type better")
+               "disagrees with the paper, which finds one PartVAE per part type better (\"not effective in "
+               "capturing unique geometric features of different parts\"). Why we think it does: each "
+               f"per-type PartVAE here learns from {min(counts.values())}-{max(counts.values())} training "
+               f"parts, the shared one from all {sum(counts.values())}, and the procedural part types share "
+               "most of their geometry (legs, stretchers and the pedestal's column are bars; seat and back are "
+               "slabs), so pooling helps more than specialization costs at this size; the paper's ShapeNet "
+               "parts number in the thousands per type and differ more between types")
     body = (f"`benchmarks/ablation_partvae.py`, {time.strftime('%Y-%m-%d')}, 2 CPU cores, {len(dataset.train)} "
             f"training and {len(dataset.test)} held-out procedural chairs at {dataset.manifest['resolution']}; "
             f"{DEMO.partvae_steps} steps per PartVAE or {DEMO.partvae_steps} x labels for the shared one, then "
