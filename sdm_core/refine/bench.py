@@ -69,7 +69,8 @@ class BenchRow:
 
 
 def relaxation_baseline(layout) -> tuple[float, dict]:
-    """The continuous relaxation (binaries in [0, 1]) solved by HiGHS's QP: (objective, violations)."""
+    """The continuous relaxation (binaries in [0, 1]) solved by HiGHS's QP: (objective, violations);
+    ``(nan, None)`` when HiGHS finds no solution even at a feasibility tolerance of 1e-7."""
     import scipy.sparse as sp
 
     from .backends.common import bounds_all, mixed_integer_rows
@@ -81,10 +82,16 @@ def relaxation_baseline(layout) -> tuple[float, dict]:
     lb, ub = bounds_all(problem)
     hessian = sp.diags_array(np.concatenate([2.0 * problem.weights, np.zeros(n_all - n)]), format="csc")
     hessian.eliminate_zeros()
-    solution = highs_qp(hessian, np.concatenate([-2.0 * problem.weights * problem.x0, np.zeros(n_all - n)]),
-                        sp.vstack([A_eq, A_ub], format="csc"),
-                        np.concatenate([b_eq, -np.inf * np.ones(A_ub.shape[0])]), np.concatenate([b_eq, b_ub]),
-                        lb, ub)
+    solution = None
+    for tolerance in (1e-10, 1e-7):  # HiGHS 1.16's QP solver fails on some relaxations at 1e-10
+        solution = highs_qp(hessian, np.concatenate([-2.0 * problem.weights * problem.x0, np.zeros(n_all - n)]),
+                            sp.vstack([A_eq, A_ub], format="csc"),
+                            np.concatenate([b_eq, -np.inf * np.ones(A_ub.shape[0])]), np.concatenate([b_eq, b_ub]),
+                            lb, ub, tolerance=tolerance)
+        if solution is not None:
+            break
+    if solution is None:
+        return float("nan"), None
     x = solution[:n]
     centers, halves = problem.to_boxes(np.clip(x, problem.lb, problem.ub))
     refined = layout.with_boxes(centers, np.maximum(halves, 0.0), allow_degenerate=True)
@@ -160,9 +167,12 @@ def run_benchmark(*, backends: Sequence[str] | None = None, families: Sequence[s
                 start = time.perf_counter()
                 relaxed = [relaxation_baseline(layout) for layout in layouts]
                 elapsed = (time.perf_counter() - start) / len(layouts)
-                violating = sum(v["containment"] > 1e-6 * layout.size for (_, v), layout in zip(relaxed, layouts))
-                diffs = [(obj - ref) / max(abs(ref), 1e-12) for (obj, _), ref in zip(relaxed, reference or [])]
-                rows.append(BenchRow(family, size, perturbed, "relaxed (baseline)", len(layouts), 0, 1e3 * elapsed,
+                violating = sum(v["containment"] > 1e-6 * layout.size for (_, v), layout in zip(relaxed, layouts)
+                                if v is not None)
+                diffs = [(obj - ref) / max(abs(ref), 1e-12) for (obj, v), ref in zip(relaxed, reference or [])
+                         if v is not None]
+                solved = sum(v is not None for _, v in relaxed)  # n of the row: relaxations HiGHS solved
+                rows.append(BenchRow(family, size, perturbed, "relaxed (baseline)", solved, 0, 1e3 * elapsed,
                                      1e3 * elapsed, float("nan"), float("nan"),
                                      float(np.min(diffs)) if diffs else float("nan"), violating))
     return rows

@@ -166,7 +166,8 @@ def _factorize(problem: RefinementProblem) -> dict:
     return fact
 
 
-def highs_qp(lower_hessian, cost, A, row_lower, row_upper, col_lower, col_upper) -> np.ndarray | None:
+def highs_qp(lower_hessian, cost, A, row_lower, row_upper, col_lower, col_upper, *,
+             tolerance: float = 1e-10) -> np.ndarray | None:
     """Minimize ``1/2 x^T H x + cost^T x`` s.t. ``row_lower <= A x <= row_upper``, column bounds, by HiGHS.
 
     `lower_hessian` is the lower triangle of H as a sparse matrix, `A` sparse. Returns x, or None unless
@@ -195,8 +196,8 @@ def highs_qp(lower_hessian, cost, A, row_lower, row_upper, col_lower, col_upper)
     with silenced():
         h = highspy.Highs()
         h.setOptionValue("output_flag", False)
-        h.setOptionValue("primal_feasibility_tolerance", 1e-10)
-        h.setOptionValue("dual_feasibility_tolerance", 1e-10)
+        h.setOptionValue("primal_feasibility_tolerance", tolerance)
+        h.setOptionValue("dual_feasibility_tolerance", tolerance)
         h.passModel(model)
         h.run()
     if h.getModelStatus() != highspy.HighsModelStatus.kOptimal:

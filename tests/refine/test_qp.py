@@ -91,3 +91,17 @@ def test_highs_fallback_agrees_with_quadprog():
     assert z_highs is not None and np.allclose(z_highs, z_quadprog, atol=1e-6)
     impossible = np.vstack([C, -C[:1]]), np.concatenate([d, -d[:1] - 1.0])  # a row and its violated opposite
     assert qp._solve_highs(*impossible) is None
+
+
+def test_relaxation_baseline_survives_a_relaxation_highs_fails_at_the_tight_tolerance():
+    """Chair instance 1 of the benchmark: HiGHS 1.16's QP solver reports a solve error at 1e-10; the
+    baseline retries at 1e-7 and its relaxed objective is a lower bound of the exact optimum."""
+    import math
+
+    from sdm_core.refine import refine
+    from sdm_core.refine.bench import make_instances, relaxation_baseline
+
+    layout = make_instances("chair", 6, range(2), False)[1]
+    objective, violations = relaxation_baseline(layout)
+    assert violations is not None and math.isfinite(objective)
+    assert objective <= refine(layout).objective + 1e-9
