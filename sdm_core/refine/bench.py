@@ -70,7 +70,8 @@ class BenchRow:
 
 def relaxation_baseline(layout) -> tuple[float, dict]:
     """The continuous relaxation (binaries in [0, 1]) solved by HiGHS's QP: (objective, violations);
-    ``(nan, None)`` when HiGHS finds no solution even at a feasibility tolerance of 1e-7."""
+    ``(nan, None)`` when HiGHS finds no solution even at a feasibility tolerance of 1e-7 (or takes more
+    than 10 s: its QP solver can cycle on degenerate relaxations)."""
     import scipy.sparse as sp
 
     from .backends.common import bounds_all, mixed_integer_rows
@@ -87,7 +88,7 @@ def relaxation_baseline(layout) -> tuple[float, dict]:
         solution = highs_qp(hessian, np.concatenate([-2.0 * problem.weights * problem.x0, np.zeros(n_all - n)]),
                             sp.vstack([A_eq, A_ub], format="csc"),
                             np.concatenate([b_eq, -np.inf * np.ones(A_ub.shape[0])]), np.concatenate([b_eq, b_ub]),
-                            lb, ub, tolerance=tolerance)
+                            lb, ub, tolerance=tolerance, time_limit=10.0)
         if solution is not None:
             break
     if solution is None:

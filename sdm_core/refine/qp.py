@@ -167,11 +167,11 @@ def _factorize(problem: RefinementProblem) -> dict:
 
 
 def highs_qp(lower_hessian, cost, A, row_lower, row_upper, col_lower, col_upper, *,
-             tolerance: float = 1e-10) -> np.ndarray | None:
+             tolerance: float = 1e-10, time_limit: float = 30.0) -> np.ndarray | None:
     """Minimize ``1/2 x^T H x + cost^T x`` s.t. ``row_lower <= A x <= row_upper``, column bounds, by HiGHS.
 
     `lower_hessian` is the lower triangle of H as a sparse matrix, `A` sparse. Returns x, or None unless
-    HiGHS reports an optimum. Output is silenced.
+    HiGHS reports an optimum within `time_limit` seconds. Output is silenced.
     """
     import highspy
     import scipy.sparse as sp
@@ -198,6 +198,8 @@ def highs_qp(lower_hessian, cost, A, row_lower, row_upper, col_lower, col_upper,
         h.setOptionValue("output_flag", False)
         h.setOptionValue("primal_feasibility_tolerance", tolerance)
         h.setOptionValue("dual_feasibility_tolerance", tolerance)
+        # HiGHS 1.16's QP solver can cycle on degenerate relaxations (found on a 14-part stack): bounded
+        h.setOptionValue("time_limit", float(time_limit))
         h.passModel(model)
         h.run()
     if h.getModelStatus() != highspy.HighsModelStatus.kOptimal:
