@@ -18,11 +18,9 @@ import sys
 import time
 from pathlib import Path
 
+from ablation_common import demo_dataset, held_out_sheet
 from refine_solvers import write_section
 
-from sdm_core.datasets import load, prepare, procedural_sources
-from sdm_core.datasets.preparation import PrepareConfig
-from sdm_core.io.preview import render_meshes_png
 from sdm_core.nets.evaluation import reconstruction_errors, summarize_reconstruction
 from sdm_core.nets.model import SDMNet
 from sdm_core.nets.separate import train_separate
@@ -37,10 +35,7 @@ def main(argv=None) -> int:
     parser.add_argument("--models", default="/tmp/sdm_ablation/models", help="where the models go")
     args = parser.parse_args(argv)
     started = time.time()
-    data = Path(args.data)
-    if not (data / "manifest.json").exists():
-        prepare(procedural_sources("chair", 40, seed=0), data, config=PrepareConfig(resolution="4.8k"), workers=2)
-    dataset = load(data)
+    dataset = demo_dataset(args.data)
     models, nets, timings = Path(args.models), {}, {}
     for name, shared in (("one per part type", False), ("one for all", True)):
         t = time.perf_counter()
@@ -57,18 +52,7 @@ def main(argv=None) -> int:
             rows.append(f"| {name} | {timings[name]:.0f} | {split} | {s['same_parts']} of {s['shapes']} | "
                         f"{s['part_chamfer']['median']:.5f} | {s['part_chamfer']['mean']:.5f} | "
                         f"{s['chamfer']['median']:.5f} |")
-    ids = list(dataset.test.ids)[:4]
-    arrays = [dataset.arrays(i) for i in ids]
-    decoded = {name: net.decode(net.encode_arrays(arrays)) for name, net in nets.items()}
-    panels, titles = [], []
-    for k, sid in enumerate(ids):
-        panels.append([p.mesh for p in dataset.source_shape(sid).parts])
-        titles.append(f"{sid} (held out)")
-        for name in nets:
-            if decoded[name][k].status == "ok":
-                panels.append([m for _, _, m in decoded[name][k].parts])
-                titles.append(name)
-    png = render_meshes_png(panels, HERE / "ablation_partvae.png", titles=titles, columns=3)
+    png = held_out_sheet(dataset, nets, HERE / "ablation_partvae.png")
     per, one = summary[("one per part type", "test")], summary[("one for all", "test")]
     ratio = one["part_chamfer"]["median"] / per["part_chamfer"]["median"]
     counts = {label: len(v) for label, v in dataset.train.features.items()}

@@ -20,11 +20,9 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+from ablation_common import demo_dataset, held_out_sheet
 from refine_solvers import write_section
 
-from sdm_core.datasets import load, prepare, procedural_sources
-from sdm_core.datasets.preparation import PrepareConfig
-from sdm_core.io.preview import render_meshes_png
 from sdm_core.nets.end_to_end import train_end_to_end
 from sdm_core.nets.evaluation import reconstruction_errors, summarize_reconstruction
 from sdm_core.nets.model import SDMNet
@@ -41,10 +39,7 @@ def main(argv=None) -> int:
     parser.add_argument("--e2e-steps", type=int, default=500)
     args = parser.parse_args(argv)
     started = time.time()
-    data = Path(args.data)
-    if not (data / "manifest.json").exists():
-        prepare(procedural_sources("chair", 40, seed=0), data, config=PrepareConfig(resolution="4.8k"), workers=2)
-    dataset = load(data)
+    dataset = demo_dataset(args.data)
     models = Path(args.models)
     timings, nets = {}, {}
     t = time.perf_counter()
@@ -66,19 +61,7 @@ def main(argv=None) -> int:
             rows.append(f"| {name} | {steps} | {timings[name]:.0f} | {split} | {s['decoded']} of {s['shapes']} | "
                         f"{s['same_parts']} | {s['part_chamfer']['median']:.5f} | {s['part_chamfer']['mean']:.5f} | "
                         f"{s['chamfer']['median']:.5f} | {s['registration_chamfer']['median']:.5f} |")
-    ids = list(dataset.test.ids)[:4]
-    arrays = [dataset.arrays(i) for i in ids]
-    decoded = {name: net.decode(net.encode_arrays(arrays)) for name, net in nets.items()}
-    panels, titles = [], []
-    for k, sid in enumerate(ids):
-        panels.append([p.mesh for p in dataset.source_shape(sid).parts])
-        titles.append(f"{sid} (held out)")
-        for name in nets:
-            shape = decoded[name][k]
-            if shape.status == "ok":
-                panels.append([m for _, _, m in shape.parts])
-                titles.append(name)
-    png = render_meshes_png(panels, HERE / "ablation_training.png", titles=titles, columns=3)
+    png = held_out_sheet(dataset, nets, HERE / "ablation_training.png")
     sep, e2e = summaries[("separate", "test")], summaries[("end-to-end", "test")]
     ratio = e2e["part_chamfer"]["median"] / sep["part_chamfer"]["median"]
     verdict = ("agrees with the paper (separate training reconstructs parts more faithfully)" if ratio > 1 else
