@@ -25,10 +25,9 @@ import time
 from pathlib import Path
 
 import numpy as np
-import trimesh
 from refine_solvers import write_section
 
-from sdm_core.geometry import map_between_boxes
+from sdm_core.geometry import carry_mesh
 from sdm_core.io.preview import render_meshes_png
 from sdm_core.metrics import physical_stability
 from sdm_core.nets.model import SDMNet
@@ -96,8 +95,7 @@ def adjacency_only(layout, *, weight: float = 100.0, alpha: float = 10.0):
 
 
 def carried(shape, layout):
-    return [(name, label, trimesh.Trimesh(map_between_boxes(m.vertices, shape.layout.part(name).box,
-                                                            layout.part(name).box), m.faces, process=False))
+    return [(name, label, carry_mesh(m, shape.layout.part(name).box, layout.part(name).box))
             for name, label, m in shape.parts]
 
 

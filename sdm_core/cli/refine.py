@@ -106,14 +106,11 @@ def run(args) -> int:
         print(f"no solution: {result.message}")
         return 4 if result.status is Status.TIME_LIMIT else 1
     if parts is not None:
-        import trimesh
-
-        from ..geometry import map_between_boxes
+        from ..geometry import carry_mesh
         from ..io.shape_folder import write_shape_folder
 
-        moved = [(name, label, trimesh.Trimesh(map_between_boxes(mesh.vertices, layout.part(name).box,
-                                                                   result.layout.part(name).box), mesh.faces,
-                                                 process=False)) for name, label, mesh in parts]
+        moved = [(name, label, carry_mesh(mesh, layout.part(name).box, result.layout.part(name).box))
+                 for name, label, mesh in parts]
         write_shape_folder(args.output, result.layout, moved, refinement=result)
     else:
         refined = result.layout.replace(extra={**result.layout.extra, "refinement": report})

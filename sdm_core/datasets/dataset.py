@@ -116,13 +116,22 @@ class Dataset:
         return Shape(tuple(parts), shape.category)
 
     def normalize(self, label: str, features: np.ndarray) -> np.ndarray:
-        lo, hi = self.minimum[label], self.maximum[label]
-        return (0.95 * (2.0 * (features - lo) / np.maximum(hi - lo, _RANGE_FLOOR) - 1.0)).astype(np.float32)
+        return normalize_features(features, self.minimum[label], self.maximum[label])
 
     def denormalize(self, label: str, features: np.ndarray) -> np.ndarray:
         """Inverse of the normalization: features in the units of ``extract_features``."""
-        lo, hi = self.minimum[label], self.maximum[label]
-        return (np.asarray(features, dtype=np.float64) / 0.95 + 1.0) / 2.0 * np.maximum(hi - lo, _RANGE_FLOOR) + lo
+        return denormalize_features(features, self.minimum[label], self.maximum[label])
+
+
+def normalize_features(features, minimum, maximum) -> np.ndarray:
+    """Features mapped into [-0.95, 0.95] by the per-vertex statistics (float32; see the module docstring)."""
+    return (0.95 * (2.0 * (features - minimum) / np.maximum(maximum - minimum, _RANGE_FLOOR) - 1.0)).astype(np.float32)
+
+
+def denormalize_features(features, minimum, maximum) -> np.ndarray:
+    """The inverse of :func:`normalize_features` (float64, in the units of ``extract_features``)."""
+    return (np.asarray(features, dtype=np.float64) / 0.95 + 1.0) / 2.0 * np.maximum(maximum - minimum,
+                                                                                   _RANGE_FLOOR) + minimum
 
 
 def load(path: str | PathLike) -> Dataset:

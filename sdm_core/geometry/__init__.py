@@ -13,11 +13,11 @@ from .features import (
            features_to_gradients,
            polar_decompose,
 )
-from .reconstruction import map_between_boxes, place_in_box, reconstruct
+from .reconstruction import carry_mesh, map_between_boxes, place_in_box, reconstruct
 from .registration import Registration, RegistrationConfig, flipped_share, register_part
 from .template import RESOLUTIONS, Template, get_template, parse_resolution
 
-__all__ = ["N_FEATURES", "RESOLUTIONS", "Registration", "RegistrationConfig", "Template", "chamfer_distance",
+__all__ = ["N_FEATURES", "RESOLUTIONS", "Registration", "RegistrationConfig", "Template", "carry_mesh", "chamfer_distance",
            "deformation_gradients", "extract_features", "features_to_gradients", "flipped_share", "get_template",
            "map_between_boxes", "parse_resolution", "place_in_box", "polar_decompose", "reconstruct",
            "register_part", "sample_surface"]

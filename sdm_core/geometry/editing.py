@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from ..exceptions import InvalidInputError
+from .reconstruction import carry_mesh
 
 __all__ = ["EditResult", "ShapeEditor", "StructuredShape"]
 
@@ -227,7 +228,7 @@ class ShapeEditor:
                 continue
             src = _Box(*boxes[part_name])
             dst = refined.part(part_name)
-            parts.append((part_name, label, _carry(meshes[part_name], src, dst)))
+            parts.append((part_name, label, carry_mesh(meshes[part_name], src, dst)))
         new = StructuredShape(refined, tuple(parts))
         self._states.append(self.shape)
         self.shape = new
@@ -276,14 +277,6 @@ class ShapeEditor:
 class _Box:
     center: np.ndarray
     half_size: np.ndarray
-
-
-def _carry(mesh, source, target):
-    import trimesh
-
-    from .reconstruction import map_between_boxes
-
-    return trimesh.Trimesh(map_between_boxes(mesh.vertices, source, target), np.asarray(mesh.faces), process=False)
 
 
 def _partner(layout, name: str):

@@ -17,7 +17,7 @@ from ._operators import template_operators
 from .features import N_FEATURES, _check_features, _gradient_columns
 from .template import Template, get_template
 
-__all__ = ["map_between_boxes", "place_in_box", "reconstruct"]
+__all__ = ["carry_mesh", "map_between_boxes", "place_in_box", "reconstruct"]
 
 #: parts per solve: 24 right-hand sides is where SuperLU's multi-column solve is fastest per column
 _CHUNK = 8
@@ -113,3 +113,10 @@ def map_between_boxes(vertices, source: Box, target: Box) -> np.ndarray:
     src_half, dst_half = np.asarray(source.half_size, float), np.asarray(target.half_size, float)
     scale = np.divide(dst_half, src_half, out=np.ones(3), where=src_half > 0)
     return (v - source.center) * scale + target.center
+
+
+def carry_mesh(mesh, source: Box, target: Box):
+    """A new ``trimesh.Trimesh``: `mesh` under :func:`map_between_boxes` from `source` onto `target`."""
+    import trimesh
+
+    return trimesh.Trimesh(map_between_boxes(mesh.vertices, source, target), np.asarray(mesh.faces), process=False)

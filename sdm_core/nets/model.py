@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from ..datasets.dataset import denormalize_features, normalize_features
 from ..exceptions import CheckpointError, LayoutError
 from .partvae import PartVAE, PartVAEConfig
 from .spvae import SPVAE, SPVAEConfig
@@ -151,8 +152,7 @@ class SDMNet:
                 if str(label) in self.partvaes and slot >= 0:
                     rows.setdefault(str(label), []).append((b, int(slot), feats))
         for label, items in rows.items():
-            lo, hi = self.minimum[label], self.maximum[label]
-            x = np.stack([0.95 * (2.0 * (f - lo) / np.maximum(hi - lo, 1e-6) - 1.0) for _, _, f in items])
+            x = normalize_features(np.stack([f for _, _, f in items]), self.minimum[label], self.maximum[label])
             with torch.no_grad():
                 mu, _ = self.partvaes[label].encode(torch.as_tensor(x, dtype=torch.float32))
             for (b, slot, _), m in zip(items, mu.numpy()):
@@ -209,8 +209,7 @@ class SDMNet:
                 continue
             with torch.no_grad():
                 feats = self.partvaes[label].decode(torch.as_tensor(reps[rows, s, 2 * n + 9:])).numpy()
-            lo, hi = self.minimum[label], self.maximum[label]
-            feats = (feats.astype(np.float64) / 0.95 + 1.0) / 2.0 * np.maximum(hi - lo, 1e-6) + lo
+            feats = denormalize_features(feats, self.minimum[label], self.maximum[label])
             for b, verts in zip(rows, reconstruct(feats, template=self.template)):
                 meshes[(b, s)] = verts
         out = []
