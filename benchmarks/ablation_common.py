@@ -1,4 +1,10 @@
-"""Shared by the network ablations: the demo's dataset (prepared if missing) and the held-out sheet."""
+"""Shared by the network ablations: each category's data and separate model, and the held-out sheet.
+
+Every ablation runs on 40 procedural shapes of a category at 4.8K (the demo's data for chairs: same
+sources, same cache key as `sdm demo`), 30 training and 10 held out, prepared under ``<root>/<category>``
+if missing; the models go to ``<root>/models/<category>/<variant>`` and are resumed, so a second run
+(or a second ablation) reuses what the first trained.
+"""
 
 from __future__ import annotations
 
@@ -8,13 +14,37 @@ from sdm_core.datasets import load, prepare, procedural_sources
 from sdm_core.datasets.preparation import PrepareConfig
 from sdm_core.io.preview import render_meshes_png
 
+ROOT = Path("/tmp/sdm_ablation")
+CATEGORIES = ("chair", "table")
+PLURAL = {"chair": "chairs", "table": "tables"}
 
-def demo_dataset(path):
-    """The demo's data: 40 procedural chairs at 4.8K (the same cache key as `sdm demo`), prepared if missing."""
-    data = Path(path)
+
+def add_arguments(parser) -> None:
+    """The options every ablation takes: where data and models live, and which categories run."""
+    parser.add_argument("--root", default=str(ROOT), help="data in <root>/<category>, models in <root>/models")
+    parser.add_argument("--categories", nargs="+", default=list(CATEGORIES), choices=CATEGORIES)
+
+
+def ablation_dataset(root, category: str = "chair"):
+    """40 procedural shapes of `category` at 4.8K in ``<root>/<category>``, prepared if missing."""
+    data = Path(root) / category
     if not (data / "manifest.json").exists():
-        prepare(procedural_sources("chair", 40, seed=0), data, config=PrepareConfig(resolution="4.8k"), workers=2)
+        prepare(procedural_sources(category, 40, seed=0), data, config=PrepareConfig(resolution="4.8k"), workers=2)
     return load(data)
+
+
+def model_dir(root, category: str, variant: str) -> Path:
+    return Path(root) / "models" / category / variant
+
+
+def separate_model(root, dataset):
+    """The separate-training model of `dataset` with the demo schedule (trained if missing, else resumed)."""
+    from sdm_core.nets.model import SDMNet
+    from sdm_core.nets.separate import train_separate
+    from sdm_core.nets.training import DEMO
+
+    category = dataset.manifest["category"]
+    return SDMNet.load(train_separate(dataset, model_dir(root, category, "separate"), DEMO, resume=True))
 
 
 def held_out_sheet(dataset, nets: dict, png, count: int = 4):

@@ -8,13 +8,14 @@ the supported part's face along the edge's direction, the floor for ground edges
 (midpoint on the plane, difference along the normal, equal sizes) and the equal-length rows, all soft;
 no contact band, no containment, no stability. The exact refinement (`sdm_core.refine`) is the other arm.
 
-Both run on the same `--shapes` shapes the demo's chair model decodes (`make demo` first), and are
-measured by the largest violation of each constraint family (on the boxes, independently of either
-formulation) and by physical stability (centre of mass of the part meshes, carried into the new boxes,
-over the floor contact). `benchmarks/ablation_support.png` shows shapes decoded / adjacency-only /
-refined. Writes the section "Ablation: support constraints vs adjacency-only" of benchmarks/RESULTS.md.
+Both run on the same `--shapes` shapes the separate model of each category decodes (chairs and tables;
+trained by `ablation_common.separate_model` if missing), and are measured by the largest violation of
+each constraint family (on the boxes, independently of either formulation) and by physical stability
+(centre of mass of the part meshes, carried into the new boxes, over the floor contact).
+`benchmarks/ablation_support_<category>.png` shows shapes decoded / adjacency-only / refined. Writes the
+section "Ablation: support constraints vs adjacency-only" of benchmarks/RESULTS.md.
 Run:
-    .venv/bin/python benchmarks/ablation_support.py [--model demo_out/model]
+    .venv/bin/python benchmarks/ablation_support.py [--categories chair table]
 """
 
 from __future__ import annotations
@@ -25,13 +26,14 @@ import time
 from pathlib import Path
 
 import numpy as np
+from ablation_common import PLURAL, ablation_dataset, add_arguments, separate_model
 from refine_solvers import write_section
 
 from sdm_core.geometry import carry_mesh
 from sdm_core.io.preview import render_meshes_png
 from sdm_core.metrics import physical_stability
-from sdm_core.nets.model import SDMNet
 from sdm_core.refine import refine
+from sdm_core.refine.violations import compute_violations
 
 HERE = Path(__file__).parent
 FAMILIES = ("support", "ground", "containment", "stable", "symmetry", "equal_length")
@@ -99,19 +101,8 @@ def carried(shape, layout):
             for name, label, m in shape.parts]
 
 
-def main(argv=None) -> int:
-    root = HERE.parent
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--model", default=str(root / "demo_out" / "model"))
-    parser.add_argument("--shapes", type=int, default=64)
-    parser.add_argument("--seed", type=int, default=7)
-    parser.add_argument("--weight", type=float, default=100.0)
-    args = parser.parse_args(argv)
-    if not (Path(args.model) / "model.json").exists():
-        print(f"no model at {args.model}: run `make demo` first (or pass --model)")
-        return 1
-    started = time.time()
-    net = SDMNet.load(args.model)
+def run(category: str, args) -> tuple[list, str, Path]:
+    net = separate_model(args.root, ablation_dataset(args.root, category))
     z = np.random.default_rng(args.seed).normal(size=(args.shapes, net.latent_dim)).astype(np.float32)
     decoded = [s for s in net.decode(z, refine=False) if s.status == "ok"]
     arms = {"decoded": [], "adjacency-only": [], "exact refinement": []}
@@ -132,30 +123,28 @@ def main(argv=None) -> int:
                 continue
             parts[name] = shape.parts if name == "decoded" else carried(shape, layout)
             # violations measured against the decoded layout (its sides, supporters and floor)
-            from sdm_core.refine.violations import compute_violations
-
             arms[name].append((compute_violations(layout, reference=shape.layout),
                                physical_stability(layout, parts[name])))
         if len(pictures) < 4 and len(parts) == 3:
             pictures.append(parts)
-    rows = ["| | " + " | ".join(arms) + " |", "|---|" + "---:|" * len(arms)]
+    rows = []
     for family in FAMILIES:
-        rows.append(f"| {family} violation, median | " + " | ".join(
+        rows.append(f"| {category} | {family} violation, median | " + " | ".join(
             f"{np.median([v[family] for v, _ in arms[a]]):.3g}" for a in arms) + " |")
-    rows.append("| any family, max over shapes | " + " | ".join(
+    rows.append(f"| {category} | any family, max over shapes | " + " | ".join(
         f"{max(max(v.values()) for v, _ in arms[a]):.3g}" for a in arms) + " |")
-    rows.append("| shapes that stand | " + " | ".join(
+    rows.append(f"| {category} | shapes that stand | " + " | ".join(
         f"{np.mean([s['stable'] for _, s in arms[a]]):.0%}" for a in arms) + " |")
-    rows.append("| stability margin, median | " + " | ".join(
+    rows.append(f"| {category} | stability margin, median | " + " | ".join(
         f"{np.median([s['margin'] for _, s in arms[a]]):.3g}" for a in arms) + " |")
-    rows.append(f"| time per shape (ms) | - | {1e3 * times['adjacency-only'] / len(decoded):.1f} | "
+    rows.append(f"| {category} | time per shape (ms) | - | {1e3 * times['adjacency-only'] / len(decoded):.1f} | "
                 f"{1e3 * times['exact refinement'] / len(decoded):.1f} |")
     panels, titles = [], []
     for k, parts in enumerate(pictures):
         for name in arms:
             panels.append([m for _, _, m in parts[name]])
             titles.append(f"shape {k}: {name}")
-    png = render_meshes_png(panels, HERE / "ablation_support.png", titles=titles, columns=3)
+    png = render_meshes_png(panels, HERE / f"ablation_support_{category}.png", titles=titles, columns=3)
     stand = {a: float(np.mean([s["stable"] for _, s in arms[a]])) for a in arms}
     worst = {a: float(np.median([max(v.values()) for v, _ in arms[a]])) for a in arms}
     if stand["adjacency-only"] < stand["exact refinement"]:
@@ -165,18 +154,37 @@ def main(argv=None) -> int:
                    "parts on their supporters, not the whole shape's centre of mass over its floor contact)"
     else:
         standing = "as many shapes stand as after the exact refinement: both put the ground parts on the floor"
-    verdict = (f"Adjacency-only leaves a median largest violation of {worst['adjacency-only']:.3g} per shape "
-               f"(the exact refinement {worst['exact refinement']:.2g}): it pulls touching faces together but "
-               "keeps no contact band, footprint nesting or stability, and trades every relation against the "
-               f"movement; {standing}. On contacts this agrees with the paper's comparison (parts left "
-               "floating or interpenetrating); on whole-shape stability the paper's figure is qualitative.")
-    body = (f"`benchmarks/ablation_support.py`, {time.strftime('%Y-%m-%d')}, 2 CPU cores, {len(decoded)} shapes "
-            f"decoded by the demo's chair model (seed {args.seed}); adjacency weight {args.weight:g}, "
-            f"{clipped_total} half sizes clipped to stay positive in the adjacency-only solutions.\n\n"
-            + "\n".join(rows) +
+    text = (f"{PLURAL[category].capitalize()} ({len(decoded)} decoded, {clipped_total} half sizes clipped to stay "
+            f"positive in the adjacency-only solutions): adjacency-only leaves a median largest violation of "
+            f"{worst['adjacency-only']:.3g} per shape (the exact refinement {worst['exact refinement']:.2g}); "
+            f"{standing}.")
+    return rows, text, png
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    add_arguments(parser)
+    parser.add_argument("--shapes", type=int, default=64)
+    parser.add_argument("--seed", type=int, default=7)
+    parser.add_argument("--weight", type=float, default=100.0)
+    args = parser.parse_args(argv)
+    started = time.time()
+    rows = ["| category | | decoded | adjacency-only | exact refinement |", "|---|---|---:|---:|---:|"]
+    texts, pngs = [], []
+    for category in args.categories:
+        r, text, png = run(category, args)
+        rows += r
+        texts.append(text)
+        pngs.append(f"`benchmarks/{png.name}`")
+    body = (f"`benchmarks/ablation_support.py`, {time.strftime('%Y-%m-%d')}, 2 CPU cores, {args.shapes} latents "
+            f"(seed {args.seed}) decoded by the separate model of each category (demo schedule); adjacency weight "
+            f"{args.weight:g}.\n\n" + "\n".join(rows) +
             "\n\nViolations on the boxes in the canonical frame (unit diagonal), against the decoded layout's "
-            "sides, supporters and floor. " + verdict + " Picture (looked at): "
-            f"`benchmarks/{png.name}`.\n\nTotal {time.time() - started:.0f} s.\n")
+            "sides, supporters and floor. " + " ".join(texts) + " Adjacency-only pulls touching faces together "
+            "but keeps no contact band, footprint nesting or stability, and trades every relation against the "
+            "movement. On contacts this agrees with the paper's comparison (parts left floating or "
+            "interpenetrating); on whole-shape stability the paper's figure is qualitative. Pictures (looked "
+            "at): " + ", ".join(pngs) + f".\n\nTotal {time.time() - started:.0f} s.\n")
     write_section("Ablation: support constraints vs adjacency-only", body)
     print(body)
     return 0

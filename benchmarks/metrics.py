@@ -5,13 +5,14 @@ into the unit-diameter sphere. Measured side by side in one run:
 
 - CD-based metrics (the three all-pairs Chamfer matrices, MMD, COV, 1-NNA) and JSD for 200 x 200 shapes
   at 2048 points (the issue's target: under a minute);
-- exact EMD per pair at 2048 points (median of 5 pairs), and the time of the 50 x 50 cross matrix
-  extrapolated from it (the full 1-NNA needs the two within-set matrices too);
+- exact EMD per pair at 2048 points (median of 5 pairs), and the `--emd-matrix` x `--emd-matrix` cross
+  matrix (default 50 x 50) computed in full with `pairwise_emd(workers=2)` (one assignment per pair, the
+  rows spread over two processes); the full 1-NNA needs the two within-set matrices too;
 - the approximate EMD (exact assignment on 512-point subsets) against the exact EMD on 20 pairs: ratio
   (bias) and the time per pair.
 
 Writes the section "Metrics" of benchmarks/RESULTS.md. Run:
-    .venv/bin/python benchmarks/metrics.py [--shapes 200] [--points 2048]
+    .venv/bin/python benchmarks/metrics.py [--shapes 200] [--points 2048] [--emd-matrix 50]
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ from sdm_core.metrics import (
     normalize,
     one_nna,
     pairwise_chamfer,
+    pairwise_emd,
 )
 
 
@@ -53,6 +55,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--shapes", type=int, default=200)
     parser.add_argument("--points", type=int, default=2048)
+    parser.add_argument("--emd-matrix", type=int, default=50, help="side of the exact-EMD cross matrix (0: skip)")
     args = parser.parse_args(argv)
     started = time.time()
     gen, ref = clouds(0, args.shapes, args.points), clouds(1000, args.shapes, args.points)
@@ -77,6 +80,14 @@ def main(argv=None) -> int:
         approx.append(emd_approx(gen[k], ref[k], points=512, seed=k))
         approx_times.append(time.perf_counter() - t)
     ratio = np.array(approx) / np.array(exact)
+    matrix_s = None
+    if args.emd_matrix:
+        k = args.emd_matrix
+        t = time.perf_counter()
+        cross = pairwise_emd(gen[:k], ref[:k], workers=2)
+        matrix_s = time.perf_counter() - t
+        # the matrix's own entries agree with the single solves measured above
+        assert all(cross[i, i] == exact[i] for i in range(min(k, len(exact))))
     per_pair = statistics.median(exact_times)
     total_cd = cd_matrices + set_time + jsd_time
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
@@ -94,9 +105,14 @@ def main(argv=None) -> int:
         "COV high, 1-NNA near 0.5).\n\n"
         "| EMD | per pair | 50 x 50 cross matrix |\n|---|---:|---:|\n"
         f"| exact (optimal assignment, {args.points} points), median of 5 | {per_pair:.3f} s | "
-        f"{2500 * per_pair / 60:.0f} min (extrapolated: 2500 pairs; 1-NNA also needs 2 x 1225 within-set pairs) |\n"
+        + (f"{matrix_s / 60:.1f} min measured ({args.emd_matrix} x {args.emd_matrix}, 2 processes; "
+           f"{2 * matrix_s / args.emd_matrix ** 2:.2f} s per pair per process)" if matrix_s is not None else
+           f"{2500 * per_pair / 60:.0f} min (extrapolated, one process)")
+        + " |\n"
         f"| approximate (exact assignment on 512-point subsets), median of 20 | "
-        f"{statistics.median(approx_times) * 1e3:.1f} ms | {2500 * statistics.median(approx_times):.0f} s |\n\n"
+        f"{statistics.median(approx_times) * 1e3:.1f} ms | {2500 * statistics.median(approx_times):.0f} s "
+        "(extrapolated, one process) |\n\n1-NNA with EMD also needs the two within-set matrices (2 x 1225 pairs "
+        "for 50 shapes), about as much again.\n\n"
         f"Bias of the approximate EMD on 20 pairs: approx / exact = {ratio.mean():.3f} on average "
         f"(min {ratio.min():.3f}, max {ratio.max():.3f}); it overestimates the EMD (subsets match less closely) "
         "and `sdm evaluate --emd approx` labels its report accordingly.\n\n"

@@ -25,6 +25,8 @@ def add_parser(sub) -> None:
     p.add_argument("--normalize", choices=("unit-sphere", "unit-bbox", "none"), default="unit-sphere",
                    help="per-shape normalization (default unit-sphere: centred, radius 0.5)")
     p.add_argument("--seed", type=int, default=0, help="seed of the surface sampling (default 0)")
+    p.add_argument("--workers", type=int, default=-1,
+                   help="processes for the EMD assignments (default -1: one per core)")
     p.add_argument("--markdown", action="store_true", help="also print the report as a markdown table")
     p.set_defaults(run=run)
 
@@ -38,7 +40,8 @@ def run(args) -> int:
         raise InvalidInputError(f"--points must be >= 1; got {args.points}")
     gen_names, gen = load_clouds(args.generated, points=args.points, seed=args.seed)
     ref_names, ref = load_clouds(args.reference, points=args.points, seed=args.seed + 1000)
-    report = evaluate_sets(gen, ref, emd=args.emd, normalization=args.normalize, points=args.points, seed=args.seed)
+    report = evaluate_sets(gen, ref, emd=args.emd, normalization=args.normalize, points=args.points, seed=args.seed,
+                           workers=args.workers)
     report.update(generated=str(args.generated), reference=str(args.reference))
     atomic_write_text(args.output, json.dumps(report, indent=1) + "\n")
     print(f"wrote {args.output}: {report['n_generated']} generated, {report['n_reference']} reference shapes, "

@@ -70,12 +70,13 @@ def _same_size(clouds, points: int, seed: int) -> np.ndarray:
 
 
 def evaluate_sets(generated, reference, *, emd: str = "exact", normalization: str = "unit-sphere",
-                  points: int = 2048, seed: int = 0, emd_points: int = 512) -> dict:
+                  points: int = 2048, seed: int = 0, emd_points: int = 512, workers: int = 1) -> dict:
     """The set metrics of `generated` against `reference` (lists of (n_i, 3) clouds).
 
     Returns the report `sdm evaluate` writes: ``mmd_cd``, ``cov_cd``, ``1nna_cd``, ``mmd_emd``,
     ``cov_emd``, ``1nna_emd`` (None with ``emd="none"``), ``jsd``, ``n_generated``, ``n_reference``,
-    ``points``, ``normalization``, ``emd`` and ``seconds`` per stage.
+    ``points``, ``normalization``, ``emd`` and ``seconds`` per stage. ``workers`` processes share the EMD
+    assignments (:func:`~sdm_core.metrics.pointclouds.pairwise_emd`); the Chamfer queries use every core.
     """
     if emd not in ("exact", "approx", "none"):
         raise InvalidInputError(f"emd must be 'exact', 'approx' or 'none'; got {emd!r}")
@@ -95,9 +96,9 @@ def evaluate_sets(generated, reference, *, emd: str = "exact", normalization: st
         report.update(mmd_emd=None, cov_emd=None, **{"1nna_emd": None})
     else:
         t = time.perf_counter()
-        erg = pairwise_emd(ref, gen, method=emd, points=emd_points, seed=seed)
-        err, egg = pairwise_emd(ref, method=emd, points=emd_points, seed=seed), pairwise_emd(
-            gen, method=emd, points=emd_points, seed=seed)
+        options = {"method": emd, "points": emd_points, "seed": seed, "workers": workers}
+        erg = pairwise_emd(ref, gen, **options)
+        err, egg = pairwise_emd(ref, **options), pairwise_emd(gen, **options)
         seconds["emd"] = time.perf_counter() - t
         report.update(mmd_emd=minimum_matching_distance(erg.T), cov_emd=coverage(erg.T),
                       **{"1nna_emd": one_nna(err, erg, egg)})

@@ -112,25 +112,66 @@ def emd_approx(a, b, *, points: int = 512, seed: int = 0) -> float:
     return emd_exact(a[rng.choice(len(a), points, replace=False)], b[rng.choice(len(b), points, replace=False)])
 
 
-def pairwise_emd(A, B=None, *, method: str = "exact", points: int = 512, seed: int = 0) -> np.ndarray:
+_POOL_SETS: tuple = ()  # (A, B, method, points, seed) in a pool worker, set once by its initializer
+
+
+def _init_pool(A, B, method, points, seed) -> None:
+    global _POOL_SETS
+    _POOL_SETS = (A, B, method, points, seed)
+
+
+def _one_emd(a, b, method: str, points: int, seed: int) -> float:
+    return emd_exact(a, b) if method == "exact" else emd_approx(a, b, points=points, seed=seed)
+
+
+def _emd_row(task) -> tuple[int, list, np.ndarray]:
+    i, columns = task
+    A, B, method, points, seed = _POOL_SETS
+    return i, columns, np.array([_one_emd(A[i], B[j], method, points, seed) for j in columns])
+
+
+def _worker_count(workers) -> int:
+    import os
+
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers == 0 or workers < -1:
+        raise InvalidInputError(f"workers must be a positive number of processes or -1 (all cores); got {workers!r}")
+    return (os.cpu_count() or 1) if workers == -1 else workers
+
+
+def pairwise_emd(A, B=None, *, method: str = "exact", points: int = 512, seed: int = 0,
+                 workers: int = 1) -> np.ndarray:
     """(N, M) EMDs between the clouds of `A` and `B` (``B=None``: `A` against itself, symmetric, zero
-    diagonal). ``method`` is "exact" or "approx" (see :func:`emd_approx`)."""
+    diagonal). ``method`` is "exact" or "approx" (see :func:`emd_approx`). Each assignment is one
+    single-threaded solve; ``workers`` > 1 spreads the rows over that many processes (-1: one per core),
+    with the same values as one process."""
     if method not in ("exact", "approx"):
         raise InvalidInputError(f"EMD method must be 'exact' or 'approx'; got {method!r}")
+    workers = _worker_count(workers)
     A = _clouds(A, "A")
     same = B is None
     B = A if same else _clouds(B, "B")
     if A.shape[1] != B.shape[1]:
         raise InvalidInputError(f"EMD needs clouds of the same size; the sets have {A.shape[1]} and {B.shape[1]} "
                                 "points per cloud")
-
-    def one(a, b):
-        return emd_exact(a, b) if method == "exact" else emd_approx(a, b, points=points, seed=seed)
-
+    tasks = [(i, list(range(i + 1 if same else 0, len(B)))) for i in range(len(A))]
+    tasks = [t for t in tasks if t[1]]
     out = np.zeros((len(A), len(B)))
-    for i in range(len(A)):
-        for j in range(i + 1 if same else 0, len(B)):
-            out[i, j] = one(A[i], B[j])
-            if same:
-                out[j, i] = out[i, j]
+    if workers == 1 or len(tasks) < 2:
+        results = [(i, columns, np.array([_one_emd(A[i], B[j], method, points, seed) for j in columns]))
+                   for i, columns in tasks]
+    else:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        methods = multiprocessing.get_all_start_methods()
+        context = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
+        # longest rows first (the within-set matrix's rows shrink), so the workers finish together
+        tasks.sort(key=lambda t: -len(t[1]))
+        with ProcessPoolExecutor(min(workers, len(tasks)), mp_context=context, initializer=_init_pool,
+                                 initargs=(A, B, method, points, seed)) as pool:
+            results = list(pool.map(_emd_row, tasks))
+    for i, columns, values in results:
+        out[i, columns] = values
+        if same:
+            out[columns, i] = values
     return out

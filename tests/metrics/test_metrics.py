@@ -2,6 +2,7 @@
 
 import itertools
 import json
+import re
 
 import numpy as np
 import pytest
@@ -78,6 +79,21 @@ def test_approximate_emd_is_exact_on_small_clouds_and_labelled_approx_in_reports
         pairwise_emd(np.stack([a, b]), method="sinkhorn")
     report = evaluate_sets([a * 0.1, b * 0.1], [b * 0.1, a * 0.1], emd="approx", points=100, emd_points=30)
     assert report["emd"].startswith("approx")
+
+
+def test_pairwise_emd_in_processes_matches_one_process_entry_by_entry():
+    rng = np.random.default_rng(4)
+    A, B = rng.normal(size=(5, 60, 3)), rng.normal(size=(3, 60, 3))
+    for b in (None, B):
+        serial = pairwise_emd(A, b)
+        assert np.array_equal(pairwise_emd(A, b, workers=2), serial)
+        assert np.array_equal(pairwise_emd(A, b, workers=-1), serial)
+    expected = np.array([[emd_exact(A[i], B[j]) for j in range(3)] for i in range(5)])
+    assert np.array_equal(pairwise_emd(A, B, workers=2), expected)
+    for bad in (0, -2, 1.5, True):
+        with pytest.raises(InvalidInputError, match=r"workers must be a positive number of processes or -1 "
+                                                    rf"\(all cores\); got {re.escape(repr(bad))}"):
+            pairwise_emd(A, B, workers=bad)
 
 
 def _loop_mmd_cov(d):  # d[i, j]: generated i, reference j (PointFlow's lgan_mmd_cov, written as loops)
