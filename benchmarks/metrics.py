@@ -3,8 +3,9 @@
 Generated and reference sets are surface samples of procedural chairs (seeds 0.. and 1000..), normalized
 into the unit-diameter sphere. Measured side by side in one run:
 
-- CD-based metrics (the three all-pairs Chamfer matrices, MMD, COV, 1-NNA) and JSD for 200 x 200 shapes
-  at 2048 points (the issue's target: under a minute);
+- CD-based metrics (MMD, COV, 1-NNA) and JSD for 200 x 200 shapes at 2048 points (the issue's target:
+  under a minute), two ways: `chamfer_set_metrics` (exact nearest neighbours by branch and bound, what
+  `sdm evaluate` uses) and the three all-pairs Chamfer matrices; the figures must agree exactly;
 - exact EMD per pair at 2048 points (median of 5 pairs), and the `--emd-matrix` x `--emd-matrix` cross
   matrix (default 50 x 50) computed in full with `pairwise_emd(workers=2)` (one assignment per pair, the
   rows spread over two processes); the full 1-NNA needs the two within-set matrices too;
@@ -29,6 +30,7 @@ from refine_solvers import write_section
 from sdm_core.datasets import make_shape
 from sdm_core.geometry import sample_surface
 from sdm_core.metrics import (
+    chamfer_set_metrics,
     coverage,
     emd_approx,
     emd_exact,
@@ -60,11 +62,15 @@ def main(argv=None) -> int:
     started = time.time()
     gen, ref = clouds(0, args.shapes, args.points), clouds(1000, args.shapes, args.points)
     t = time.perf_counter()
+    pruned = chamfer_set_metrics(gen, ref)  # exact nearest neighbours by branch and bound
+    pruned_time = time.perf_counter() - t
+    t = time.perf_counter()
     rg, rr, gg = pairwise_chamfer(ref, gen), pairwise_chamfer(ref), pairwise_chamfer(gen)
     cd_matrices = time.perf_counter() - t
     t = time.perf_counter()
     figures = {"mmd_cd": minimum_matching_distance(rg.T), "cov_cd": coverage(rg.T), "1nna_cd": one_nna(rr, rg, gg)}
     set_time = time.perf_counter() - t
+    same = all(pruned[k] == figures[k] for k in figures)
     t = time.perf_counter()
     figures["jsd"] = jsd(gen, ref)
     jsd_time = time.perf_counter() - t
@@ -89,17 +95,23 @@ def main(argv=None) -> int:
         # the matrix's own entries agree with the single solves measured above
         assert all(cross[i, i] == exact[i] for i in range(min(k, len(exact))))
     per_pair = statistics.median(exact_times)
-    total_cd = cd_matrices + set_time + jsd_time
+    total_full = cd_matrices + set_time + jsd_time
+    total_cd = pruned_time + jsd_time
+    share = pruned["cd_pairs"]["exact"] / pruned["cd_pairs"]["total"]
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     body = (
         f"`benchmarks/metrics.py`, {time.strftime('%Y-%m-%d')}, 2 CPU cores, {args.shapes} generated x "
         f"{args.shapes} reference procedural chairs at {args.points} points (unit-diameter sphere).\n\n"
         "| step | seconds |\n|---|---:|\n"
-        f"| three all-pairs Chamfer matrices (R x G, R x R, G x G; KD-trees, float64) | {cd_matrices:.1f} |\n"
-        f"| MMD, COV, 1-NNA from them | {set_time:.3f} |\n"
+        f"| MMD, COV, 1-NNA by exact nearest neighbours (`chamfer_set_metrics`: bounds, then {share:.1%} of the "
+        f"{pruned['cd_pairs']['total']} pairs of the union exactly) | {pruned_time:.1f} |\n"
+        f"| the same from the three all-pairs Chamfer matrices (R x G, R x R, G x G; KD-trees, float64) | "
+        f"{cd_matrices + set_time:.1f} |\n"
         f"| JSD (28^3 grid) | {jsd_time:.2f} |\n"
-        f"| **CD-based metrics and JSD** | **{total_cd:.1f}** |\n\n"
-        f"Target: under 60 s ({'met' if total_cd < 60 else 'not met'}). Peak memory {peak:.0f} MiB. "
+        f"| **CD-based metrics and JSD** | **{total_cd:.1f}** (all pairs: {total_full:.1f}; "
+        f"{total_full / total_cd:.2f}x) |\n\n"
+        f"Target: under 60 s ({'met' if total_cd < 60 else 'not met'}). The two ways give "
+        f"{'the same numbers, bit for bit' if same else 'DIFFERENT numbers'}. Peak memory {peak:.0f} MiB. "
         f"Figures: MMD-CD {figures['mmd_cd']:.5f}, COV-CD {figures['cov_cd']:.3f}, 1-NNA-CD "
         f"{figures['1nna_cd']:.3f}, JSD {figures['jsd']:.4f} (two disjoint seed ranges of the same generator: "
         "COV high, 1-NNA near 0.5).\n\n"

@@ -11,13 +11,13 @@ from pathlib import Path
 import numpy as np
 
 from ..exceptions import InvalidInputError
-from .pointclouds import chamfer, emd_approx, emd_exact, pairwise_chamfer, pairwise_emd
+from .pointclouds import chamfer, emd_approx, emd_exact, nearest_chamfer, pairwise_chamfer, pairwise_emd
 from .sets import coverage, jsd, minimum_matching_distance, normalize, occupancy_grid, one_nna
 from .structure import constraint_violations, physical_stability, relation_scores
 
-__all__ = ["chamfer", "constraint_violations", "coverage", "emd_approx", "emd_exact", "evaluate_sets", "jsd",
-           "load_clouds", "minimum_matching_distance", "normalize", "occupancy_grid", "one_nna", "pairwise_chamfer",
-           "pairwise_emd", "physical_stability", "relation_scores"]
+__all__ = ["chamfer", "chamfer_set_metrics", "constraint_violations", "coverage", "emd_approx", "emd_exact",
+           "evaluate_sets", "jsd", "load_clouds", "minimum_matching_distance", "nearest_chamfer", "normalize",
+           "occupancy_grid", "one_nna", "pairwise_chamfer", "pairwise_emd", "physical_stability", "relation_scores"]
 
 _MESHES = (".obj", ".ply", ".glb", ".gltf", ".off", ".stl")
 
@@ -69,6 +69,31 @@ def _same_size(clouds, points: int, seed: int) -> np.ndarray:
     return np.stack([c if len(c) == n else c[rng.choice(len(c), n, replace=False)] for c in clouds])
 
 
+def chamfer_set_metrics(generated, reference, *, workers: int = -1) -> dict:
+    """MMD-CD, COV-CD and 1-NNA-CD of two stacked sets of clouds, (G, n, 3) and (R, n, 3), from the exact
+    nearest neighbours of :func:`~sdm_core.metrics.pointclouds.nearest_chamfer` (no full matrices: the
+    same numbers as :func:`minimum_matching_distance`, :func:`coverage` and :func:`one_nna` on the
+    matrices of :func:`pairwise_chamfer`, ties included). ``cd_pairs`` says how many of the pairs of the
+    union were computed exactly."""
+    from .pointclouds import nearest_chamfer
+
+    gen, ref = np.asarray(generated, dtype=np.float64), np.asarray(reference, dtype=np.float64)
+    n_ref = len(ref)
+    if gen.ndim != 3 or ref.ndim != 3 or gen.shape[1:] != ref.shape[1:]:
+        raise InvalidInputError(f"the two sets must be stacked clouds of one size, (G, n, 3) and (R, n, 3); got "
+                                f"{gen.shape} and {ref.shape}")
+    union = np.concatenate([ref, gen])  # the order of one_nna's block matrix: references first
+    is_gen = np.r_[np.zeros(n_ref, dtype=np.int64), np.ones(len(gen), dtype=np.int64)]
+    near = nearest_chamfer(union, is_gen, workers=workers)
+    nearest_ref, nearest_gen = near["min"][:, 0], near["min"][:, 1]
+    # a cloud is classified as a reference when its nearest reference is at least as near (first index wins)
+    predicted_gen = ~(nearest_ref <= nearest_gen)
+    return {"mmd_cd": float(nearest_gen[:n_ref].mean()),
+            "cov_cd": float(len(np.unique(near["argmin"][n_ref:, 0])) / n_ref),
+            "1nna_cd": float((predicted_gen == is_gen.astype(bool)).mean()),
+            "cd_pairs": {"exact": near["pairs_exact"], "total": near["pairs_total"]}}
+
+
 def evaluate_sets(generated, reference, *, emd: str = "exact", normalization: str = "unit-sphere",
                   points: int = 2048, seed: int = 0, emd_points: int = 512, workers: int = 1) -> dict:
     """The set metrics of `generated` against `reference` (lists of (n_i, 3) clouds).
@@ -89,9 +114,8 @@ def evaluate_sets(generated, reference, *, emd: str = "exact", normalization: st
         gen, ref = _same_size(list(gen), n, seed), _same_size(list(ref), n, seed + 1)
     seconds = {}
     t = time.perf_counter()
-    rg, rr, gg = pairwise_chamfer(ref, gen), pairwise_chamfer(ref), pairwise_chamfer(gen)
+    report = chamfer_set_metrics(gen, ref)
     seconds["cd"] = time.perf_counter() - t
-    report = {"mmd_cd": minimum_matching_distance(rg.T), "cov_cd": coverage(rg.T), "1nna_cd": one_nna(rr, rg, gg)}
     if emd == "none":
         report.update(mmd_emd=None, cov_emd=None, **{"1nna_emd": None})
     else:

@@ -21,7 +21,7 @@ import numpy as np
 
 from ..exceptions import InvalidInputError
 
-__all__ = ["chamfer", "emd_approx", "emd_exact", "pairwise_chamfer", "pairwise_emd"]
+__all__ = ["chamfer", "emd_approx", "emd_exact", "nearest_chamfer", "pairwise_chamfer", "pairwise_emd"]
 
 _QUERY_CHUNK = 1 << 19  # points per KD-tree query call (bounds the temporaries to a few MB)
 
@@ -84,6 +84,153 @@ def pairwise_chamfer(A, B=None, *, workers: int = -1) -> np.ndarray:
     a_to_b = _nearest_means(trees_b, A, workers)  # [j, i]: A_i -> B_j
     b_to_a = _nearest_means(trees_a, B, workers)  # [i, j]: B_j -> A_i
     return a_to_b.T + b_to_a
+
+
+def _groups(clouds: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Each cloud's points cut into groups of at most `size` points by median splits along the widest axis
+    (a balanced k-d partition): centres (M, k, 3), the group of every point (M, n) and every point's
+    distance to its group's centre (M, n)."""
+    m, n = clouds.shape[:2]
+    group = np.empty((m, n), dtype=np.int64)
+    for c, out in zip(clouds, group):
+        segments, k = [np.arange(n)], 0
+        while segments:
+            idx = segments.pop()
+            if len(idx) <= size:
+                out[idx] = k
+                k += 1
+                continue
+            p = c[idx]
+            order = idx[np.argsort(p[:, int(np.argmax(p.max(axis=0) - p.min(axis=0)))], kind="stable")]
+            segments += [order[: len(order) // 2], order[len(order) // 2:]]
+    k = int(group.max()) + 1  # the same for every cloud: the partition depends on n and size only
+    counts = np.stack([np.bincount(g, minlength=k) for g in group])
+    centres = np.stack([np.stack([np.bincount(g, weights=c[:, a], minlength=k) for a in range(3)], axis=1)
+                        for g, c in zip(group, clouds)]) / counts[..., None]
+    radius = np.linalg.norm(clouds - np.take_along_axis(centres, group[..., None], axis=1), axis=2)
+    return centres, group, radius
+
+
+def _directed_bounds(trees, grouping, pairs, workers: int) -> dict:
+    """{(s, t): a lower bound of the mean over cloud s's points of the squared distance to cloud t}: for a
+    point a in the group of centre c, d(a, t) >= d(c, t) - |a - c|; one query of the centres per target."""
+    centres, member, radius = grouping
+    by_target, out = {}, {}
+    for s, t in pairs:
+        by_target.setdefault(t, []).append(s)
+    for t, sources in by_target.items():
+        d = trees[t].query(centres[sources].reshape(-1, 3), workers=workers)[0].reshape(len(sources), -1)
+        gap = np.maximum(np.take_along_axis(d, member[sources], axis=1) - radius[sources], 0.0)
+        for s, value in zip(sources, np.mean(gap * gap, axis=1)):
+            out[(s, t)] = value
+    return out
+
+
+def _directed_means(trees, clouds: np.ndarray, pairs, workers: int) -> dict:
+    """{(s, t): mean over the points of cloud s of the squared distance to cloud t} for the (s, t) pairs,
+    one KD-tree query per target cloud (chunked)."""
+    by_target = {}
+    for s, t in pairs:
+        by_target.setdefault(t, []).append(s)
+    out, n = {}, clouds.shape[1]
+    for t, sources in by_target.items():
+        flat = clouds[sources].reshape(-1, 3)
+        d2 = np.empty(len(flat))
+        for start in range(0, len(flat), _QUERY_CHUNK):
+            d = trees[t].query(flat[start:start + _QUERY_CHUNK], workers=workers)[0]
+            d2[start:start + _QUERY_CHUNK] = d * d
+        for s, value in zip(sources, d2.reshape(len(sources), n).mean(axis=1)):
+            out[(s, t)] = value
+    return out
+
+
+def nearest_chamfer(clouds, groups, *, workers: int = -1, group_sizes=(16, 4), candidates: int = 3) -> dict:
+    """For every cloud and every group of clouds, the nearest other cloud of that group by Chamfer distance,
+    exactly, without computing every pair (what MMD, COV and 1-NNA need from the all-pairs matrices).
+
+    A branch and bound on exact values. Lower bounds: a cloud's points are cut into groups of at most
+    ``group_sizes[0]`` points (median splits); for a point a of the group of centre c, d(a, B) >= d(c, B)
+    - |a - c|, so the centres' nearest distances bound the directed mean from below at a fraction of the
+    queries. The ``candidates`` pairs of lowest bound per cloud and group are computed exactly, which
+    bounds every minimum from above; pairs whose lower bound exceeds both upper bounds they matter for are
+    dropped, the rest get the tighter bound of the next group size, and the survivors of the last are
+    computed exactly. A pair at the minimum always has its bound at or below it, so the minima are exact,
+    and ties resolve to the first index as ``argmin`` over the full matrix does. The values are the same
+    floating-point numbers :func:`pairwise_chamfer` gives (the same queries and means).
+
+    Parameters
+    ----------
+    clouds : (M, n, 3) array
+    groups : (M,) ints in 0..g-1, the group of every cloud
+    workers : threads per KD-tree query (-1: all cores)
+    group_sizes : points per bounding group, coarse to fine
+    candidates : exact pairs per cloud and group that set the upper bounds
+
+    Returns
+    -------
+    dict
+        ``min`` (M, g): the smallest Chamfer distance from each cloud to another cloud of each group (inf
+        when the group holds no other cloud); ``argmin`` (M, g): that cloud's index (-1 when none);
+        ``pairs_exact`` and ``pairs_total``: unordered pairs computed exactly and in all.
+    """
+    from scipy.spatial import cKDTree
+
+    X = _clouds(clouds, "clouds")
+    labels = np.asarray(groups)
+    if labels.shape != (len(X),) or not np.issubdtype(labels.dtype, np.integer) or labels.min() < 0:
+        raise InvalidInputError(f"groups must be one integer >= 0 per cloud ({len(X)}); got {labels!r}")
+    sizes = tuple(group_sizes)
+    if not sizes or any(isinstance(v, bool) or not isinstance(v, int) or v < 1 for v in sizes) or candidates < 1:
+        raise InvalidInputError(f"group_sizes must be integers >= 1 and candidates >= 1; got {group_sizes!r} and "
+                                f"{candidates!r}")
+    m, g = len(X), int(labels.max()) + 1
+    trees = [cKDTree(c) for c in X]
+    upper_pairs = [(s, t) for s in range(m) for t in range(s + 1, m)]
+    lower = np.zeros((m, m))
+    exact = np.full((m, m), np.nan)
+
+    def tighten(pairs, size) -> None:  # lower[s, t] = max(lower, the bound of this group size), both ways
+        bounds = _directed_bounds(trees, _groups(X, size), list(pairs) + [(t, s) for s, t in pairs], workers)
+        for s, t in pairs:
+            value = max(lower[s, t], (bounds[(s, t)] + bounds[(t, s)]) * (1.0 - 1e-9))  # rounding margin
+            lower[s, t] = lower[t, s] = value
+
+    def compute(pairs) -> None:
+        todo = sorted({(min(s, t), max(s, t)) for s, t in pairs if np.isnan(exact[s, t])})
+        means = _directed_means(trees, X, todo + [(t, s) for s, t in todo], workers)
+        for s, t in todo:
+            exact[s, t] = exact[t, s] = means[(s, t)] + means[(t, s)]
+
+    def restricted(values) -> list:  # per group: (M, M) with inf outside the group's columns and on the diagonal
+        out = []
+        for k in range(g):
+            v = np.where((labels == k)[None] & ~np.isnan(values), values, np.inf)
+            np.fill_diagonal(v, np.inf)
+            out.append(v)
+        return out
+
+    tighten(upper_pairs, sizes[0])
+    first = []
+    for k, v in enumerate(restricted(lower)):
+        best = np.argsort(v, axis=1, kind="stable")[:, :candidates]
+        first += [(s, int(t)) for s in range(m) for t in best[s] if t != s and labels[t] == k]
+    compute(first)
+    upper = np.stack([v.min(axis=1) for v in restricted(exact)], axis=1)
+    alive = upper_pairs
+    for level, size in enumerate(sizes):
+        if level:
+            tighten(alive, size)
+        # (s, t) can hold the minimum of s over t's group or of t over s's group
+        alive = [(s, t) for s, t in alive if np.isnan(exact[s, t])
+                 and (lower[s, t] <= upper[s, labels[t]] or lower[s, t] <= upper[t, labels[s]])]
+    compute(alive)
+    out_min = np.full((m, g), np.inf)
+    out_arg = np.full((m, g), -1)
+    for k, v in enumerate(restricted(exact)):
+        out_min[:, k] = v.min(axis=1)
+        out_arg[:, k] = np.where(np.isfinite(out_min[:, k]), v.argmin(axis=1), -1)
+    done = int(np.count_nonzero(~np.isnan(exact[np.triu_indices(m, 1)])))
+    return {"min": out_min, "argmin": out_arg, "pairs_exact": done, "pairs_total": m * (m - 1) // 2}
 
 
 def emd_exact(a, b) -> float:

@@ -12,12 +12,14 @@ from sdm_core.cli.main import main
 from sdm_core.exceptions import InvalidInputError
 from sdm_core.metrics import (
     chamfer,
+    chamfer_set_metrics,
     coverage,
     emd_approx,
     emd_exact,
     evaluate_sets,
     jsd,
     minimum_matching_distance,
+    nearest_chamfer,
     normalize,
     occupancy_grid,
     one_nna,
@@ -52,6 +54,64 @@ def test_pairwise_chamfer_matches_every_pair():
     S = pairwise_chamfer(A)
     assert np.allclose(S, S.T) and np.allclose(np.diag(S), 0.0)
     assert S[0, 1] == pytest.approx(_brute_chamfer(A[0], A[1]), abs=1e-12)
+
+
+def _shapes(rng, count, points=300):  # clouds on jittered boxes of varied proportions: near and far pairs
+    out = []
+    for _ in range(count):
+        half = rng.uniform(0.1, 0.5, 3)
+        p = rng.uniform(-1, 1, (points, 3))
+        axis = rng.integers(0, 3, points)
+        p[np.arange(points), axis] = np.sign(p[np.arange(points), axis])  # onto the faces
+        out.append(p * half + rng.normal(0, 0.01, (points, 3)))
+    return np.stack(out)
+
+
+@pytest.mark.parametrize("group_sizes", [(16, 4), (8,), (1,), (64, 16, 4, 2)])
+def test_nearest_chamfer_is_the_full_matrix_minimum_and_argmin(group_sizes):
+    rng = np.random.default_rng(11)
+    X = _shapes(rng, 24)
+    X[7] = X[3]  # a duplicate: a zero distance and a tie for the others
+    X[15] = X[9] + 1e-12
+    labels = rng.integers(0, 3, len(X))
+    labels[5] = 3  # a group with one cloud: nothing else in it
+    full = pairwise_chamfer(X)
+    np.fill_diagonal(full, np.inf)
+    out = nearest_chamfer(X, labels, group_sizes=group_sizes, candidates=1)
+    for k in range(4):
+        block = np.where((labels == k)[None], full, np.inf)
+        assert np.array_equal(out["min"][:, k], block.min(axis=1))
+        expected = np.where(np.isfinite(block.min(axis=1)), block.argmin(axis=1), -1)
+        assert np.array_equal(out["argmin"][:, k], expected)
+    assert out["argmin"][5, 3] == -1 and out["min"][5, 3] == np.inf
+    assert out["pairs_total"] == 24 * 23 // 2 and 0 < out["pairs_exact"] <= out["pairs_total"]
+    if group_sizes == (1,):  # groups of one point: the bound is the exact value, nothing else is computed
+        assert out["pairs_exact"] < out["pairs_total"]
+
+
+def test_chamfer_set_metrics_equal_the_matrix_metrics():
+    rng = np.random.default_rng(12)
+    for n_gen, n_ref in ((9, 14), (14, 9), (1, 5), (5, 1)):
+        gen, ref = _shapes(rng, n_gen), _shapes(rng, n_ref)
+        if n_gen > 2 and n_ref > 2:
+            gen[1] = ref[2]  # a generated cloud equal to a reference: ties across the sets
+        rg, rr, gg = pairwise_chamfer(ref, gen), pairwise_chamfer(ref), pairwise_chamfer(gen)
+        got = chamfer_set_metrics(gen, ref)
+        assert got["mmd_cd"] == minimum_matching_distance(rg.T)
+        assert got["cov_cd"] == coverage(rg.T)
+        assert got["1nna_cd"] == one_nna(rr, rg, gg)
+        total = (n_gen + n_ref) * (n_gen + n_ref - 1) // 2
+        assert got["cd_pairs"]["total"] == total
+    with pytest.raises(InvalidInputError, match=r"the two sets must be stacked clouds of one size, \(G, n, 3\) "
+                                                r"and \(R, n, 3\); got \(2, 300, 3\) and \(2, 10, 3\)"):
+        chamfer_set_metrics(_shapes(rng, 2), _shapes(rng, 2, points=10))
+    with pytest.raises(InvalidInputError, match=r"groups must be one integer >= 0 per cloud \(2\)"):
+        nearest_chamfer(_shapes(rng, 2), [0.5, 1.0])
+    with pytest.raises(InvalidInputError, match=r"groups must be one integer >= 0 per cloud \(2\)"):
+        nearest_chamfer(_shapes(rng, 2), [0])
+    with pytest.raises(InvalidInputError, match=r"group_sizes must be integers >= 1 and candidates >= 1; got "
+                                                r"\(0,\) and 3"):
+        nearest_chamfer(_shapes(rng, 2), [0, 1], group_sizes=(0,))
 
 
 def test_exact_emd_against_every_permutation():
