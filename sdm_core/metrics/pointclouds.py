@@ -17,6 +17,9 @@ KD-tree per cloud, queried with every point of the other set at once (chunked), 
 
 from __future__ import annotations
 
+import os
+from concurrent.futures import ThreadPoolExecutor
+
 import numpy as np
 
 from ..exceptions import InvalidInputError
@@ -89,21 +92,23 @@ def pairwise_chamfer(A, B=None, *, workers: int = -1) -> np.ndarray:
 def _groups(clouds: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Each cloud's points cut into groups of at most `size` points by median splits along the widest axis
     (a balanced k-d partition): centres (M, k, 3), the group of every point (M, n) and every point's
-    distance to its group's centre (M, n)."""
+    distance to its group's centre (M, n). The segment lengths depend on n only, so every split runs on
+    all clouds at once."""
     m, n = clouds.shape[:2]
+    rows = np.arange(m)[:, None]
     group = np.empty((m, n), dtype=np.int64)
-    for c, out in zip(clouds, group):
-        segments, k = [np.arange(n)], 0
-        while segments:
-            idx = segments.pop()
-            if len(idx) <= size:
-                out[idx] = k
-                k += 1
-                continue
-            p = c[idx]
-            order = idx[np.argsort(p[:, int(np.argmax(p.max(axis=0) - p.min(axis=0)))], kind="stable")]
-            segments += [order[: len(order) // 2], order[len(order) // 2:]]
-    k = int(group.max()) + 1  # the same for every cloud: the partition depends on n and size only
+    segments, k = [np.broadcast_to(np.arange(n), (m, n))], 0
+    while segments:
+        idx = segments.pop()  # (m, length): point indices of one segment of every cloud
+        if idx.shape[1] <= size:
+            group[rows, idx] = k
+            k += 1
+            continue
+        p = clouds[rows, idx]
+        axis = np.argmax(p.max(axis=1) - p.min(axis=1), axis=1)
+        order = np.take_along_axis(idx, np.argsort(p[np.arange(m), :, axis], axis=1, kind="stable"), axis=1)
+        half = idx.shape[1] // 2
+        segments += [order[:, :half], order[:, half:]]
     counts = np.stack([np.bincount(g, minlength=k) for g in group])
     centres = np.stack([np.stack([np.bincount(g, weights=c[:, a], minlength=k) for a in range(3)], axis=1)
                         for g, c in zip(group, clouds)]) / counts[..., None]
@@ -111,37 +116,46 @@ def _groups(clouds: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray, np.n
     return centres, group, radius
 
 
-def _directed_bounds(trees, grouping, pairs, workers: int) -> dict:
-    """{(s, t): a lower bound of the mean over cloud s's points of the squared distance to cloud t}: for a
-    point a in the group of centre c, d(a, t) >= d(c, t) - |a - c|; one query of the centres per target."""
-    centres, member, radius = grouping
-    by_target, out = {}, {}
-    for s, t in pairs:
-        by_target.setdefault(t, []).append(s)
-    for t, sources in by_target.items():
-        d = trees[t].query(centres[sources].reshape(-1, 3), workers=workers)[0].reshape(len(sources), -1)
-        gap = np.maximum(np.take_along_axis(d, member[sources], axis=1) - radius[sources], 0.0)
-        for s, value in zip(sources, np.mean(gap * gap, axis=1)):
-            out[(s, t)] = value
-    return out
-
-
-def _directed_means(trees, clouds: np.ndarray, pairs, workers: int) -> dict:
-    """{(s, t): mean over the points of cloud s of the squared distance to cloud t} for the (s, t) pairs,
-    one KD-tree query per target cloud (chunked)."""
+def _per_target(pairs, job, pool) -> dict:
+    """Run ``job(t, sources)`` -> {(s, t): value} for every target cloud t of the (s, t) pairs, the targets
+    spread over the threads of `pool` (each KD-tree query single-threaded: the GIL is released while it
+    runs, and no threads are started per query)."""
     by_target = {}
     for s, t in pairs:
         by_target.setdefault(t, []).append(s)
-    out, n = {}, clouds.shape[1]
-    for t, sources in by_target.items():
+    out = {}
+    for part in pool.map(lambda item: job(*item), by_target.items()):
+        out.update(part)
+    return out
+
+
+def _directed_bounds(trees, grouping, pairs, pool) -> dict:
+    """{(s, t): a lower bound of the mean over cloud s's points of the squared distance to cloud t}: for a
+    point a in the group of centre c, d(a, t) >= d(c, t) - |a - c|; one query of the centres per target."""
+    centres, member, radius = grouping
+
+    def job(t, sources):
+        d = trees[t].query(centres[sources].reshape(-1, 3))[0].reshape(len(sources), -1)
+        gap = np.maximum(np.take_along_axis(d, member[sources], axis=1) - radius[sources], 0.0)
+        return dict(zip(((s, t) for s in sources), np.mean(gap * gap, axis=1)))
+
+    return _per_target(pairs, job, pool)
+
+
+def _directed_means(trees, clouds: np.ndarray, pairs, pool) -> dict:
+    """{(s, t): mean over the points of cloud s of the squared distance to cloud t} for the (s, t) pairs,
+    one KD-tree query per target cloud (chunked), as :func:`pairwise_chamfer` computes them."""
+    n = clouds.shape[1]
+
+    def job(t, sources):
         flat = clouds[sources].reshape(-1, 3)
         d2 = np.empty(len(flat))
         for start in range(0, len(flat), _QUERY_CHUNK):
-            d = trees[t].query(flat[start:start + _QUERY_CHUNK], workers=workers)[0]
+            d = trees[t].query(flat[start:start + _QUERY_CHUNK])[0]
             d2[start:start + _QUERY_CHUNK] = d * d
-        for s, value in zip(sources, d2.reshape(len(sources), n).mean(axis=1)):
-            out[(s, t)] = value
-    return out
+        return dict(zip(((s, t) for s in sources), d2.reshape(len(sources), n).mean(axis=1)))
+
+    return _per_target(pairs, job, pool)
 
 
 def nearest_chamfer(clouds, groups, *, workers: int = -1, group_sizes=(16, 4), candidates: int = 3) -> dict:
@@ -162,7 +176,7 @@ def nearest_chamfer(clouds, groups, *, workers: int = -1, group_sizes=(16, 4), c
     ----------
     clouds : (M, n, 3) array
     groups : (M,) ints in 0..g-1, the group of every cloud
-    workers : threads per KD-tree query (-1: all cores)
+    workers : threads running the KD-tree queries (-1: one per core)
     group_sizes : points per bounding group, coarse to fine
     candidates : exact pairs per cloud and group that set the upper bounds
 
@@ -173,7 +187,6 @@ def nearest_chamfer(clouds, groups, *, workers: int = -1, group_sizes=(16, 4), c
         when the group holds no other cloud); ``argmin`` (M, g): that cloud's index (-1 when none);
         ``pairs_exact`` and ``pairs_total``: unordered pairs computed exactly and in all.
     """
-    from scipy.spatial import cKDTree
 
     X = _clouds(clouds, "clouds")
     labels = np.asarray(groups)
@@ -184,20 +197,30 @@ def nearest_chamfer(clouds, groups, *, workers: int = -1, group_sizes=(16, 4), c
         raise InvalidInputError(f"group_sizes must be integers >= 1 and candidates >= 1; got {group_sizes!r} and "
                                 f"{candidates!r}")
     m, g = len(X), int(labels.max()) + 1
+    threads = (os.cpu_count() or 1) if workers == -1 else int(workers)
+    if threads < 1:
+        raise InvalidInputError(f"workers must be a positive number of threads or -1 (all cores); got {workers!r}")
+    with ThreadPoolExecutor(threads) as pool:
+        return _nearest(X, labels, m, g, pool, sizes, candidates)
+
+
+def _nearest(X, labels, m: int, g: int, pool, sizes, candidates: int) -> dict:
+    from scipy.spatial import cKDTree
+
     trees = [cKDTree(c) for c in X]
     upper_pairs = [(s, t) for s in range(m) for t in range(s + 1, m)]
     lower = np.zeros((m, m))
     exact = np.full((m, m), np.nan)
 
     def tighten(pairs, size) -> None:  # lower[s, t] = max(lower, the bound of this group size), both ways
-        bounds = _directed_bounds(trees, _groups(X, size), list(pairs) + [(t, s) for s, t in pairs], workers)
+        bounds = _directed_bounds(trees, _groups(X, size), list(pairs) + [(t, s) for s, t in pairs], pool)
         for s, t in pairs:
             value = max(lower[s, t], (bounds[(s, t)] + bounds[(t, s)]) * (1.0 - 1e-9))  # rounding margin
             lower[s, t] = lower[t, s] = value
 
     def compute(pairs) -> None:
         todo = sorted({(min(s, t), max(s, t)) for s, t in pairs if np.isnan(exact[s, t])})
-        means = _directed_means(trees, X, todo + [(t, s) for s, t in todo], workers)
+        means = _directed_means(trees, X, todo + [(t, s) for s, t in todo], pool)
         for s, t in todo:
             exact[s, t] = exact[t, s] = means[(s, t)] + means[(t, s)]
 
@@ -220,6 +243,16 @@ def nearest_chamfer(clouds, groups, *, workers: int = -1, group_sizes=(16, 4), c
     for level, size in enumerate(sizes):
         if level:
             tighten(alive, size)
+            # the new bounds pick better candidates: computing them lowers the upper bounds further
+            bounded = np.full((m, m), np.inf)
+            for s, t in alive:
+                bounded[s, t] = bounded[t, s] = lower[s, t]
+            picks = []
+            for v in restricted(bounded):
+                best = np.argsort(v, axis=1, kind="stable")[:, :candidates]
+                picks += [(s, int(t)) for s in range(m) for t in best[s] if np.isfinite(v[s, t])]
+            compute(picks)
+            upper = np.stack([v.min(axis=1) for v in restricted(exact)], axis=1)
         # (s, t) can hold the minimum of s over t's group or of t over s's group
         alive = [(s, t) for s, t in alive if np.isnan(exact[s, t])
                  and (lower[s, t] <= upper[s, labels[t]] or lower[s, t] <= upper[t, labels[s]])]
@@ -278,8 +311,6 @@ def _emd_row(task) -> tuple[int, list, np.ndarray]:
 
 
 def _worker_count(workers) -> int:
-    import os
-
     if isinstance(workers, bool) or not isinstance(workers, int) or workers == 0 or workers < -1:
         raise InvalidInputError(f"workers must be a positive number of processes or -1 (all cores); got {workers!r}")
     return (os.cpu_count() or 1) if workers == -1 else workers
