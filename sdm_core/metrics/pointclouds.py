@@ -12,7 +12,9 @@ Conventions (those of the common public implementations, latent_3d_points and Po
   closely; the bias is measured in benchmarks/metrics.py). Nothing approximate is ever called exact.
 
 All-pairs matrices are computed without ever holding a full pairwise distance matrix of two sets: one
-KD-tree per cloud, queried with every point of the other set at once (chunked), in float64.
+KD-tree per cloud, queried with every point of the other set at once (chunked), in float64. What the set
+metrics need of them, each cloud's nearest cloud per set, :func:`nearest_chamfer` finds exactly without
+computing every pair (a branch and bound on lower bounds from groups of points; the same numbers).
 """
 
 from __future__ import annotations

@@ -112,6 +112,9 @@ def test_chamfer_set_metrics_equal_the_matrix_metrics():
     with pytest.raises(InvalidInputError, match=r"group_sizes must be integers >= 1 and candidates >= 1; got "
                                                 r"\(0,\) and 3"):
         nearest_chamfer(_shapes(rng, 2), [0, 1], group_sizes=(0,))
+    with pytest.raises(InvalidInputError, match=r"workers must be a positive number of threads or -1 \(all "
+                                                r"cores\); got 0"):
+        nearest_chamfer(_shapes(rng, 2), [0, 1], workers=0)
 
 
 def test_exact_emd_against_every_permutation():
