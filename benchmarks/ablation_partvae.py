@@ -16,11 +16,13 @@ import argparse
 import resource
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 from ablation_common import PLURAL, ablation_dataset, add_arguments, held_out_sheet, model_dir, separate_model
 from refine_solvers import write_section
 
+from sdm_core.exceptions import TrainingDivergedError
 from sdm_core.nets.evaluation import reconstruction_errors, summarize_reconstruction
 from sdm_core.nets.model import SDMNet
 from sdm_core.nets.separate import train_separate
@@ -31,12 +33,20 @@ HERE = Path(__file__).parent
 
 def run(category: str, args) -> tuple[list, str, Path]:
     dataset = ablation_dataset(args.root, category)
-    nets, timings = {}, {}
+    nets, timings, diverged = {}, {}, None
     for name, shared in (("one per part type", False), ("one for all", True)):
         t = time.perf_counter()
         if shared:
             folder = model_dir(args.root, category, "shared_partvae")
-            nets[name] = SDMNet.load(train_separate(dataset, folder, DEMO, resume=True, shared_partvae=True))
+            try:
+                nets[name] = SDMNet.load(train_separate(dataset, folder, DEMO, resume=True, shared_partvae=True))
+            except TrainingDivergedError as err:
+                # the demo's PartVAE rate (3e-3) diverged: the same budget at the paper's 1e-3, said so
+                diverged = str(err)
+                name = "one for all (lr 1e-3)"
+                slower = replace(DEMO, partvae_lr=1e-3)
+                nets[name] = SDMNet.load(train_separate(dataset, model_dir(args.root, category, "shared_partvae_1e-3"),
+                                                        slower, resume=True, shared_partvae=True))
         else:
             nets[name] = separate_model(args.root, dataset)
         timings[name] = time.perf_counter() - t
@@ -49,7 +59,8 @@ def run(category: str, args) -> tuple[list, str, Path]:
                         f"{s['shapes']} | {s['part_chamfer']['median']:.5f} | {s['part_chamfer']['mean']:.5f} | "
                         f"{s['chamfer']['median']:.5f} |")
     png = held_out_sheet(dataset, nets, HERE / f"ablation_partvae_{category}.png")
-    per, one = summary[("one per part type", "test")], summary[("one for all", "test")]
+    shared_name = [n for n in nets if n != "one per part type"][0]
+    per, one = summary[("one per part type", "test")], summary[(shared_name, "test")]
     ratio = one["part_chamfer"]["median"] / per["part_chamfer"]["median"]
     counts = {label: len(v) for label, v in dataset.train.features.items()}
     verdict = ("agrees with the paper, which finds one PartVAE per part type better" if ratio > 1 else
@@ -58,6 +69,10 @@ def run(category: str, args) -> tuple[list, str, Path]:
     text = (f"{PLURAL[category].capitalize()}: held-out per-part Chamfer, one for all / one per part type "
             f"{ratio:.2f}x; this {verdict}. Each per-type PartVAE learns from {min(counts.values())}-"
             f"{max(counts.values())} training parts, the shared one from all {sum(counts.values())}.")
+    if diverged:
+        text += (" The shared PartVAE at the demo's PartVAE rate (3e-3) diverged (its KL grew without bound, then "
+                 f"the SP-VAE on its latents stopped: \"{diverged.split(';')[0]}\"); the row is the same budget "
+                 "at the paper's rate 1e-3.")
     return rows, text, png, ratio
 
 

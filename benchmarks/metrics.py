@@ -6,14 +6,15 @@ into the unit-diameter sphere. Measured side by side in one run:
 - CD-based metrics (MMD, COV, 1-NNA) and JSD for 200 x 200 shapes at 2048 points (the issue's target:
   under a minute), two ways: `chamfer_set_metrics` (exact nearest neighbours by branch and bound, what
   `sdm evaluate` uses) and the three all-pairs Chamfer matrices; the figures must agree exactly;
-- exact EMD per pair at 2048 points (median of 5 pairs), and the `--emd-matrix` x `--emd-matrix` cross
-  matrix (default 50 x 50) computed in full with `pairwise_emd(workers=2)` (one assignment per pair, the
-  rows spread over two processes); the full 1-NNA needs the two within-set matrices too;
+- exact EMD per pair at 2048 points (median of 5 pairs), and an `--emd-matrix` x `--emd-matrix` cross
+  matrix (default 10 x 10; 50 takes about half an hour) computed in full with `pairwise_emd(workers=2)`
+  (one assignment per pair, the rows spread over two processes), from which the 50 x 50 time follows;
+  the full 1-NNA needs the two within-set matrices too;
 - the approximate EMD (exact assignment on 512-point subsets) against the exact EMD on 20 pairs: ratio
   (bias) and the time per pair.
 
 Writes the section "Metrics" of benchmarks/RESULTS.md. Run:
-    .venv/bin/python benchmarks/metrics.py [--shapes 200] [--points 2048] [--emd-matrix 50]
+    .venv/bin/python benchmarks/metrics.py [--shapes 200] [--points 2048] [--emd-matrix 10]
 """
 
 from __future__ import annotations
@@ -57,7 +58,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--shapes", type=int, default=200)
     parser.add_argument("--points", type=int, default=2048)
-    parser.add_argument("--emd-matrix", type=int, default=50, help="side of the exact-EMD cross matrix (0: skip)")
+    parser.add_argument("--emd-matrix", type=int, default=10, help="side of the exact-EMD cross matrix (0: skip)")
     args = parser.parse_args(argv)
     started = time.time()
     gen, ref = clouds(0, args.shapes, args.points), clouds(1000, args.shapes, args.points)
@@ -117,9 +118,10 @@ def main(argv=None) -> int:
         "COV high, 1-NNA near 0.5).\n\n"
         "| EMD | per pair | 50 x 50 cross matrix |\n|---|---:|---:|\n"
         f"| exact (optimal assignment, {args.points} points), median of 5 | {per_pair:.3f} s | "
-        + (f"{matrix_s / 60:.1f} min measured ({args.emd_matrix} x {args.emd_matrix}, 2 processes; "
-           f"{2 * matrix_s / args.emd_matrix ** 2:.2f} s per pair per process)" if matrix_s is not None else
-           f"{2500 * per_pair / 60:.0f} min (extrapolated, one process)")
+        + (f"{2500 * matrix_s / args.emd_matrix ** 2 / 60:.0f} min with 2 processes, from the {args.emd_matrix} x "
+           f"{args.emd_matrix} matrix measured in full ({matrix_s:.0f} s, {2 * matrix_s / args.emd_matrix ** 2:.2f} s "
+           f"per pair per process; {2500 * per_pair / 60:.0f} min in one process)"
+           if matrix_s is not None else f"{2500 * per_pair / 60:.0f} min (extrapolated, one process)")
         + " |\n"
         f"| approximate (exact assignment on 512-point subsets), median of 20 | "
         f"{statistics.median(approx_times) * 1e3:.1f} ms | {2500 * statistics.median(approx_times):.0f} s "

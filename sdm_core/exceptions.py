@@ -18,6 +18,7 @@ __all__ = [
     "SolverTimeout",
     "RefinementFailedError",
     "CheckpointError",
+    "TrainingDivergedError",
 ]
 
 
@@ -63,3 +64,7 @@ class SolverTimeout(RefinementFailedError, TimeoutError):
 
 class CheckpointError(SdmError, RuntimeError):
     """A training checkpoint cannot be read (damaged, truncated, or of another model)."""
+
+
+class TrainingDivergedError(SdmError, RuntimeError):
+    """A training loss became NaN or infinite; the last checkpoint written before it is kept."""

@@ -25,6 +25,8 @@ def add_parser(sub) -> None:
     p.add_argument("--device", default="cpu", help="cpu (default) or cuda")
     for name in ("partvae-steps", "spvae-steps", "end-to-end-steps", "batch-size"):
         p.add_argument(f"--{name}", type=int, default=None, help=f"override the configuration's {name}")
+    p.add_argument("--lr", type=float, default=None, help="override the starting learning rate (SP-VAE, end-to-end)")
+    p.add_argument("--partvae-lr", type=float, default=None, help="override the PartVAEs' starting learning rate")
     p.set_defaults(run=run)
 
 
@@ -51,6 +53,12 @@ def run(args) -> int:
             if value < (1 if name == "batch_size" else 0):
                 flag = "--" + name.replace("_", "-")
                 raise InvalidInputError(f"{flag} must be >= {1 if name == 'batch_size' else 0}; got {value}")
+            config = replace(config, **{name: value})
+    for name in ("lr", "partvae_lr"):
+        value = getattr(args, name)
+        if value is not None:
+            if not value > 0 or value != value or value == float("inf"):
+                raise InvalidInputError(f"--{name.replace('_', '-')} must be a positive learning rate; got {value}")
             config = replace(config, **{name: value})
     if args.device != "cpu":
         if args.device == "cuda" and not torch.cuda.is_available():

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import torch
 
-from ..exceptions import CheckpointError, InvalidInputError
+from ..exceptions import CheckpointError, InvalidInputError, TrainingDivergedError
 from ..io._atomic import atomic_write_bytes
 
 __all__ = ["DEMO", "PAPER", "TrainConfig", "load_checkpoint", "train_vae"]
@@ -104,6 +104,11 @@ def train_vae(model, data: torch.Tensor, steps: int, config: TrainConfig, *, che
     -------
     list of dict
         Per step: the loss terms as floats.
+
+    Raises
+    ------
+    TrainingDivergedError
+        The loss became NaN or infinite (before the optimizer step, so no non-finite weights are saved).
     """
     from tqdm.auto import tqdm
 
@@ -144,6 +149,13 @@ def train_vae(model, data: torch.Tensor, steps: int, config: TrainConfig, *, che
         index = torch.randint(len(data), (config.batch_size,), generator=generator).to(device)
         optimizer.zero_grad()
         terms = model.loss(data[index], generator=generator)
+        if not torch.isfinite(terms["total"]):  # stop before the step: no non-finite weights, no checkpoint of them
+            kept = (f"the checkpoint {str(path)!r} keeps step {load_checkpoint(path)['step']}"
+                    if path is not None and path.exists() else "no checkpoint was written")
+            raise TrainingDivergedError(
+                f"{desc}: the loss became {float(terms['total'].detach())} at step {step + 1} of {steps} (learning rate "
+                f"{optimizer.param_groups[0]['lr']:g}); the run diverged and {kept}. Train again with a lower "
+                "learning rate (TrainConfig lr / partvae_lr, or `sdm train --lr`/`--partvae-lr`)")
         terms["total"].backward()
         optimizer.step()
         scheduler.step()

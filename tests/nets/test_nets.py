@@ -1,5 +1,7 @@
 """Mesh convolution, PartVAE and SP-VAE: an oracle for the convolution, shapes, gradients, training."""
 
+import re
+
 import numpy as np
 import pytest
 
@@ -144,6 +146,24 @@ def test_checkpoint_contents_and_errors(tmp_path):
         train_vae(model, _spvae_data(), -1, DEMO)
     with pytest.raises(InvalidInputError, match="at least one training sample"):
         train_vae(model, torch.zeros(0, 37), 2, DEMO)
+
+
+def test_a_diverging_run_stops_with_its_step_and_keeps_the_last_finite_checkpoint(tmp_path):
+    from sdm_core.exceptions import TrainingDivergedError
+    from sdm_core.nets.training import TrainConfig, load_checkpoint, train_vae
+
+    cfg = TrainConfig(batch_size=8, checkpoint_every=1, seed=0, lr=1e12)
+    torch.manual_seed(0)
+    model = SPVAE(SPVAEConfig(input_dim=37, hidden=(16, 8, 8), latent=4))
+    with pytest.raises(TrainingDivergedError, match=r"SP-VAE: the loss became (nan|inf) at step (\d+) of 50 "
+                                                    r"\(learning rate 1e\+12\); the run diverged and the checkpoint "
+                                                    r".*d\.pt' keeps step \d+\. Train again with a lower learning "
+                                                    r"rate") as caught:
+        train_vae(model, _spvae_data(), 50, cfg, checkpoint=tmp_path / "d.pt", desc="SP-VAE")
+    step = int(re.search(r"at step (\d+)", str(caught.value)).group(1))
+    state = load_checkpoint(tmp_path / "d.pt")
+    assert state["step"] == step - 1 and all(torch.isfinite(v).all() for v in state["model"].values())
+    assert all(torch.isfinite(p).all() for p in model.parameters())  # stopped before the step that broke it
 
 
 @pytest.fixture(scope="module")
@@ -322,6 +342,10 @@ def test_cli_train_errors(tmp_path, capsys):
     assert "--batch-size must be >= 1; got 0" in capsys.readouterr().err
     assert main(["train", str(tmp_path), "-o", str(tmp_path / "m"), "--mode", "end-to-end", "--shared-partvae"]) == 1
     assert "--shared-partvae is an option of --mode separate" in capsys.readouterr().err
+    assert main(["train", str(tmp_path), "-o", str(tmp_path / "m"), "--lr", "-1"]) == 1
+    assert "--lr must be a positive learning rate; got -1.0" in capsys.readouterr().err
+    assert main(["train", str(tmp_path), "-o", str(tmp_path / "m"), "--partvae-lr", "nan"]) == 1
+    assert "--partvae-lr must be a positive learning rate; got nan" in capsys.readouterr().err
 
 
 def test_one_partvae_for_all_part_types(tmp_path, mug_data):
