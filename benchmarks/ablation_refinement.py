@@ -83,6 +83,21 @@ def run(category: str, args) -> tuple[list, str, Path]:
     png = render_meshes_png(panels, HERE / f"ablation_refinement_{category}.png", titles=titles, columns=4)
     text = (f"{PLURAL[category].capitalize()}: refinement statuses "
             f"{ {s: refined_status.count(s) for s in sorted(set(refined_status))} }.")
+    conflicts = [s.refinement.message for s in on["shapes"] if s.status == "ok" and s.refinement.layout is None]
+    if conflicts:
+        text += (f" The {len(conflicts)} without a refined layout are decoded structures whose relations contradict "
+                 f"each other, proved and named by the refinement (the first: \"{conflicts[0][:240]}...\").")
+    below = [s for s, v in zip(on["ok"], on["violations"]) if v["ground"] > 1e-6]
+    if below:
+        worst = max(below, key=lambda s: constraint_violations(s.layout)["ground"])
+        bottoms = {p.name: p.center[1] - p.half_size[1] for p in worst.layout.parts}
+        low = min(bottoms, key=bottoms.get)
+        held = [e.supporter for e in worst.layout.support if e.supported == low]
+        text += (f" The ground row after refinement is not zero on {len(below)} refined shapes: there a part reaches "
+                 f"below the floor the ground parts stand on (the measure takes the layout's lowest bottom as the "
+                 f"floor). In the worst, `{low}` is {'held by ' + ', '.join(held) if held else 'held by no relation'}"
+                 " in the decoded structure; REFINEMENT.md constrains the bottoms of ground-supported parts only, so "
+                 "nothing keeps such a part above the floor: a decoding defect the refinement does not repair.")
     return rows, text, png
 
 
