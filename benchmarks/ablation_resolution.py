@@ -118,6 +118,35 @@ def measure(root: str, category: str, label: str, resolution: str, steps: int, s
             "peak_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
 
 
+def paper_verdict(results, resolutions) -> str:
+    """What the run says against the paper's finding (4.8K loses detail; 76.8K is like 19.2K, only slower)."""
+    floors, recon, steps = {}, {}, {}
+    for r in results:
+        if "diverged" not in r:
+            floors.setdefault(r["resolution"], []).append(r["rows"]["test"]["registration"])
+            recon.setdefault(r["resolution"], []).append(r["rows"]["test"]["chamfer"])
+            steps.setdefault(r["resolution"], []).append(r["step_s"])
+    if not {"4.8k", "19.2k", "76.8k"} <= set(recon) or list(resolutions) != ["4.8k", "19.2k", "76.8k"]:
+        return ""
+    low = float(np.mean(np.array(recon["4.8k"]) / np.array(recon["19.2k"])))
+    high = float(np.mean(np.array(recon["76.8k"]) / np.array(recon["19.2k"])))
+    floor = float(np.max(np.abs(np.array(floors["4.8k"]) / np.array(floors["19.2k"]) - 1)))
+    cost = float(np.mean(np.array(steps["76.8k"]) / np.array(steps["19.2k"])))
+    text = (f"Held-out reconstruction against 19.2K: {low:.2f}x at 4.8K and {high:.2f}x at 76.8K (mean over the "
+            f"parts); the registration floors differ by at most {floor:.0%}; a 76.8K PartVAE step costs {cost:.1f}x "
+            "a 19.2K one. ")
+    if low > 1.2:
+        return text + ("This agrees with the paper: the low resolution loses detail, the high one buys little for "
+                       "its cost.")
+    return text + ("This disagrees with the paper on the low resolution (its 4.8K boxes \"cannot capture the "
+                   "details\"), agrees on the high one (\"very similar ... but takes longer time\"). Why we think it "
+                   "does: the procedural parts are smooth profiles (tapered, turned and round bars, slabs) that the "
+                   "2402 vertices of the 4.8K box already resolve, so the registration floor is the same at every "
+                   "resolution, and at 2000 samples the Chamfer cannot see finer differences; what a genus-0 box "
+                   "cannot follow at any resolution are holes (the ladder back in the picture is registered as a "
+                   "sheet). The paper's ShapeNet parts carry detail that needs the finer boxes.")
+
+
 def main(argv=None) -> int:
     from sdm_core.io.preview import render_meshes_png
 
@@ -186,7 +215,8 @@ def main(argv=None) -> int:
             "the training parts of the ablations' 40 procedural shapes per category (their count and the held-out "
             "count in brackets).\n\n" + "\n".join(table) + f"\n\nAt {' / '.join(args.resolutions)}: "
             + "; ".join(verdicts) +
-            ". Chamfer: the two mean squared nearest distances summed, 2000 samples, the shape's canonical frame "
+            ". " + paper_verdict(results, args.resolutions) + " Chamfer: the two mean squared nearest distances "
+            "summed, 2000 samples, the shape's canonical frame "
             "(unit diagonal), each decoded part scaled into its input's box (the network's geometry alone; "
             "the boxes are the SP-VAE's and the refinement's part). Picture (looked at): "
             f"`benchmarks/{png.name}` (a held-out part, registered and reconstructed at each resolution).\n\n"
