@@ -25,6 +25,19 @@ def add_arguments(parser) -> None:
     parser.add_argument("--categories", nargs="+", default=list(CATEGORIES), choices=CATEGORIES)
 
 
+def run_categories(run, args, header: list) -> tuple[list, list, list, list]:
+    """Every category of ``args.categories`` through ``run(category, args) -> (rows, text, png, *more)``: the
+    table (`header` first), the texts, the pictures' names as RESULTS.md cites them, and the rest."""
+    rows, texts, pngs, more = list(header), [], [], []
+    for category in args.categories:
+        r, text, png, *rest = run(category, args)
+        rows += r
+        texts.append(text)
+        pngs.append(f"`benchmarks/{png.name}`")
+        more.append(rest)
+    return rows, texts, pngs, more
+
+
 def ablation_dataset(root, category: str = "chair"):
     """40 procedural shapes of `category` at 4.8K in ``<root>/<category>``, prepared if missing."""
     data = Path(root) / category

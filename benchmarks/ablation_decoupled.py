@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 import torch
 import trimesh
-from ablation_common import PLURAL, ablation_dataset, add_arguments, model_dir, separate_model
+from ablation_common import PLURAL, ablation_dataset, add_arguments, model_dir, run_categories, separate_model
 from refine_solvers import write_section
 
 from sdm_core.geometry import sample_surface
@@ -186,12 +186,7 @@ def main(argv=None) -> int:
     started = time.time()
     rows = ["| category | encoding | shapes refined | leg spread, median (shapes) | arm spread, median (shapes) | "
             "MMD-CD | COV-CD | 1-NNA-CD | JSD | ms per shape |", "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
-    texts, pngs = [], []
-    for category in args.categories:
-        r, text, png = run(category, args)
-        rows += r
-        texts.append(text)
-        pngs.append(f"`benchmarks/{png.name}`")
+    rows, texts, pngs, _ = run_categories(run, args, rows)
     body = (f"`benchmarks/ablation_decoupled.py`, {time.strftime('%Y-%m-%d')}, 2 CPU cores, the separate model of "
             f"each category (demo schedule, 30 training shapes at 4.8K) and a structure-only SP-VAE with the same "
             f"schedule; {args.shapes} latents (seed {args.seed}) per encoding, refined; set metrics against the 40 "

@@ -19,7 +19,15 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from ablation_common import PLURAL, ablation_dataset, add_arguments, held_out_sheet, model_dir, separate_model
+from ablation_common import (
+    PLURAL,
+    ablation_dataset,
+    add_arguments,
+    held_out_sheet,
+    model_dir,
+    run_categories,
+    separate_model,
+)
 from refine_solvers import write_section
 
 from sdm_core.exceptions import TrainingDivergedError
@@ -83,13 +91,8 @@ def main(argv=None) -> int:
     started = time.time()
     rows = ["| category | PartVAEs | train s (0: reused) | split | same parts | part Chamfer median | part Chamfer "
             "mean | shape Chamfer median |", "|---|---|---:|---|---:|---:|---:|---:|"]
-    texts, pngs, ratios = [], [], []
-    for category in args.categories:
-        r, text, png, ratio = run(category, args)
-        rows += r
-        texts.append(text)
-        pngs.append(f"`benchmarks/{png.name}`")
-        ratios.append(ratio)
+    rows, texts, pngs, more = run_categories(run, args, rows)
+    ratios = [ratio for ratio, in more]
     why = ("" if all(r > 1 for r in ratios) else
            " Why we think it disagrees where it does: with 30 training shapes pooling gives the shared network "
            "several times the parts of any one type, and the procedural part types share most of their geometry "

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 import trimesh
-from ablation_common import PLURAL, ablation_dataset, add_arguments, separate_model
+from ablation_common import PLURAL, ablation_dataset, add_arguments, run_categories, separate_model
 from refine_solvers import write_section
 
 from sdm_core.geometry import sample_surface
@@ -110,12 +110,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     started = time.time()
     rows = ["| category | | refinement off | refinement on |", "|---|---|---:|---:|"]
-    texts, pngs = [], []
-    for category in args.categories:
-        r, text, png = run(category, args)
-        rows += r
-        texts.append(text)
-        pngs.append(f"`benchmarks/{png.name}`")
+    rows, texts, pngs, _ = run_categories(run, args, rows)
     body = (f"`benchmarks/ablation_refinement.py`, {time.strftime('%Y-%m-%d')}, 2 CPU cores, the separate model of "
             f"each category (demo schedule, 4.8K), {args.shapes} latents (seed {args.seed}) decoded without and "
             "with the exact refinement; set metrics against the 40 data shapes of the category, "

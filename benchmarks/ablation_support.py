@@ -26,7 +26,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from ablation_common import PLURAL, ablation_dataset, add_arguments, separate_model
+from ablation_common import PLURAL, ablation_dataset, add_arguments, run_categories, separate_model
 from refine_solvers import write_section
 
 from sdm_core.geometry import carry_mesh
@@ -170,12 +170,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     started = time.time()
     rows = ["| category | | decoded | adjacency-only | exact refinement |", "|---|---|---:|---:|---:|"]
-    texts, pngs = [], []
-    for category in args.categories:
-        r, text, png = run(category, args)
-        rows += r
-        texts.append(text)
-        pngs.append(f"`benchmarks/{png.name}`")
+    rows, texts, pngs, _ = run_categories(run, args, rows)
     body = (f"`benchmarks/ablation_support.py`, {time.strftime('%Y-%m-%d')}, 2 CPU cores, {args.shapes} latents "
             f"(seed {args.seed}) decoded by the separate model of each category (demo schedule); adjacency weight "
             f"{args.weight:g}.\n\n" + "\n".join(rows) +

@@ -21,7 +21,15 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from ablation_common import PLURAL, ablation_dataset, add_arguments, held_out_sheet, model_dir, separate_model
+from ablation_common import (
+    PLURAL,
+    ablation_dataset,
+    add_arguments,
+    held_out_sheet,
+    model_dir,
+    run_categories,
+    separate_model,
+)
 from refine_solvers import write_section
 
 from sdm_core.nets.end_to_end import train_end_to_end
@@ -77,12 +85,7 @@ def main(argv=None) -> int:
     rows = ["| category | training | steps | train s (0: reused) | split | shapes decoded | same parts | part Chamfer "
             "median | part Chamfer mean | shape Chamfer median | registration floor |",
             "|---|---|---|---:|---|---:|---:|---:|---:|---:|---:|"]
-    texts, pngs = [], []
-    for category in args.categories:
-        r, text, png = run(category, args)
-        rows += r
-        texts.append(text)
-        pngs.append(f"`benchmarks/{png.name}`")
+    rows, texts, pngs, _ = run_categories(run, args, rows)
     structure = ("Where end-to-end decodes the part structure better, a likely reason: in separate training the "
                  "SP-VAE's input is dominated by the fixed 64-number PartVAE latents of every slot (832 of 1287 "
                  "numbers for chairs), and with the squared error summed per shape the existence numbers weigh "
