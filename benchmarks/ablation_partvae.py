@@ -80,7 +80,8 @@ def run(category: str, args) -> tuple[list, str, Path]:
     if diverged:
         text += (" The shared PartVAE at the demo's PartVAE rate (3e-3) diverged (its KL grew without bound, then "
                  f"the SP-VAE on its latents stopped: \"{diverged.split(';')[0]}\"); the row is the same budget "
-                 "at the paper's rate 1e-3.")
+                 "at the paper's rate 1e-3, so the two rows of this category also differ in learning rate (the "
+                 "per-type PartVAEs ran at 3e-3).")
     return rows, text, png, ratio
 
 
