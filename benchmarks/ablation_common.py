@@ -10,8 +10,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+import trimesh
+
 from sdm_core.datasets import load, prepare, procedural_sources
 from sdm_core.datasets.preparation import PrepareConfig
+from sdm_core.geometry import sample_surface
 from sdm_core.io.preview import render_meshes_png
 
 ROOT = Path("/tmp/sdm_ablation")
@@ -19,10 +23,27 @@ CATEGORIES = ("chair", "table")
 PLURAL = {"chair": "chairs", "table": "tables"}
 
 
-def add_arguments(parser) -> None:
-    """The options every ablation takes: where data and models live, and which categories run."""
+def add_arguments(parser, *, generated: bool = False, points: bool = False) -> None:
+    """The options every ablation takes: where data and models live, and which categories run; with
+    `generated` the count and seed of the latents decoded, with `points` the points per cloud."""
     parser.add_argument("--root", default=str(ROOT), help="data in <root>/<category>, models in <root>/models")
     parser.add_argument("--categories", nargs="+", default=list(CATEGORIES), choices=CATEGORIES)
+    if generated:
+        parser.add_argument("--shapes", type=int, default=64, help="latents decoded per category")
+        parser.add_argument("--seed", type=int, default=7, help="seed of the latents")
+    if points:
+        parser.add_argument("--points", type=int, default=2048, help="points per cloud of the set metrics")
+
+
+def cloud(meshes, points: int, seed: int) -> np.ndarray:
+    """`points` surface samples of the union of `meshes` (seeded)."""
+    return sample_surface(trimesh.util.concatenate(list(meshes)), points, seed=seed)[0]
+
+
+def data_clouds(dataset, points: int) -> list:
+    """One cloud per shape of `dataset` (training, then held out): the reference set of the set metrics."""
+    return [cloud([p.mesh for p in dataset.source_shape(i).parts], points, k)
+            for k, i in enumerate(list(dataset.train.ids) + list(dataset.test.ids))]
 
 
 def run_categories(run, args, header: list) -> tuple[list, list, list, list]:

@@ -36,10 +36,18 @@ from pathlib import Path
 import numpy as np
 import torch
 import trimesh
-from ablation_common import PLURAL, ablation_dataset, add_arguments, model_dir, run_categories, separate_model
+from ablation_common import (
+    PLURAL,
+    ablation_dataset,
+    add_arguments,
+    cloud,
+    data_clouds,
+    model_dir,
+    run_categories,
+    separate_model,
+)
 from refine_solvers import write_section
 
-from sdm_core.geometry import sample_surface
 from sdm_core.io.preview import render_meshes_png
 from sdm_core.metrics import evaluate_sets
 from sdm_core.metrics.pointclouds import chamfer
@@ -109,10 +117,6 @@ def structure_vae(dataset, root) -> SPVAE:
     return vae.eval()
 
 
-def cloud(meshes, points: int, seed: int) -> np.ndarray:
-    return sample_surface(trimesh.util.concatenate(list(meshes)), points, seed=seed)[0]
-
-
 def run(category: str, args) -> tuple[list, str, Path]:
     dataset = ablation_dataset(args.root, category)
     net = separate_model(args.root, dataset)
@@ -131,8 +135,7 @@ def run(category: str, args) -> tuple[list, str, Path]:
     t = time.perf_counter()
     generated["decoupled"] = net.decode_vectors(np.concatenate([struct, prior], axis=2))
     timings["decoupled"] = time.perf_counter() - t
-    reference = [cloud([p.mesh for p in dataset.source_shape(i).parts], args.points, k)
-                 for k, i in enumerate(list(dataset.train.ids) + list(dataset.test.ids))]
+    reference = data_clouds(dataset, args.points)
 
     def cell(values):
         return f"{np.median(values):.2g} ({len(values)})" if values else "-"
@@ -178,10 +181,7 @@ def run(category: str, args) -> tuple[list, str, Path]:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    add_arguments(parser)
-    parser.add_argument("--shapes", type=int, default=64)
-    parser.add_argument("--points", type=int, default=2048)
-    parser.add_argument("--seed", type=int, default=7)
+    add_arguments(parser, generated=True, points=True)
     args = parser.parse_args(argv)
     started = time.time()
     rows = ["| category | encoding | shapes refined | leg spread, median (shapes) | arm spread, median (shapes) | "

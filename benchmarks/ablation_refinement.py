@@ -21,11 +21,17 @@ import time
 from pathlib import Path
 
 import numpy as np
-import trimesh
-from ablation_common import PLURAL, ablation_dataset, add_arguments, run_categories, separate_model
+from ablation_common import (
+    PLURAL,
+    ablation_dataset,
+    add_arguments,
+    cloud,
+    data_clouds,
+    run_categories,
+    separate_model,
+)
 from refine_solvers import write_section
 
-from sdm_core.geometry import sample_surface
 from sdm_core.io.preview import render_meshes_png
 from sdm_core.metrics import constraint_violations, evaluate_sets, physical_stability
 
@@ -33,15 +39,10 @@ HERE = Path(__file__).parent
 FAMILIES = ("support", "ground", "symmetry", "equal_length", "containment", "stable")
 
 
-def cloud(meshes, points: int, seed: int) -> np.ndarray:
-    return sample_surface(trimesh.util.concatenate(list(meshes)), points, seed=seed)[0]
-
-
 def run(category: str, args) -> tuple[list, str, Path]:
     dataset = ablation_dataset(args.root, category)
     net = separate_model(args.root, dataset)
-    reference = [cloud([p.mesh for p in dataset.source_shape(i).parts], args.points, k)
-                 for k, i in enumerate(list(dataset.train.ids) + list(dataset.test.ids))]
+    reference = data_clouds(dataset, args.points)
     z = np.random.default_rng(args.seed).normal(size=(args.shapes, net.latent_dim)).astype(np.float32)
     runs = {}
     for refine in (False, True):
@@ -103,10 +104,7 @@ def run(category: str, args) -> tuple[list, str, Path]:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    add_arguments(parser)
-    parser.add_argument("--shapes", type=int, default=64)
-    parser.add_argument("--points", type=int, default=2048)
-    parser.add_argument("--seed", type=int, default=7)
+    add_arguments(parser, generated=True, points=True)
     args = parser.parse_args(argv)
     started = time.time()
     rows = ["| category | | refinement off | refinement on |", "|---|---|---:|---:|"]

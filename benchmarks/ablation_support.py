@@ -163,9 +163,7 @@ def run(category: str, args) -> tuple[list, str, Path]:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    add_arguments(parser)
-    parser.add_argument("--shapes", type=int, default=64)
-    parser.add_argument("--seed", type=int, default=7)
+    add_arguments(parser, generated=True)
     parser.add_argument("--weight", type=float, default=100.0)
     args = parser.parse_args(argv)
     started = time.time()

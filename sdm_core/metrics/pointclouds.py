@@ -60,18 +60,20 @@ def chamfer(a, b) -> float:
     return float(np.mean(da * da) + np.mean(db * db))
 
 
+def _cloud_means(tree, clouds: np.ndarray, workers: int = 1) -> np.ndarray:
+    """(N,) mean squared distance from the points of each cloud of `clouds` (N, n, 3) to `tree`'s cloud, the
+    queries chunked. Every Chamfer value of this module is a sum of two of these (hence bit-identical)."""
+    flat = clouds.reshape(-1, 3)
+    d2 = np.empty(len(flat))
+    for start in range(0, len(flat), _QUERY_CHUNK):
+        d = tree.query(flat[start:start + _QUERY_CHUNK], workers=workers)[0]
+        d2[start:start + _QUERY_CHUNK] = d * d
+    return d2.reshape(clouds.shape[:2]).mean(axis=1)
+
+
 def _nearest_means(trees, points: np.ndarray, workers: int) -> np.ndarray:
     """(len(trees), N) mean squared distance from each cloud of `points` (N, n, 3) to each tree's cloud."""
-    n_clouds, n = points.shape[:2]
-    flat = points.reshape(-1, 3)
-    out = np.empty((len(trees), n_clouds))
-    for k, tree in enumerate(trees):
-        d2 = np.empty(len(flat))
-        for start in range(0, len(flat), _QUERY_CHUNK):
-            d = tree.query(flat[start:start + _QUERY_CHUNK], workers=workers)[0]
-            d2[start:start + _QUERY_CHUNK] = d * d
-        out[k] = d2.reshape(n_clouds, n).mean(axis=1)
-    return out
+    return np.stack([_cloud_means(tree, points, workers) for tree in trees])
 
 
 def pairwise_chamfer(A, B=None, *, workers: int = -1) -> np.ndarray:
@@ -146,16 +148,10 @@ def _directed_bounds(trees, grouping, pairs, pool) -> dict:
 
 def _directed_means(trees, clouds: np.ndarray, pairs, pool) -> dict:
     """{(s, t): mean over the points of cloud s of the squared distance to cloud t} for the (s, t) pairs,
-    one KD-tree query per target cloud (chunked), as :func:`pairwise_chamfer` computes them."""
-    n = clouds.shape[1]
+    one KD-tree query per target cloud, as :func:`pairwise_chamfer` computes them."""
 
     def job(t, sources):
-        flat = clouds[sources].reshape(-1, 3)
-        d2 = np.empty(len(flat))
-        for start in range(0, len(flat), _QUERY_CHUNK):
-            d = trees[t].query(flat[start:start + _QUERY_CHUNK])[0]
-            d2[start:start + _QUERY_CHUNK] = d * d
-        return dict(zip(((s, t) for s in sources), d2.reshape(len(sources), n).mean(axis=1)))
+        return dict(zip(((s, t) for s in sources), _cloud_means(trees[t], clouds[sources])))
 
     return _per_target(pairs, job, pool)
 
@@ -199,10 +195,7 @@ def nearest_chamfer(clouds, groups, *, workers: int = -1, group_sizes=(16, 4), c
         raise InvalidInputError(f"group_sizes must be integers >= 1 and candidates >= 1; got {group_sizes!r} and "
                                 f"{candidates!r}")
     m, g = len(X), int(labels.max()) + 1
-    threads = (os.cpu_count() or 1) if workers == -1 else int(workers)
-    if threads < 1:
-        raise InvalidInputError(f"workers must be a positive number of threads or -1 (all cores); got {workers!r}")
-    with ThreadPoolExecutor(threads) as pool:
+    with ThreadPoolExecutor(_worker_count(workers, "threads")) as pool:
         return _nearest(X, labels, m, g, pool, sizes, candidates)
 
 
@@ -312,9 +305,10 @@ def _emd_row(task) -> tuple[int, list, np.ndarray]:
     return i, columns, np.array([_one_emd(A[i], B[j], method, points, seed) for j in columns])
 
 
-def _worker_count(workers) -> int:
+def _worker_count(workers, unit: str = "processes") -> int:
+    """`workers` as a count: a positive integer, or -1 for one per core."""
     if isinstance(workers, bool) or not isinstance(workers, int) or workers == 0 or workers < -1:
-        raise InvalidInputError(f"workers must be a positive number of processes or -1 (all cores); got {workers!r}")
+        raise InvalidInputError(f"workers must be a positive number of {unit} or -1 (all cores); got {workers!r}")
     return (os.cpu_count() or 1) if workers == -1 else workers
 
 
