@@ -97,7 +97,7 @@ def run(category: str, args) -> tuple[list, str, Path]:
         text += (f" The ground row after refinement is not zero on {len(below)} refined shapes: there a part reaches "
                  f"below the floor the ground parts stand on (the measure takes the layout's lowest bottom as the "
                  f"floor). In the worst, `{low}` is {'held by ' + ', '.join(held) if held else 'held by no relation'}"
-                 " in the decoded structure; REFINEMENT.md constrains the bottoms of ground-supported parts only, so "
+                 " in the decoded structure; docs/refinement.md constrains the bottoms of ground-supported parts only, so "
                  "nothing keeps such a part above the floor: a decoding defect the refinement does not repair.")
     return rows, text, png
 

@@ -12,6 +12,7 @@ __all__ = [
     "LayoutError",
     "CategoryError",
     "MeshError",
+    "MissingDependencyError",
     "BackendUnavailableError",
     "BackendCapabilityError",
     "InfeasibleError",
@@ -42,7 +43,11 @@ class MeshError(InvalidInputError):
     """A part mesh is empty, non-finite or otherwise unusable."""
 
 
-class BackendUnavailableError(SdmError, ImportError):
+class MissingDependencyError(SdmError, ImportError):
+    """An optional package is not installed; the message names the pip extra that brings it."""
+
+
+class BackendUnavailableError(MissingDependencyError):
     """A registered solver backend is not installed; the message carries the pip command."""
 
 

@@ -8,6 +8,8 @@ Checkpoints are written as training goes; ``--resume`` continues an interrupted 
 
 from __future__ import annotations
 
+from .._extras import require
+
 
 def add_parser(sub) -> None:
     p = sub.add_parser("train", help="train the PartVAEs and the SP-VAE on a prepared dataset",
@@ -36,10 +38,7 @@ def run(args) -> int:
     from ..datasets import load
     from ..exceptions import InvalidInputError
 
-    try:
-        import torch
-    except ImportError as err:  # pragma: no cover - torch is a hard dependency
-        raise InvalidInputError(f"training needs torch: {err}") from None
+    torch = require("torch")  # MissingDependencyError names the [nets] extra
     from ..nets.end_to_end import train_end_to_end
     from ..nets.separate import train_separate
     from ..nets.training import DEMO, PAPER

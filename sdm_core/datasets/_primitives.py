@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._extras import require
+
 _AXES = {"x": 0, "y": 1, "z": 2}
 
 
@@ -48,7 +50,7 @@ def loft(profiles, heights, *, axis: str = "y"):
     for ``axis="y"``, ``(y, z) = (-u, v)`` for ``axis="x"`` and ``(x, y) = (u, -v)`` for ``axis="z"``. End
     caps are fans around the profiles' centroids.
     """
-    import trimesh
+    trimesh = require("trimesh")
 
     profiles = [np.asarray(p, dtype=float) for p in profiles]
     m = len(profiles[0])
@@ -89,7 +91,7 @@ def revolve(radius_at, y: np.ndarray, k: int = 32, *, axis: str = "y"):
 
 def tube(path: np.ndarray, radius: float, k: int = 16):
     """A closed tube of circular section along the polyline `path` (n, 3), capped at both ends."""
-    import trimesh
+    trimesh = require("trimesh")
 
     path = np.asarray(path, dtype=float)
     tangents = np.gradient(path, axis=0)
@@ -120,7 +122,7 @@ def tube(path: np.ndarray, radius: float, k: int = 16):
 
 def union(meshes):
     """Boolean union through manifold3d (inputs closed and oriented)."""
-    import trimesh
+    trimesh = require("trimesh")
 
     meshes = list(meshes)
     if len(meshes) == 1:

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._extras import require
 from ..exceptions import InvalidInputError
 
 __all__ = ["Dataset", "Split", "load"]
@@ -49,7 +50,7 @@ class Split:
 
     def as_torch(self, device="cpu"):
         """The same arrays as torch tensors (imports torch)."""
-        import torch
+        torch = require("torch")
 
         return {"structure": torch.as_tensor(self.structure, device=device),
                 "exists": torch.as_tensor(self.exists, device=device),

@@ -43,6 +43,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._extras import require
 from ..exceptions import InvalidInputError, SdmError
 from ..io._atomic import atomic_write_bytes, atomic_write_text
 
@@ -311,7 +312,7 @@ def prepare(sources, out_dir: str | PathLike, *, config: PrepareConfig | None = 
     -------
     PrepareReport
     """
-    from tqdm.auto import tqdm
+    tqdm = require("tqdm.auto").tqdm
 
     cfg = config or PrepareConfig()
     sources = list(sources)

@@ -1,6 +1,6 @@
 """Procedural chair and table box layouts, and a `perturb` that makes them look like a decoder's output.
 
-A clean layout satisfies every refinement constraint of REFINEMENT.md exactly (for the `eps` it was
+A clean layout satisfies every refinement constraint of docs/refinement.md exactly (for the `eps` it was
 built with): each supporter reaches into the part it supports by ``1.5 * eps`` of that part's half size
 (the middle of the allowed band), footprints nest, symmetric partners mirror across x = 0 with equal
 sizes, legs stand on the floor at y = 0 and share their length. So refining a clean layout costs 0, and

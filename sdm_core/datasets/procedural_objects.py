@@ -1,6 +1,6 @@
 """Procedural box layouts of airplanes, cars, mugs, monitors and guitars (clean, like the chair/table ones).
 
-Each layout satisfies REFINEMENT.md's constraints exactly for its `eps` (supports reach into the parts
+Each layout satisfies docs/refinement.md's constraints exactly for its `eps` (supports reach into the parts
 they carry by ``1.5 eps`` of the carried half size, footprints nest, partners mirror across x = 0,
 floor parts touch y = 0), so the truth relations are consistent with the boxes. Conventions as for
 chairs: y up, front +z, left -x; airplanes point their nose to +z.

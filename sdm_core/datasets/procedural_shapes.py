@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._extras import require
 from .._validation import check_in
 from ..exceptions import InvalidInputError
 from ..structures import Layout, Shape
@@ -372,7 +373,7 @@ def _mug_body(rng, part, styles, layout):
     inner = outer - wall
     radii = np.r_[outer, inner[::-1][:-1], 0.0]
     heights = np.r_[y, y[::-1][:-1] * (1 - floor) + floor, floor]
-    import trimesh
+    trimesh = require("trimesh")
 
     profile = np.vstack([[0.0, 0.0], np.stack([radii, heights], 1)])
     cup = trimesh.creation.revolve(profile, sections=48)  # about z

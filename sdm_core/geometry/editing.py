@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._extras import require
 from ..exceptions import InvalidInputError
 from .reconstruction import carry_mesh
 
@@ -333,8 +334,8 @@ def _select(vertices: np.ndarray, spec, box, what: str) -> np.ndarray:
 
 def _arap(mesh, op: dict, part):
     """The part's mesh deformed as rigidly as possible with the handle moved and the anchor held."""
-    import igl
-    import trimesh
+    igl = require("igl")
+    trimesh = require("trimesh")
 
     v = np.ascontiguousarray(mesh.vertices, dtype=np.float64)
     f = np.ascontiguousarray(mesh.faces, dtype=np.int64)

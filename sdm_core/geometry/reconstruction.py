@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._extras import require
 from ..exceptions import InvalidInputError
 from ..structures.box import Box
 from ._operators import template_operators
@@ -117,6 +118,6 @@ def map_between_boxes(vertices, source: Box, target: Box) -> np.ndarray:
 
 def carry_mesh(mesh, source: Box, target: Box):
     """A new ``trimesh.Trimesh``: `mesh` under :func:`map_between_boxes` from `source` onto `target`."""
-    import trimesh
+    trimesh = require("trimesh")
 
     return trimesh.Trimesh(map_between_boxes(mesh.vertices, source, target), np.asarray(mesh.faces), process=False)

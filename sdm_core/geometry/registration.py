@@ -35,6 +35,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from scipy.spatial import cKDTree
 
+from .._extras import require
 from ..exceptions import InvalidInputError, MeshError
 from ..structures.box import Box
 from ..structures.shape import mesh_arrays
@@ -255,7 +256,7 @@ class _Arap:
     """ARAP against the box-scaled template, with a data term; factorization per stiffness."""
 
     def __init__(self, template: Template, rest: np.ndarray):
-        import igl
+        igl = require("igl")
 
         self.template = template
         self.rest = rest

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+from .._extras import require
 from ..exceptions import InvalidInputError
 
 __all__ = ["RESOLUTIONS", "Template", "get_template", "parse_resolution", "restrict"]
@@ -118,7 +119,7 @@ class Template:
 
     def mesh(self, vertices: np.ndarray | None = None):
         """A ``trimesh.Trimesh`` of the template's connectivity with `vertices` (default: the cube)."""
-        import trimesh
+        trimesh = require("trimesh")
 
         v = self.vertices if vertices is None else np.asarray(vertices, dtype=float)
         return trimesh.Trimesh(v, self.faces, process=False)
@@ -188,7 +189,7 @@ def _lattice_index(grid: np.ndarray, cells: int) -> np.ndarray:
 
 @functools.cache
 def _build(cells: int) -> Template:
-    import igl
+    igl = require("igl")
 
     r = np.arange(cells + 1)
     lattice = np.stack(np.meshgrid(r, r, r, indexing="ij"), axis=-1).reshape(-1, 3)

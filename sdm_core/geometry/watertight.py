@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._extras import require
 from ..exceptions import MeshError
 
 __all__ = ["WatertightResult", "watertight_union"]
@@ -46,8 +47,14 @@ class WatertightResult:
                 "vertices": len(self.mesh.vertices), "faces": len(self.mesh.faces), "repaired": dict(self.repaired)}
 
 
+def _solid_errors(manifold3d) -> tuple[type[Exception], ...]:
+    """What manifold3d raises for a mesh it refuses: its own error class (4.0 on) and the builtins before."""
+    own = getattr(manifold3d, "ManifoldError", None)
+    return (RuntimeError, ValueError, TypeError) + ((own,) if isinstance(own, type) else ())
+
+
 def _manifold(vertices, faces):
-    import manifold3d
+    manifold3d = require("manifold3d")
 
     v = np.ascontiguousarray(vertices, dtype=np.float32)
     f = np.ascontiguousarray(faces, dtype=np.uint32)
@@ -55,13 +62,13 @@ def _manifold(vertices, faces):
         return None
     try:
         solid = manifold3d.Manifold(manifold3d.Mesh(v, f))
-    except (RuntimeError, ValueError, TypeError):
+    except _solid_errors(manifold3d):  # manifold3d >= 4 raises its own ManifoldError ("Not manifold")
         return None
     return solid if solid.status() == manifold3d.Error.NoError and solid.num_tri() > 0 else None
 
 
 def _part_solid(name: str, mesh, repaired: dict):
-    import trimesh
+    trimesh = require("trimesh")
 
     solid = _manifold(mesh.vertices, mesh.faces)
     if solid is not None and solid.volume() > 0:
@@ -102,8 +109,8 @@ def watertight_union(parts) -> WatertightResult:
     MeshError
         No parts, or a part that cannot be made a solid.
     """
-    import manifold3d
-    import trimesh
+    manifold3d = require("manifold3d")
+    trimesh = require("trimesh")
 
     items = [(p[0], p[2]) if isinstance(p, tuple) else (f"part_{k}", p) for k, p in enumerate(parts)]
     if not items:

@@ -1,4 +1,4 @@
-"""sdm-layout version 1: the JSON interchange format of layouts (see DESIGN.md).
+"""sdm-layout version 1: the JSON interchange format of layouts (docs/sdm-layout.md).
 
 Reading validates the whole document and raises :class:`~sdm_core.exceptions.LayoutError` naming the
 JSON path (``support[1].supported``), the bad value and the fix; unknown fields at every level (the

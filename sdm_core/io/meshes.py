@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._extras import require
 from ..exceptions import LayoutError, MeshError
 from ..structures import CategorySpec, Shape
 
@@ -46,7 +47,7 @@ def load_mesh(path: str | PathLike, *, name: str | None = None):
     MeshError
         The file does not exist, cannot be read, or holds no triangles.
     """
-    import trimesh
+    trimesh = require("trimesh")
 
     path = Path(path)
     who = f"part {name!r}: " if name else ""
@@ -127,7 +128,7 @@ def load_part_folder(folder: str | PathLike, *, category=None) -> Shape:
 
 def load_labeled_mesh(path: str | PathLike, *, category=None) -> Shape:
     """A Shape from one mesh file whose OBJ objects/groups or GLB nodes name the parts."""
-    import trimesh
+    trimesh = require("trimesh")
 
     path = Path(path)
     if not path.exists():
@@ -153,7 +154,7 @@ def load_labeled_mesh(path: str | PathLike, *, category=None) -> Shape:
 
 def _obj_groups(path: Path) -> list[tuple[str, object]]:
     """(name, mesh) per OBJ ``o``/``g`` block (faces may be polygons, indices v, v/t, v/t/n or negative)."""
-    import trimesh
+    trimesh = require("trimesh")
 
     vertices, groups, current = [], {}, None
     order = []

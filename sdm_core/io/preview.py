@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._extras import require
 from ..exceptions import InvalidInputError
 from ..structures import Layout
 from ._atomic import atomic_write_bytes
@@ -50,7 +51,7 @@ def render_layouts_png(layouts: Sequence[Layout], path: str | PathLike, *, title
         raise InvalidInputError("`layouts` must hold at least one layout; got none")
     if titles is not None and len(titles) != len(layouts):
         raise InvalidInputError(f"`titles` must have one entry per layout ({len(layouts)}); got {len(titles)}")
-    import matplotlib
+    matplotlib = require("matplotlib")
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
     cmap = matplotlib.colormaps["tab20"]
@@ -74,10 +75,10 @@ def render_layouts_png(layouts: Sequence[Layout], path: str | PathLike, *, title
 
 def _render_sheet(count: int, path, *, columns: int, dpi: int, draw) -> Path:
     """One PNG of `count` 3D panels; ``draw(ax, k)`` fills panel k and returns (lower, upper, title)."""
-    import matplotlib
+    matplotlib = require("matplotlib")
 
     matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
+    plt = require("matplotlib.pyplot")
 
     columns = max(1, min(columns, count))
     rows = -(-count // columns)
@@ -131,7 +132,7 @@ def render_meshes_png(panels: Sequence, path: str | PathLike, *, titles: Sequenc
         raise InvalidInputError("`panels` must hold at least one mesh per panel; got an empty panel")
     if titles is not None and len(titles) != len(panels):
         raise InvalidInputError(f"`titles` must have one entry per panel ({len(panels)}); got {len(titles)}")
-    import matplotlib
+    matplotlib = require("matplotlib")
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
     cmap = matplotlib.colormaps["tab10"]
@@ -165,7 +166,7 @@ def _drawable_triangles(meshes, max_faces: int, size: float) -> list:
     subsampled."""
     arrays = [(np.asarray(m.vertices, dtype=float), np.asarray(m.faces, dtype=np.int64)) for m in meshes]
     if sum(len(f) for _, f in arrays) > max_faces:
-        import manifold3d
+        manifold3d = require("manifold3d")
 
         simplified = []
         for v, f in arrays:

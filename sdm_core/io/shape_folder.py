@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._extras import require
 from ..exceptions import InvalidInputError, MeshError
 from ._atomic import atomic_write_bytes, atomic_write_text
 from .layout_json import read_layout, write_layout
@@ -49,7 +50,7 @@ def write_shape_folder(path: str | PathLike, layout, parts, *, refinement=None, 
         Also write ``watertight.obj``, the union of the parts as one closed mesh (manifold3d), with its
         volume, genus and repairs under ``"watertight"`` in ``layout.json``.
     """
-    import trimesh
+    trimesh = require("trimesh")
 
     root = Path(path)
     parts = list(parts)

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._extras import require
 from ..exceptions import InvalidInputError
 from .pointclouds import chamfer, emd_approx, emd_exact, nearest_chamfer, pairwise_chamfer, pairwise_emd
 from .sets import coverage, jsd, minimum_matching_distance, normalize, occupancy_grid, one_nna
@@ -23,7 +24,7 @@ _MESHES = (".obj", ".ply", ".glb", ".gltf", ".off", ".stl")
 
 
 def _load_one(path: Path, points: int, seed: int) -> np.ndarray:
-    import trimesh
+    trimesh = require("trimesh")
 
     from ..geometry import sample_surface
 

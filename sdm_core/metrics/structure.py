@@ -1,7 +1,7 @@
 """Structure metrics of generated (or analyzed) shapes: constraint violations, physical stability, and
 relation precision/recall against a truth.
 
-- :func:`constraint_violations`: the largest violation of each refinement family (REFINEMENT.md), measured
+- :func:`constraint_violations`: the largest violation of each refinement family (docs/refinement.md), measured
   on the boxes (:func:`sdm_core.refine.violations.compute_violations`).
 - :func:`physical_stability`: does the shape stand? Its centre of mass (volume-weighted over the parts:
   the part meshes' volumes and centroids when they are closed, their boxes' otherwise) projected on the

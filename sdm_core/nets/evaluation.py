@@ -13,11 +13,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._extras import require
+
 __all__ = ["reconstruction_errors", "summarize_reconstruction"]
 
 
 def _union(meshes):
-    import trimesh
+    trimesh = require("trimesh")
 
     return trimesh.util.concatenate(list(meshes))
 

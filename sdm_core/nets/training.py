@@ -24,6 +24,7 @@ from pathlib import Path
 
 import torch
 
+from .._extras import require
 from ..exceptions import CheckpointError, InvalidInputError, TrainingDivergedError
 from ..io._atomic import atomic_write_bytes
 
@@ -110,7 +111,7 @@ def train_vae(model, data: torch.Tensor, steps: int, config: TrainConfig, *, che
     TrainingDivergedError
         The loss became NaN or infinite (before the optimizer step, so no non-finite weights are saved).
     """
-    from tqdm.auto import tqdm
+    tqdm = require("tqdm.auto").tqdm
 
     if isinstance(steps, bool) or not isinstance(steps, int) or steps < 0:
         raise InvalidInputError(f"`steps` must be an integer >= 0; got {steps!r}")

@@ -1,4 +1,4 @@
-"""Exact refinement of part boxes (REFINEMENT.md): formulation, backends, verified results.
+"""Exact refinement of part boxes (docs/refinement.md): formulation, backends, verified results.
 
 ``sdm_core.refine`` is both this package and a function: calling it calls :func:`refine`, so
 ``sdm_core.refine(layout)`` and ``from sdm_core.refine import refine`` both work. Importing it loads no

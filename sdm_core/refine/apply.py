@@ -1,4 +1,4 @@
-"""Move part meshes with their refined boxes (REFINEMENT.md "Applying the result to meshes")."""
+"""Move part meshes with their refined boxes (docs/refinement.md "Applying the result to meshes")."""
 
 from __future__ import annotations
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 from os import PathLike
 from pathlib import Path
 
-from ..exceptions import InvalidInputError
+from ..exceptions import BackendUnavailableError, InvalidInputError
 from .problem import RefinementProblem
 
 __all__ = ["export_problem", "EXPORT_FORMATS"]
@@ -19,12 +19,23 @@ def export_problem(problem: RefinementProblem, path: str | PathLike) -> Path:
 
     Variables are ``x0 .. x{6n-1}`` (part ``i``: center then half size, normalized), then the binaries,
     then ``objective``. Writing is atomic (temporary file, then rename).
+
+    Raises
+    ------
+    InvalidInputError
+        For another suffix, or a problem whose equalities contradict each other.
+    BackendUnavailableError
+        Without the ``[scip]`` extra (SCIP writes the files).
     """
     path = Path(path)
     if path.suffix.lower() not in EXPORT_FORMATS:
         raise InvalidInputError(f"`path` must end in one of {', '.join(EXPORT_FORMATS)}; got {path.name!r}")
     from .backends._silence import silenced
     from .backends.scip import ScipBackend
+
+    if not ScipBackend.is_available():
+        raise BackendUnavailableError("exporting .lp/.mps uses SCIP's writers, and pyscipopt is not installed: "
+                                      "pip install 'sdm_core[scip]'")
 
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")

@@ -1,4 +1,4 @@
-"""The refinement problem of REFINEMENT.md as solver-free arrays (numpy + scipy.sparse).
+"""The refinement problem of docs/refinement.md as solver-free arrays (numpy + scipy.sparse).
 
 `build_problem` turns a layout into a :class:`RefinementProblem`; it imports no solver. Every backend
 reads the same arrays. Coordinates are normalized for conditioning: a center becomes
@@ -173,7 +173,7 @@ class RefinementProblem:
         return float(np.sum(self.weights * (v - self.x0) ** 2))
 
     def objective(self, v) -> float:
-        """The objective of REFINEMENT.md in the user's units for normalized continuous values `v`."""
+        """The objective of docs/refinement.md in the user's units for normalized continuous values `v`."""
         return self.normalized_objective(v) * self.scale**2
 
     # -- mapping --------------------------------------------------------------------------------------
@@ -248,7 +248,7 @@ def _q(i: int, a: int) -> int:
 
 def build_problem(layout: Layout, *, alpha: float = 10.0, eps: float = 0.1, ground_y: float | None = None,
                   bound_pad: float = 0.25) -> RefinementProblem:
-    """Formulate the refinement of `layout` (REFINEMENT.md) as arrays; no solver is imported.
+    """Formulate the refinement of `layout` (docs/refinement.md) as arrays; no solver is imported.
 
     Parameters
     ----------

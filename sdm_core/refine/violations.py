@@ -1,7 +1,7 @@
 """Constraint violations measured on the boxes themselves, independently of the formulation.
 
 This is the check every result passes before it is called optimal: it reads the layout's boxes and its
-relations and evaluates each family of REFINEMENT.md directly, in the user's units.
+relations and evaluates each family of docs/refinement.md directly, in the user's units.
 """
 
 from __future__ import annotations

@@ -23,7 +23,7 @@ FIXABLE = ("center", "half_size")
 class Layout:
     """Part boxes of one shape with their support, symmetry and equal-length relations.
 
-    Construction validates everything the sdm-layout format and REFINEMENT.md ("Checks before solving")
+    Construction validates everything the sdm-layout format and docs/refinement.md ("Checks before solving")
     require; errors are :class:`~sdm_core.exceptions.LayoutError` naming the field as a JSON path
     (``support[2].supported``), the bad value and the fix.
 
@@ -37,7 +37,7 @@ class Layout:
     symmetry : sequence of Symmetry
         Reflection pairs; a part belongs to at most one pair.
     equal_length : sequence of EqualLength or None
-        None (the default) means "derive the groups from the support graph" (REFINEMENT.md); an empty
+        None (the default) means "derive the groups from the support graph" (docs/refinement.md); an empty
         sequence means "no groups".
     fixed : mapping of str to sequence of {"center", "half_size"}
         Box attributes kept exactly by refinement (hard constraints from editing).
@@ -214,12 +214,12 @@ class Layout:
 
     @property
     def size(self) -> float:
-        """D = the largest side of the bounding box of all boxes (REFINEMENT.md's unit of length)."""
+        """D = the largest side of the bounding box of all boxes (docs/refinement.md's unit of length)."""
         lo, hi = self.bounds
         return float(np.max(hi - lo))
 
     def support_direction(self, edge: Support) -> tuple[int, int]:
-        """(axis index t, sign s) of a support edge as REFINEMENT.md defines them.
+        """(axis index t, sign s) of a support edge as docs/refinement.md defines them.
 
         >>> a = Part("a", "a", Box([0, 0, 0], [1, 1, 1]))
         >>> b = Part("b", "b", Box([2, 0, 0], [1, 1, 1]))
@@ -251,7 +251,7 @@ class Layout:
     def equal_length_groups(self) -> tuple[EqualLength, ...]:
         """The explicit `equal_length` groups, or those derived from the support graph.
 
-        The derivation is REFINEMENT.md's: part ``k`` joins group ``(a, b, t, s)`` for every supporter
+        The derivation is docs/refinement.md's: part ``k`` joins group ``(a, b, t, s)`` for every supporter
         ``a`` of ``k`` (ground included) and every part ``b`` that ``k`` supports in the same direction
         ``(t, s)`` as ``a`` supports ``k``; groups of two or more are kept, groups sharing a part merged.
         Members keep part order; the axis is the support axis.

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._extras import require
 from .._validation import check_open_interval
 from ..exceptions import MeshError
 from ..structures import Shape
@@ -72,7 +73,7 @@ class Contact:
 
 def sample_parts(shape: Shape, *, budget: int = 20000, minimum: int = 300, seed: int = 0):
     """Area-weighted surface samples per part: list of ((m, 3) points, (m, 3) normals)."""
-    import trimesh
+    trimesh = require("trimesh")
 
     areas = np.array([max(float(p.mesh.area), 1e-18) for p in shape.parts])
     counts = np.clip((budget * areas / areas.sum()).astype(int), minimum, 4 * budget // max(shape.n_parts, 1))

@@ -11,7 +11,7 @@ __all__ = ["equal_length_groups"]
 
 
 def equal_length_groups(layout: Layout, *, tolerance: float = 0.05) -> tuple[EqualLength, ...]:
-    """REFINEMENT.md's derived groups, split where the members' lengths along the axis disagree.
+    """docs/refinement.md's derived groups, split where the members' lengths along the axis disagree.
 
     The rule's groups (parts sharing a supporter and a supported part in the same direction, ground
     included) are sorted by half size along their axis and cut wherever two neighbours differ by more

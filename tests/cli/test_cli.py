@@ -76,10 +76,10 @@ def test_demo_writes_valid_layouts_and_a_picture(tmp_path, capsys):
     assert (tmp_path / "demo" / "layouts.png").read_bytes()[:4] == b"\x89PNG"
 
 
-def test_usage_errors_exit_2():
-    with pytest.raises(SystemExit) as info:
+def test_usage_errors_exit_2(capsys):
+    with pytest.raises(SystemExit, match="^2$"):
         main([])
-    assert info.value.code == 2
+    assert "the following arguments are required: COMMAND" in capsys.readouterr().err
 
 
 def test_console_script_runs():

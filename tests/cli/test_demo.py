@@ -2,12 +2,11 @@
 
 import json
 
-import pytest
+from sdm_core.cli.main import main
+from sdm_core.io.shape_folder import read_shape_folder
+from tests.deps import need
 
-pytest.importorskip("torch")
-
-from sdm_core.cli.main import main  # noqa: E402
-from sdm_core.io.shape_folder import read_shape_folder  # noqa: E402
+need("torch")
 
 
 def test_demo_runs_every_stage_on_a_tiny_collection(tmp_path, capsys):
@@ -26,16 +25,23 @@ def test_demo_runs_every_stage_on_a_tiny_collection(tmp_path, capsys):
     rec = summary["reconstruction"]
     assert rec["split"] == "test" and len(rec["per_shape"]) == rec["shapes"] == summary["held_out_shapes"]
     assert len(summary["generated"]) == 8 and len(summary["interpolation"]) == 8
-    for row in summary["generated"]:
-        if row["status"] == "ok":
-            layout, parts = read_shape_folder(out / "generated" / row["name"])
-            assert sorted(n for n, _, _ in parts) == sorted(row["parts"])
-            assert layout.extra["refinement"]["status"] == row["refinement"]
-        else:
-            assert not (out / "generated" / row["name"]).exists()
+    decoded = 0
+    for folder, rows in (("generated", summary["generated"]), ("interpolation", summary["interpolation"])):
+        for row in rows:
+            if row["status"] == "ok":
+                layout, parts = read_shape_folder(out / folder / row["name"])
+                assert sorted(n for n, _, _ in parts) == sorted(row["parts"]) and row["parts"]
+                assert layout.extra["refinement"]["status"] == row["refinement"] == "optimal"
+                assert row["violation_after"] < 1e-9
+                decoded += 1
+            else:
+                assert row["status"] == "no part exists in the decoded vector"
+                assert not (out / folder / row["name"]).exists()
+    # a 4-step SP-VAE decodes nothing from the prior yet, but the interpolation between two encoded mugs
+    # decodes: the files of at least those shapes are checked (seeded, so the count is fixed)
+    assert decoded >= 6, decoded
     assert (out / "model" / "model.json").exists() and (out / "data" / "manifest.json").exists()
-    if any(r["status"] == "ok" for r in summary["generated"]):
-        assert (out / "index.png").read_bytes()[:4] == b"\x89PNG"
+    assert (out / "index.png").read_bytes()[:4] == b"\x89PNG"  # the contact sheet, with the decoded shapes
     # a second run reuses the prepared data and the finished checkpoints
     assert main(args) == 0
     assert "5 from the cache" in capsys.readouterr().out

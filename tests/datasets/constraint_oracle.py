@@ -1,4 +1,4 @@
-"""A direct, loop-by-loop reading of REFINEMENT.md's constraint families, used as a test oracle.
+"""A direct, loop-by-loop reading of docs/refinement.md's constraint families, used as a test oracle.
 
 Deliberately naive and independent of any formulation code: it looks at the boxes only.
 """

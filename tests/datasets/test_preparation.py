@@ -18,6 +18,7 @@ from sdm_core.datasets.preparation import (
     procedural_sources,
 )
 from sdm_core.exceptions import InvalidInputError
+from tests.deps import need
 
 # small and fast: the coarse template, few registration iterations
 FAST = dict(resolution="4.8k", stiffness=(10.0, 1.0), fine_stiffness=(), iterations=2, samples=3000,
@@ -136,7 +137,7 @@ def test_executors_give_the_same_dataset(tmp_path, how):
         with ThreadPoolExecutor(2) as pool:
             report = prepare(sources, tmp_path / how, config=fast(), executor=pool, progress=False)
     else:
-        distributed = pytest.importorskip("distributed")
+        distributed = need("distributed")
         with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
                                       dashboard_address=None) as cluster, distributed.Client(cluster) as client:
             report = prepare(sources, tmp_path / how, config=fast(), executor=client, progress=False)

@@ -12,6 +12,7 @@ from sdm_core.exceptions import InvalidInputError, MeshError
 from sdm_core.geometry.editing import ShapeEditor, StructuredShape
 from sdm_core.geometry.watertight import watertight_union
 from sdm_core.io.shape_folder import read_shape_folder, write_shape_folder
+from tests.deps import need
 
 LEGS = ("leg_front_left", "leg_front_right", "leg_back_left", "leg_back_right")
 
@@ -22,7 +23,7 @@ def _chair():
 
 
 def _touch(layout, below, above, eps=0.1):
-    """The support band of REFINEMENT.md: the supported bottom within [eps, 2 eps] q_y below the top."""
+    """The support band of docs/refinement.md: the supported bottom within [eps, 2 eps] q_y below the top."""
     lo, hi = layout.part(below), layout.part(above)
     gap = (lo.center[1] + lo.half_size[1]) - (hi.center[1] - hi.half_size[1])
     return eps * hi.half_size[1] - 1e-9 <= gap <= 2 * eps * hi.half_size[1] + 1e-9
@@ -146,8 +147,28 @@ def test_watertight_union_repairs_parts_and_refuses_flat_ones():
         watertight_union([])
 
 
+def test_a_soup_refused_by_manifold3d_with_its_own_error_is_repaired_not_raised():
+    """manifold3d 4 raises its own ManifoldError ("Not manifold") for a triangle soup where 2.x/3.x gave a
+    status; either way the part is refused and then repaired (the locked version is the one tested)."""
+    import manifold3d
+
+    from sdm_core.geometry.watertight import _manifold
+
+    cube = trimesh.creation.box(extents=[1, 1, 1])
+    soup = trimesh.Trimesh(cube.vertices[cube.faces].reshape(-1, 3), np.arange(36).reshape(12, 3), process=False)
+    if hasattr(manifold3d, "ManifoldError"):
+        with pytest.raises(manifold3d.ManifoldError, match="Not manifold"):
+            manifold3d.Manifold(manifold3d.Mesh(np.asarray(soup.vertices, np.float32),
+                                                np.asarray(soup.faces, np.uint32)))
+    assert _manifold(soup.vertices, soup.faces) is None
+    assert _manifold(cube.vertices, cube.faces).volume() == pytest.approx(1.0, rel=1e-6)
+    result = watertight_union([("soup", "x", soup)])
+    assert result.repaired == {"soup": "merged vertices, oriented faces, filled holes"}
+    assert result.mesh.is_watertight and result.volume == pytest.approx(1.0, rel=1e-6)
+
+
 def test_watertight_chair_volume_matches_a_winding_number_estimate():
-    igl = pytest.importorskip("igl")
+    igl = need("igl")
     shape = make_shape("chair", 5, base="legs", arms=True, stretchers="h").shape
     result = watertight_union([(p.name, p.label, p.mesh) for p in shape.parts])
     assert result.mesh.is_watertight and result.components == 1

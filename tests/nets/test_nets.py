@@ -5,7 +5,9 @@ import re
 import numpy as np
 import pytest
 
-torch = pytest.importorskip("torch")
+from tests.deps import need
+
+torch = need("torch")
 
 from sdm_core.geometry import get_template  # noqa: E402
 from sdm_core.nets import SPVAE, MeshConv, PartVAE, PartVAEConfig, SPVAEConfig, kl_divergence  # noqa: E402
@@ -166,6 +168,19 @@ def test_a_diverging_run_stops_with_its_step_and_keeps_the_last_finite_checkpoin
     assert all(torch.isfinite(p).all() for p in model.parameters())  # stopped before the step that broke it
 
 
+def _pin_existence(model_dir, n_slots, latent=64):
+    """Make every slot of a barely trained SP-VAE decode as existing (existence output pinned to 1 by its
+    bias), so that tests of the decoding path check decoded shapes for certain instead of skipping them."""
+    from sdm_core.nets.training import _save, load_checkpoint
+
+    state = load_checkpoint(model_dir / "spvae.pt")
+    width = 2 * n_slots + 9 + latent
+    for slot in range(n_slots):
+        state["model"]["out.weight"][slot * width] = 0.0
+        state["model"]["out.bias"][slot * width] = 1.0
+    _save(model_dir / "spvae.pt", state)
+
+
 @pytest.fixture(scope="module")
 def mug_data(tmp_path_factory):
     """A tiny prepared dataset: 5 procedural mugs at 4.8K with a quick registration."""
@@ -203,25 +218,17 @@ def test_separate_training_on_a_tiny_prepared_dataset(tmp_path, capsys, mug_data
     # a barely trained SP-VAE may decode no existing part at all: make every slot exist (existence
     # output pinned to 1 by its bias) so that the decoding path below is exercised for certain
     from sdm_core.nets.model import SDMNet
-    from sdm_core.nets.training import _save
 
-    state = load_checkpoint(model_dir / "spvae.pt")
-    width = 2 * n + 9 + 64
-    for slot in range(n):
-        state["model"]["out.weight"][slot * width] = 0.0
-        state["model"]["out.bias"][slot * width] = 1.0
-    _save(model_dir / "spvae.pt", state)
+    _pin_existence(model_dir, n)
     # the trained (barely) model decodes into valid, refined layouts with part meshes in their boxes
 
     net = SDMNet.load(model_dir)
     shapes = net.generate(3, seed=1)
     again = net.generate(3, seed=1)
-    assert len(shapes) == 3
+    assert [s.status for s in shapes] == ["ok"] * 3  # every slot exists, so every shape decodes
     for shape, twin in zip(shapes, again):
         assert shape.status == twin.status
-        if shape.status != "ok":
-            continue
-        assert shape.refinement.status.value in ("optimal", "infeasible", "time_limit", "error")
+        assert shape.refinement.status.value == "optimal"
         assert {name for name, _, _ in shape.parts} == set(shape.layout.names)
         for (name, _, mesh), (_, _, mesh2) in zip(shape.parts, twin.parts):
             box = shape.layout.part(name)
@@ -253,18 +260,16 @@ def test_separate_training_on_a_tiny_prepared_dataset(tmp_path, capsys, mug_data
     for name in ("shape.obj", "shape.ply", "shape.glb", "parts", "preview.png"):
         assert (folders[0] / name).exists()
     assert main(["generate", str(model_dir), "-n", "0", "-o", str(tmp_path / "gen")]) == 1
-    # encode a shape folder; reconstruct and interpolate through the commands. A barely trained SP-VAE may
-    # decode no existing part: then the command says so and exits 1 (nothing half-written)
+    # encode a shape folder; reconstruct and interpolate through the commands (every slot exists, so both
+    # decode parts and write their folders)
     z = net.encode(folders[0])
     assert z.shape == (128,) and torch.isfinite(z).all()
-    code = main(["reconstruct", str(model_dir), str(folders[0]), "-o", str(tmp_path / "rec")])
-    if code == 0:
-        assert read_shape_folder(tmp_path / "rec")[0].names
-    else:
-        assert "skipped (no part exists" in capsys.readouterr().out and not (tmp_path / "rec").exists()
-    code = main(["interpolate", str(model_dir), str(folders[0]), str(folders[-1]), "--steps", "3",
-                 "-o", str(tmp_path / "lerp")])
-    assert code in (0, 1) and ((tmp_path / "lerp" / "strip.png").exists() == (code == 0))
+    assert main(["reconstruct", str(model_dir), str(folders[0]), "-o", str(tmp_path / "rec")]) == 0
+    assert set(read_shape_folder(tmp_path / "rec")[0].names) & {"body", "handle"}
+    assert main(["interpolate", str(model_dir), str(folders[0]), str(folders[-1]), "--steps", "3",
+                 "-o", str(tmp_path / "lerp")]) == 0
+    assert (tmp_path / "lerp" / "strip.png").read_bytes()[:4] == b"\x89PNG"
+    assert [f.name for f in sorted((tmp_path / "lerp").glob("step_*"))] == ["step_00", "step_01", "step_02"]
     assert main(["interpolate", str(model_dir), str(folders[0]), str(folders[-1]), "--steps", "1",
                  "-o", str(tmp_path / "lerp")]) == 1
 
@@ -394,8 +399,9 @@ def test_prepared_arrays_encoding_and_held_out_reconstruction(tmp_path, mug_data
         assert np.allclose(part.center, box[:3], atol=1e-6) and np.allclose(part.half_size, box[3:], atol=1e-6)
     with pytest.raises(InvalidInputError, match="shape 'nope' is not prepared"):
         ds.arrays("nope")
-    net = SDMNet.load(train_separate(ds, tmp_path / "model", TrainConfig(partvae_steps=3, spvae_steps=3,
-                                                                           batch_size=4)))
+    model_dir = train_separate(ds, tmp_path / "model", TrainConfig(partvae_steps=3, spvae_steps=3, batch_size=4))
+    _pin_existence(model_dir, 2)
+    net = SDMNet.load(model_dir)
     # encoding the shape's files (registered again, with the training set's registration parameters)
     # agrees with encoding its prepared arrays
     procedural = make_shape("mug", ds.record(sid)["source"]["seed"])
@@ -405,16 +411,15 @@ def test_prepared_arrays_encoding_and_held_out_reconstruction(tmp_path, mug_data
     assert torch.allclose(z_files, z_arrays, atol=1e-3)
     rows = reconstruction_errors(net, ds, split="test", points=500)
     assert [r["id"] for r in rows] == list(ds.test.ids)
+    assert rows and [r["status"] for r in rows] == ["ok"] * len(rows)  # every slot exists: all decode
     for row in rows:
         assert row["parts_in"] == sorted(str(n) for n in ds.arrays(row["id"])["part_names"])
         assert 0 <= row["registration_chamfer"] < 1e-2
-        if row["status"] == "ok":
-            assert row["chamfer"] > 0 and row["refinement"] in ("optimal", "infeasible", "time_limit", "error")
+        assert row["chamfer"] > 0 and row["refinement"] == "optimal"
     summary = summarize_reconstruction(rows)
-    assert summary["shapes"] == len(rows) and summary["decoded"] == sum(r["status"] == "ok" for r in rows)
-    values = [r["registration_chamfer"] for r in rows if r["status"] == "ok"]
-    if values:
-        assert summary["registration_chamfer"]["median"] == pytest.approx(float(np.median(values)))
+    assert summary["shapes"] == len(rows) and summary["decoded"] == len(rows)
+    values = [r["registration_chamfer"] for r in rows]
+    assert summary["registration_chamfer"]["median"] == pytest.approx(float(np.median(values)))
     with pytest.raises(InvalidInputError, match="split must be 'train' or 'test'; got 'val'"):
         reconstruction_errors(net, ds, split="val")
     # save writes a model directory that loads into the same network

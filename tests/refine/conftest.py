@@ -12,15 +12,24 @@ from sdm_core.refine import get_backend, registered_backends
 from sdm_core.refine.backends.base import _REGISTRY, require_all_backends
 from sdm_core.structures import Box, Layout, Part, Support, Symmetry
 
+TEST_EXTRAS = frozenset({"", "scip", "bonmin"})
+"""Extras whose backends the test environment (``[all,dev]``) must have; gurobi is never required."""
+
+
+def backend_or_skip(name: str):
+    """The backend `name`; missing, a skip with the pip command, or in CI a failure for the extras the test
+    environment must have."""
+    try:
+        return get_backend(name)
+    except BackendUnavailableError as err:
+        if require_all_backends() and _REGISTRY[name].extra in TEST_EXTRAS:
+            raise  # a backend of the test environment's extras missing in CI is a failure
+        pytest.skip(str(err))
+
 
 @pytest.fixture(params=registered_backends())
 def backend(request):
-    try:
-        return get_backend(request.param)
-    except BackendUnavailableError as err:
-        if require_all_backends() and not _REGISTRY[request.param].extra:
-            raise  # a default-install backend missing in CI is a failure
-        pytest.skip(str(err))
+    return backend_or_skip(request.param)
 
 
 @st.composite

@@ -1,3 +1,4 @@
+import importlib.util
 import json
 
 import numpy as np
@@ -10,8 +11,10 @@ from sdm_core.exceptions import InfeasibleError, InvalidInputError, MeshError, S
 from sdm_core.io import read_layout, write_layout
 from sdm_core.refine import Status, build_problem, refine, refine_boxes, refine_many
 from sdm_core.refine.apply import apply_refinement
+from sdm_core.refine.backends.base import _REGISTRY
 from sdm_core.refine.backends.testing import _infeasible_layout
 from sdm_core.refine.export import export_problem
+from tests.deps import need
 
 
 def test_top_level_refine_is_callable_and_a_package():
@@ -86,7 +89,7 @@ def test_refine_many_matches_refine_in_order():
 
 
 def test_apply_refinement_scales_then_moves_meshes():
-    trimesh = pytest.importorskip("trimesh")
+    trimesh = need("trimesh")
     layout = perturb(make_chair_layout(0, base="legs", arms=False, stretchers="none"), 0)
     result = refine(layout)
     meshes = {}
@@ -112,13 +115,37 @@ def test_apply_refinement_scales_then_moves_meshes():
 def test_export_lp_and_mps(tmp_path):
     problem = build_problem(perturb(make_table_layout(0, base="legs", stretchers="none"), 0))
     lp = export_problem(problem, tmp_path / "model.lp").read_text()
-    assert "Minimize" in lp and "objective" in lp and "Binaries" in lp or "binary" in lp.lower()
+    sections = [line for line in lp.splitlines() if line and not line.startswith((" ", "\\"))]
+    assert sections == ["Minimize", "Subject to", "Bounds", "Binaries", "End"]
+    body = lp.split("Minimize\n", 1)[1]
+    assert body.splitlines()[0].split() == ["Obj:", "+1", "objective"]
+    binaries = lp.split("Binaries\n", 1)[1].split("End")[0].split()
+    n_cont = problem.n_continuous
+    assert binaries == [f"x{k}" for k in range(n_cont, n_cont + problem.n_binary)] and problem.n_binary == 8
     mps = export_problem(problem, tmp_path / "model.mps").read_text()
-    assert "ROWS" in mps and "COLUMNS" in mps
+    assert [line.split()[0] for line in mps.splitlines() if line and not line[0].isspace() and line[0] != "*"] == [
+        "NAME", "OBJSENSE", "ROWS", "COLUMNS", "RHS", "BOUNDS", "QCMATRIX", "ENDATA"]
+    pyscipopt = need("pyscipopt")
+    for name in ("model.lp", "model.mps"):  # both files read back as the same model (SCIP's own reader)
+        back = pyscipopt.Model()
+        back.hideOutput()
+        back.readProblem(str(tmp_path / name))
+        assert back.getNVars() == n_cont + problem.n_binary + 1 and back.getNBinVars() == problem.n_binary
     with pytest.raises(InvalidInputError, match=r"`path` must end in one of .lp, .mps; got 'model.nl'"):
         export_problem(problem, tmp_path / "model.nl")
     with pytest.raises(InvalidInputError, match=r"the problem's equalities contradict each other"):
         export_problem(build_problem(_infeasible_layout()), tmp_path / "bad.lp")
+
+
+def test_export_without_scip_names_the_extra(tmp_path, monkeypatch):
+    from sdm_core.exceptions import BackendUnavailableError
+
+    monkeypatch.setattr(_REGISTRY["scip"], "is_available", classmethod(lambda cls: False))
+    problem = build_problem(make_chair_layout(0))
+    with pytest.raises(BackendUnavailableError, match=r"exporting \.lp/\.mps uses SCIP's writers, and pyscipopt is "
+                       r"not installed: pip install 'sdm_core\[scip\]'"):
+        export_problem(problem, tmp_path / "model.lp")
+    assert not list(tmp_path.iterdir())
 
 
 def test_cli_refine_exit_codes(tmp_path, capsys):
@@ -146,15 +173,18 @@ def test_cli_refine_exit_codes(tmp_path, capsys):
 
     assert main(["refine", "--list-backends"]) == 0
     listing = capsys.readouterr().out
-    assert "disjunctive  yes" in listing and "gurobi       no" in listing
+    gurobi_installed = importlib.util.find_spec("gurobipy") is not None
+    assert "disjunctive  yes" in listing and f"gurobi       {'yes' if gurobi_installed else 'no'}" in listing
 
 
-def test_cli_unknown_or_missing_backend_is_an_error(tmp_path, capsys):
+def test_cli_unknown_or_missing_backend_is_an_error(tmp_path, capsys, monkeypatch):
     good = write_layout(make_chair_layout(0), tmp_path / "in.json")
     assert main(["refine", str(good), "--backend", "nonsense", "-o", str(tmp_path / "o.json")]) == 1
     assert "error: unknown backend 'nonsense'; registered:" in capsys.readouterr().err
-    assert main(["refine", str(good), "--backend", "gurobi", "-o", str(tmp_path / "o.json")]) == 1
-    assert "backend 'gurobi' needs gurobipy" in capsys.readouterr().err
+    with monkeypatch.context() as patch:  # a registered backend whose package is absent (gurobi, say)
+        patch.setattr(_REGISTRY["gurobi"], "is_available", classmethod(lambda cls: False))
+        assert main(["refine", str(good), "--backend", "gurobi", "-o", str(tmp_path / "o.json")]) == 1
+    assert "backend 'gurobi' needs gurobipy: pip install 'sdm_core[gurobi]'" in capsys.readouterr().err
     assert main(["refine"]) == 1 and main(["refine", str(good)]) == 1
     assert not (tmp_path / "o.json").exists()
 

@@ -7,11 +7,11 @@ from hypothesis import HealthCheck, given, settings
 from sdm_core.datasets import make_chair_layout, make_stack_layout, make_table_layout, perturb
 from sdm_core.exceptions import BackendCapabilityError, BackendUnavailableError
 from sdm_core.refine import ProblemKind, Status, build_problem, get_backend, refine, registered_backends
-from sdm_core.refine.backends.base import PREFERENCE, SolverBackend, backend_table
+from sdm_core.refine.backends.base import _REGISTRY, PREFERENCE, SolverBackend, backend_table
 from sdm_core.refine.backends.testing import check_backend
 from sdm_core.refine.conflict import is_feasible
 from tests.datasets.constraint_oracle import violations as oracle
-from tests.refine.conftest import small_layouts
+from tests.refine.conftest import backend_or_skip, small_layouts
 
 FAST = {"disjunctive", "enumerate", "milp"}
 
@@ -20,7 +20,9 @@ def test_registry():
     assert registered_backends() == ["bonmin", "disjunctive", "enumerate", "gurobi", "milp", "scip"]
     assert PREFERENCE[0] == "disjunctive"
     table = {row["name"]: row for row in backend_table()}
-    assert table["disjunctive"]["installed"] and table["gurobi"]["extra"] == "gurobi"
+    assert table["disjunctive"]["installed"] and table["milp"]["installed"] and table["enumerate"]["installed"]
+    assert {name: row["extra"] for name, row in table.items()} == {
+        "bonmin": "bonmin", "disjunctive": "", "enumerate": "", "gurobi": "gurobi", "milp": "", "scip": "scip"}
 
 
 def test_backend_conformance(backend):
@@ -47,10 +49,7 @@ UNCERTIFIED_OK = {"milp", "scip", "bonmin"}  # may stop on the time limit on deg
 
 @pytest.mark.parametrize("name", registered_backends())
 def test_agrees_with_enumeration_on_random_small_layouts(name):
-    try:
-        solver = get_backend(name)
-    except BackendUnavailableError as err:
-        pytest.skip(str(err))
+    solver = backend_or_skip(name)
     truth = get_backend("enumerate")
 
     @settings(max_examples=_examples(name), deadline=None, derandomize=True,
@@ -115,11 +114,15 @@ def test_infeasible_conflicts_are_minimal():
     assert "cannot hold together" in result.message
 
 
-def test_backend_errors():
+def test_backend_errors(monkeypatch):
     with pytest.raises(ValueError, match=r"unknown backend 'cplex'; registered: \['bonmin', 'disjunctive'"):
         get_backend("cplex")
-    with pytest.raises(BackendUnavailableError, match=r"backend 'gurobi' needs gurobipy: pip install 'sdm_core\[gurobi\]'"):
-        get_backend("gurobi")
+    for name, extra in (("gurobi", "gurobi"), ("scip", "scip")):  # absent, whether installed here or not
+        with monkeypatch.context() as patch:
+            patch.setattr(_REGISTRY[name], "is_available", classmethod(lambda cls: False))
+            with pytest.raises(BackendUnavailableError, match=rf"backend '{name}' needs \w+: pip install "
+                               rf"'sdm_core\[{extra}\]'"):
+                get_backend(name)
     big = build_problem(make_stack_layout(20))
     assert big.n_edges > 16
     with pytest.raises(BackendCapabilityError, match=r"backend 'enumerate' refuses 28 containment edges"):
@@ -149,7 +152,7 @@ def test_partners_held_side_by_side_along_their_plane_collapse_and_are_reported(
                Support("ground", "p1"), Support("ground", "p2")]
     layout = Layout(parts, support, [Symmetry(("p0", "p1"), [1, 0, 0, 0])])
     result = refine(layout, backend=backend, time_limit=8.0)
-    if result.status is Status.ERROR and backend == "bonmin":
+    if result.status is Status.ERROR and backend.name == "bonmin":
         pytest.skip(f"bonmin: {result.message}")
     assert result.status is Status.OPTIMAL, result.message
     assert "collapsed to zero size" in result.message

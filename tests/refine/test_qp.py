@@ -6,10 +6,11 @@ import pytest
 from sdm_core.datasets import make_chair_layout, make_table_layout, perturb
 from sdm_core.refine import build_problem
 from sdm_core.refine.backends.common import exact_qp
+from tests.deps import need
 
 
 def highs_qp(problem, branches):
-    highspy = pytest.importorskip("highspy")
+    highspy = need("highspy")
     import scipy.sparse as sp
 
     rows = [problem.A_ub]
@@ -72,14 +73,13 @@ def test_bounds_are_enforced_when_active():
     # force the bound to matter: tight box on one variable
     lb = problem.lb.copy()
     ub = problem.ub.copy()
-    ub[3] = problem.x0[3] * 0.5  # seat half size x capped at half its input
+    free = exact_qp(problem).solve(np.zeros(problem.n_edges, dtype=int))
+    ub[3] = free.v[3] * 0.9  # seat half size x capped below its optimum without the cap: the cap binds
     tight = type(problem)(**{**problem.__dict__, "ub": ub, "lb": lb, "_cache": {}})
     sol = exact_qp(tight).solve(np.zeros(tight.n_edges, dtype=int))
     theirs = highs_qp(tight, np.zeros(tight.n_edges, dtype=int))
-    if theirs is None:
-        assert not sol.feasible
-    else:
-        assert sol.v[3] <= ub[3] + 1e-9 and sol.objective == pytest.approx(theirs, rel=1e-7)
+    assert theirs is not None and sol.feasible  # the cap leaves the chair feasible: both solvers find it
+    assert sol.v[3] == pytest.approx(ub[3], abs=1e-9) and sol.objective == pytest.approx(theirs, rel=1e-7)
 
 
 def test_highs_fallback_agrees_with_quadprog():

@@ -9,9 +9,9 @@ def test_box_corners_volume_and_immutability():
     box = Box([1, 2, 3], [0.5, 1, 2])
     assert box.lower.tolist() == [0.5, 1, 1] and box.upper.tolist() == [1.5, 3, 5]
     assert box.volume == pytest.approx(8.0)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="assignment destination is read-only"):
         box.center[0] = 9.0  # read-only array
-    with pytest.raises(AttributeError):
+    with pytest.raises(AttributeError, match="cannot assign to field 'center'"):
         box.center = np.zeros(3)
 
 

@@ -142,5 +142,5 @@ def test_ground_only_supports_from_below():
 def test_fixed_is_read_only(table_layout):
     lay = table_layout.replace(fixed={"top": ["center"]})
     assert lay.fixed["top"] == ("center",)
-    with pytest.raises(TypeError):
+    with pytest.raises(TypeError, match="this mapping is read-only; build a new object with the changed values"):
         lay.fixed["top"] = ("half_size",)

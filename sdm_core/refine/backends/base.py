@@ -1,4 +1,4 @@
-"""The backend contract and the registry (STYLE.md "Solver backends")."""
+"""The backend contract and the registry."""
 
 from __future__ import annotations
 
@@ -97,7 +97,7 @@ def get_backend(backend="auto", problem: RefinementProblem | None = None) -> Sol
                 return cls()
         kind = problem.kind.value if problem is not None else "any problem"
         raise BackendUnavailableError(f"no installed backend solves {kind}; reinstall sdm_core "
-                                      "(pip install sdm_core) to get scip, bonmin and the disjunctive backend")
+                                      "(pip install sdm_core) to get the disjunctive and milp backends")
     if isinstance(backend, SolverBackend):
         solver = backend
     elif not isinstance(backend, str) or backend not in _REGISTRY:

@@ -1,6 +1,6 @@
 """Bonmin's B-BB through CasADi.
 
-Settings measured on these problems (REFINEMENT.md): B-BB (B-Hyb returned "success" far above the
+Settings measured on these problems (docs/refinement.md): B-BB (B-Hyb returned "success" far above the
 optimum, B-OA overruns its time limit from 20 parts), Ipopt's ``compl_inf_tol`` at 1e-12 (the default
 leaves objectives up to 4e-7 above the optimum), dependent equalities dropped before the solve, and all
 output silenced at the file-descriptor level.
@@ -32,7 +32,7 @@ def _has_bonmin() -> bool:
 
 @register_backend("bonmin")
 class BonminBackend(SolverBackend):
-    requires = ("casadi",)
+    requires, extra = ("casadi",), "bonmin"
     description = "Bonmin B-BB through CasADi (the paper-era reference MINLP solver)"
 
     @classmethod

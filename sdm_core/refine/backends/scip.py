@@ -1,6 +1,6 @@
 """SCIP (pyscipopt): the MIQP with the quadratic objective in one epigraph constraint.
 
-Measured on these problems (REFINEMENT.md): ``limits/gap 0`` does not terminate, and default tolerances
+Measured on these problems (docs/refinement.md): ``limits/gap 0`` does not terminate, and default tolerances
 can accept a point 1e-3 above the optimum, so the objective is scaled (x 1e4, i.e. divided by
 ``D^2 * 1e-4``), ``numerics/feastol`` is 1e-9, the relative gap 1e-6 and the absolute gap 1e-3 in scaled
 units, 1e-7 D^2 (measured here: with a fixed seat SCIP's bound stalled at a 3e-4 relative gap for 60 s, 500k
@@ -45,7 +45,7 @@ def _rows(model, A, b, x, sense):
 
 @register_backend("scip")
 class ScipBackend(SolverBackend):
-    requires = ("pyscipopt",)
+    requires, extra = ("pyscipopt",), "scip"
     description = "SCIP through pyscipopt; quadratic objective as one epigraph constraint"
 
     def build_model(self, problem: RefinementProblem):
