@@ -8,6 +8,7 @@ layout readers raise :class:`~sdm_core.exceptions.LayoutError` with the JSON pat
 from __future__ import annotations
 
 import math
+import unicodedata
 from collections.abc import Iterable
 from numbers import Real
 
@@ -16,7 +17,10 @@ import numpy as np
 from .exceptions import InvalidInputError
 
 __all__ = [
+    "MAX_COORDINATE",
     "check_array",
+    "check_coordinates",
+    "check_vertices",
     "check_positive",
     "check_in",
     "check_name",
@@ -30,8 +34,11 @@ def _short(value, limit: int = 80) -> str:
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
-def check_array(value, name: str, *, shape: tuple[int, ...], error=InvalidInputError) -> np.ndarray:
+def check_array(value, name: str, *, shape: tuple[int, ...], error=InvalidInputError,
+                limit: float | None = None) -> np.ndarray:
     """Return a read-only float64 copy of `value` with the given `shape` (-1 means any length).
+
+    Entries must be numbers (not booleans or strings), finite, and with `limit` within +-`limit`.
 
     >>> check_array([1, 2, 3], "center", shape=(3,)).tolist()
     [1.0, 2.0, 3.0]
@@ -40,16 +47,73 @@ def check_array(value, name: str, *, shape: tuple[int, ...], error=InvalidInputE
     ...
     sdm_core.exceptions.InvalidInputError: `center` must have shape (3,); got (2,) from [1, 2]
     """
+    if not _numbers_only(value):
+        raise error(f"`{name}` must be an array of numbers with shape {_shape_text(shape)}; "
+                    f"got {_short(value)}") from None
     try:
         arr = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise error(f"`{name}` must be an array of numbers with shape {_shape_text(shape)}; "
                     f"got {_short(value)}") from None
     if arr.ndim != len(shape) or any(s not in (-1, a) for s, a in zip(shape, arr.shape)):
         raise error(f"`{name}` must have shape {_shape_text(shape)}; got {arr.shape} from {_short(value)}")
     if not np.isfinite(arr).all():
         raise error(f"`{name}` must be finite; got {_short(value)}. Replace NaN/inf by real numbers")
+    if limit is not None and arr.size and np.abs(arr).max() > limit:
+        raise error(f"`{name}` must hold numbers within +-{limit:g} (the user's units); got {_short(value)}. "
+                    "Rescale the data (a shape in metres or millimetres fits)")
     arr.flags.writeable = False
+    return arr
+
+
+def _numbers_only(value, depth: int = 0) -> bool:
+    """True if `value` is a number or nested lists/tuples/arrays of numbers (bools and strings are not)."""
+    if isinstance(value, np.ndarray):
+        return value.dtype.kind in "iuf"
+    if isinstance(value, (list, tuple)):
+        return depth < 8 and all(_numbers_only(v, depth + 1) for v in value)
+    return isinstance(value, (Real, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
+
+
+MAX_COORDINATE = 1e9
+"""Largest magnitude accepted for a coordinate or a size, in the user's units. Geometry past it (a
+mesh at 1e100) only arrives by mistake, and squares of such numbers overflow in the analysis."""
+
+
+def check_coordinates(value, name: str, *, error=InvalidInputError) -> np.ndarray:
+    """`value` as a float array whose entries are finite and within +-:data:`MAX_COORDINATE`.
+
+    >>> check_coordinates([[0, 1e308, 0]], "vertices")
+    Traceback (most recent call last):
+    ...
+    sdm_core.exceptions.InvalidInputError: `vertices` must hold finite numbers within +-1e+09 (the user's units); \
+got a largest magnitude of 1e+308. Rescale the data (a mesh in metres or millimetres fits)
+    """
+    arr = np.asarray(value, dtype=np.float64)
+    if arr.size == 0:
+        return arr
+    if not np.isfinite(arr).all():
+        raise error(f"`{name}` must be finite; got NaN or inf. Replace NaN/inf by real numbers")
+    largest = float(np.abs(arr).max())
+    if largest > MAX_COORDINATE:
+        raise error(f"`{name}` must hold finite numbers within +-{MAX_COORDINATE:g} (the user's units); got a "
+                    f"largest magnitude of {largest:g}. Rescale the data (a mesh in metres or millimetres fits)")
+    return arr
+
+
+def check_vertices(vertices, who: str, *, error=InvalidInputError) -> np.ndarray:
+    """`vertices` ``(n, 3)`` as floats, refused when NaN, infinite or beyond +-:data:`MAX_COORDINATE`;
+    the messages start with `who` (``"part 'seat': seat.obj"``)."""
+    arr = np.asarray(vertices, dtype=np.float64)
+    finite = np.isfinite(arr)
+    if not finite.all():
+        bad = int((~finite).reshape(len(arr), -1).any(axis=1).sum()) if arr.ndim == 2 else int((~finite).sum())
+        raise error(f"{who}: {bad} vertices are NaN or infinite; repair the mesh (e.g. trimesh's "
+                    "remove_infinite_values) before loading")
+    largest = float(np.abs(arr).max()) if arr.size else 0.0
+    if largest > MAX_COORDINATE:
+        raise error(f"{who}: vertices reach {largest:g} in magnitude; coordinates must lie within "
+                    f"+-{MAX_COORDINATE:g} (the user's units): rescale the mesh")
     return arr
 
 
@@ -115,8 +179,49 @@ def check_in(value, name: str, *, options: Iterable, error=InvalidInputError):
     return value
 
 
+MAX_NAME_LENGTH = 128
+_FORBIDDEN = set('/\\:*?"<>|')
+_RESERVED = {"con", "prn", "aux", "nul", *(f"com{k}" for k in range(10)), *(f"lpt{k}" for k in range(10))}
+
+
+def _unsafe_reason(value: str) -> str | None:
+    """Why `value` cannot serve as a file name on every platform, or None when it can."""
+    if len(value) > MAX_NAME_LENGTH:
+        return f"is {len(value)} characters long (at most {MAX_NAME_LENGTH})"
+    for ch in value:
+        if ch in _FORBIDDEN:
+            return f"contains {ch!r} (names become file names: no / \\ : * ? \" < > |)"
+        if unicodedata.category(ch) in ("Cc", "Cf", "Cs", "Co", "Cn", "Zl", "Zp"):
+            label = unicodedata.name(ch, "")
+            return f"contains the control or invisible character U+{ord(ch):04X}" + (f" ({label})" if label else "")
+    if value.startswith("."):
+        return "starts with '.' (a hidden or relative path)"
+    if value.split(".")[0].lower() in _RESERVED:
+        return f"is a name Windows reserves for a device ({value.split('.')[0]!r})"
+    return None
+
+
 def check_name(value, name: str, *, error=InvalidInputError) -> str:
-    """Return `value` if it is a non-empty string without surrounding whitespace."""
+    """Return `value` if it is a non-empty string that is safe as a file name.
+
+    Part names and labels become file names (``parts/<name>.obj``, ``partvae_<label>.pt``), so a name
+    holds no path separator, no character Windows forbids in file names, no control or invisible
+    character (NUL, newline, the right-to-left override), does not start with ``.``, is not a reserved
+    device name and has at most 128 characters. Such a name is refused, never rewritten (two rewritten
+    names could collide).
+
+    >>> check_name("leg_front_left", "name")
+    'leg_front_left'
+    >>> check_name("../../x", "parts[0].name")
+    Traceback (most recent call last):
+    ...
+    sdm_core.exceptions.InvalidInputError: `parts[0].name` must be a name that is safe as a file name; got \
+'../../x', which contains '/' (names become file names: no / \\ : * ? " < > |). Rename it
+    """
     if not isinstance(value, str) or not value or value != value.strip():
         raise error(f"`{name}` must be a non-empty string without surrounding spaces; got {_short(value)}")
+    reason = _unsafe_reason(value)
+    if reason is not None:
+        raise error(f"`{name}` must be a name that is safe as a file name; got {_short(value)}, which {reason}. "
+                    "Rename it")
     return value

@@ -21,6 +21,7 @@ from importlib import resources
 from os import PathLike
 from pathlib import Path
 
+from .._json import read_json_file
 from ..exceptions import CategoryError
 from ..structures import CategorySpec, SupportKind, SupportRule
 
@@ -59,12 +60,7 @@ def get_category(name: str) -> CategorySpec:
 def load_category(path: str | PathLike) -> CategorySpec:
     """Read a category specification from a JSON file (format above)."""
     path = Path(path)
-    try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise CategoryError(f"category file {str(path)!r} does not exist") from None
-    except json.JSONDecodeError as err:
-        raise CategoryError(f"category file {str(path)!r} is not valid JSON: {err}") from None
+    doc = read_json_file(path, what="category file", error=CategoryError)
     return category_from_dict(doc, source=str(path))
 
 

@@ -62,6 +62,7 @@ def _axes(text: str, flag: str) -> dict:
 def run(args) -> int:
     from pathlib import Path
 
+    from .._json import strict_json_loads
     from ..exceptions import InvalidInputError
     from ..geometry.editing import ShapeEditor, StructuredShape
     from ..io import atomic_write_text
@@ -69,9 +70,11 @@ def run(args) -> int:
     operations = []
     if args.script:
         try:
-            script = json.loads(Path(args.script).read_text())
-        except (OSError, json.JSONDecodeError) as err:
-            raise InvalidInputError(f"--script {args.script!r} is not a readable JSON file: {err}") from None
+            text = Path(args.script).read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as err:
+            reason = err.strerror if isinstance(err, OSError) and err.strerror else "not UTF-8 text"
+            raise InvalidInputError(f"--script {args.script!r} cannot be read: {reason}") from None
+        script = strict_json_loads(text, source=f"--script {args.script!r}")
         if not isinstance(script, list):
             raise InvalidInputError(f"--script {args.script!r} must hold a JSON list of operations; got "
                                     f"{type(script).__name__}")

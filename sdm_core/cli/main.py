@@ -23,7 +23,7 @@ from . import (
     validate,
 )
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main", "build_parser", "describe_os_error"]
 
 _COMMANDS = (validate, convert, analyze, register, prepare, train, generate, interpolate, refine, edit, evaluate, bench, demo)
 
@@ -50,6 +50,20 @@ def main(argv: list[str] | None = None) -> int:
     except SdmError as err:
         print(f"error: {err}", file=sys.stderr)
         return 1
+    except OSError as err:  # the file system refused a path the user named (missing, a folder, full disk)
+        print(f"error: {describe_os_error(err)}", file=sys.stderr)
+        return 1
+
+
+def describe_os_error(err: OSError) -> str:
+    """One line for an OSError: the path(s), the system's reason, and what to check.
+
+    >>> describe_os_error(IsADirectoryError(21, "Is a directory", "out"))
+    "'out': Is a directory (check the path, its permissions and the free disk space)"
+    """
+    where = ", ".join(repr(str(f)) for f in (err.filename, err.filename2) if f is not None)
+    reason = err.strerror or str(err) or type(err).__name__
+    return f"{where + ': ' if where else ''}{reason} (check the path, its permissions and the free disk space)"
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -34,9 +34,11 @@ def add_parser(sub) -> None:
 
 def run(args) -> int:
     from dataclasses import replace
+    from pathlib import Path
 
     from ..datasets import load
     from ..exceptions import InvalidInputError
+    from ..io._lock import folder_lock
 
     torch = require("torch")  # MissingDependencyError names the [nets] extra
     from ..nets.end_to_end import train_end_to_end
@@ -66,10 +68,13 @@ def run(args) -> int:
     if args.shared_partvae and args.mode != "separate":
         raise InvalidInputError("--shared-partvae is an option of --mode separate")
     dataset = load(args.dataset)
-    if args.mode == "end-to-end":
-        out = train_end_to_end(dataset, args.output, config, resume=args.resume, progress=True)
-    else:
-        out = train_separate(dataset, args.output, config, resume=args.resume, progress=True,
-                             shared_partvae=args.shared_partvae)
+    if Path(args.output).exists() and not Path(args.output).is_dir():
+        raise InvalidInputError(f"-o {args.output!r} is a file; give a folder for the model")
+    with folder_lock(args.output, what="sdm train"):  # one trainer per model folder
+        if args.mode == "end-to-end":
+            out = train_end_to_end(dataset, args.output, config, resume=args.resume, progress=True)
+        else:
+            out = train_separate(dataset, args.output, config, resume=args.resume, progress=True,
+                                 shared_partvae=args.shared_partvae)
     print(f"wrote {out / 'model.json'} ({len(dataset.train)} training shapes, {config.name} schedule, {args.mode})")
     return 0

@@ -7,7 +7,6 @@ as the official SDM-NET code does. Nothing here imports torch unless ``as_torch`
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from os import PathLike
 from pathlib import Path
@@ -15,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from .._extras import require
+from .._json import read_json_file
 from ..exceptions import InvalidInputError
 
 __all__ = ["Dataset", "Split", "load"]
@@ -91,7 +91,7 @@ class Dataset:
         path = self.path / "shapes" / f"{shape_id}.json"
         if not path.is_file():
             raise InvalidInputError(f"shape {shape_id!r} is not prepared in {str(self.path)!r} (no {path.name})")
-        return json.loads(path.read_text())
+        return read_json_file(path, what=f"record of shape {shape_id!r}")
 
     def source_shape(self, shape_id: str):
         """The input shape (its part meshes) in the dataset's canonical frame, as it was registered: the
@@ -148,9 +148,10 @@ def load(path: str | PathLike) -> Dataset:
     if not manifest_path.is_file():
         raise InvalidInputError(f"{str(root)!r} is not a dataset directory (no manifest.json); create one with "
                                 "`sdm prepare`")
-    manifest = json.loads(manifest_path.read_text())
-    if manifest.get("format") != "sdm-dataset":
-        raise InvalidInputError(f"{manifest_path}: `format` must be 'sdm-dataset'; got {manifest.get('format')!r}")
+    manifest = read_json_file(manifest_path, what="dataset manifest")
+    if not isinstance(manifest, dict) or manifest.get("format") != "sdm-dataset":
+        got = manifest.get("format") if isinstance(manifest, dict) else manifest
+        raise InvalidInputError(f"{manifest_path}: `format` must be 'sdm-dataset'; got {got!r}")
     if not manifest.get("slots"):
         raise InvalidInputError(f"{manifest_path}: the dataset has no category, so its parts have no slots; "
                                 "prepare it with --category")

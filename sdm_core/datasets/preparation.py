@@ -46,6 +46,7 @@ import numpy as np
 from .._extras import require
 from ..exceptions import InvalidInputError, SdmError
 from ..io._atomic import atomic_write_bytes, atomic_write_text
+from ..io._lock import folder_lock
 
 __all__ = ["FORMAT_VERSION", "PrepareConfig", "PrepareReport", "ShapeSource", "folder_sources", "prepare",
            "procedural_sources"]
@@ -149,7 +150,7 @@ def folder_sources(folder: str | PathLike) -> list[ShapeSource]:
     root = Path(folder)
     if not root.is_dir():
         raise InvalidInputError(f"input folder {str(root)!r} does not exist or is not a folder")
-    items = sorted(p for p in root.iterdir() if p.is_dir() or p.suffix.lower() in MESH_SUFFIXES)
+    items = sorted(p for p in root.iterdir() if not p.name.startswith(".") and (p.is_dir() or p.suffix.lower() in MESH_SUFFIXES))
     if not items:
         raise InvalidInputError(f"input folder {str(root)!r} holds no shape: put one sub-folder of part meshes or "
                                 f"one labeled mesh file ({', '.join(MESH_SUFFIXES)}) per shape in it")
@@ -204,13 +205,14 @@ def prepare_shape(source: ShapeSource, config: PrepareConfig, out_dir: str) -> d
         key = _key(source, config)
     except OSError as err:
         return {"id": source.id, "status": "failed", "reason": f"cannot read the input: {err}"}
-    if record_path.exists() and (shapes_dir / f"{source.id}.npz").exists():
+    npz_path = shapes_dir / f"{source.id}.npz"
+    if record_path.exists() and npz_path.exists():
         try:
             old = json.loads(record_path.read_text())
-            if old.get("key") == key:
+            if old.get("key") == key and _arrays_intact(npz_path, old.get("arrays")):
                 return {**_entry(old), "cached": True}
-        except (OSError, json.JSONDecodeError):
-            pass  # a damaged record is prepared again
+        except (OSError, ValueError, AttributeError):
+            pass  # a damaged record or array file is prepared again
     started = time.perf_counter()
     try:
         record, arrays = _prepare(source, config)
@@ -219,11 +221,21 @@ def prepare_shape(source: ShapeSource, config: PrepareConfig, out_dir: str) -> d
     except Exception as err:  # a bug must not stop the collection; keep the traceback for the report
         log.debug("shape %s failed:\n%s", source.id, traceback.format_exc())
         return {"id": source.id, "status": "failed", "reason": f"unexpected {type(err).__name__}: {err}"}
-    record.update(key=key, seconds=round(time.perf_counter() - started, 3))
+    blob = _npz_bytes(**arrays)
+    record.update(key=key, seconds=round(time.perf_counter() - started, 3),
+                  arrays={"bytes": len(blob), "sha256": hashlib.sha256(blob).hexdigest()})
     shapes_dir.mkdir(parents=True, exist_ok=True)
-    atomic_write_bytes(shapes_dir / f"{source.id}.npz", _npz_bytes(**arrays))
+    atomic_write_bytes(npz_path, blob)
     atomic_write_text(record_path, json.dumps(record, indent=1))  # last: marks the shape as done
     return _entry(record)
+
+
+def _arrays_intact(path: Path, expected) -> bool:
+    """True if the array file is the one its record describes (size and SHA-256): a truncated or
+    replaced file is prepared again instead of being reused."""
+    if not isinstance(expected, dict) or path.stat().st_size != expected.get("bytes"):
+        return False
+    return hashlib.sha256(path.read_bytes()).hexdigest() == expected.get("sha256")
 
 
 def _entry(record: dict) -> dict:
@@ -312,8 +324,6 @@ def prepare(sources, out_dir: str | PathLike, *, config: PrepareConfig | None = 
     -------
     PrepareReport
     """
-    tqdm = require("tqdm.auto").tqdm
-
     cfg = config or PrepareConfig()
     sources = list(sources)
     if not sources:
@@ -327,6 +337,16 @@ def prepare(sources, out_dir: str | PathLike, *, config: PrepareConfig | None = 
         raise InvalidInputError("shape ids must be unique; two inputs have the same name "
                                 f"{sorted({i for i in ids if ids.count(i) > 1})}")
     out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise InvalidInputError(f"`out_dir` {str(out)!r} is a file; give a folder for the dataset")
+    with folder_lock(out, what="sdm prepare"):
+        return _prepare_locked(sources, out, cfg, executor, workers, progress, preview, ids)
+
+
+def _prepare_locked(sources, out: Path, cfg: PrepareConfig, executor, workers: int, progress: bool,
+                    preview: bool, ids: list) -> PrepareReport:
+    tqdm = require("tqdm.auto").tqdm
+
     (out / "shapes").mkdir(parents=True, exist_ok=True)
     report = PrepareReport(out)
     started = time.perf_counter()

@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from .._extras import require
+from .._validation import MAX_COORDINATE, _short
 from ..exceptions import InvalidInputError
 from .reconstruction import carry_mesh
 
@@ -244,12 +245,18 @@ class ShapeEditor:
         if kind not in _OPS:
             raise InvalidInputError(f"`op` must be one of {list(_OPS)}; got {kind!r}")
         names = self.shape.layout.names
-        if op.get("part") not in names:
+        if not isinstance(op.get("part"), str) or op.get("part") not in names:
             raise InvalidInputError(f"`part` of the {kind} edit must be one of the shape's parts {list(names)}; "
-                                    f"got {op.get('part')!r}")
-        for other in op.get("fix", []) or []:
-            if other not in names:
-                raise InvalidInputError(f"`fix` names {other!r}, which is not a part of the shape {list(names)}")
+                                    f"got {_short(op.get('part'))}")
+        fix = op.get("fix", [])
+        if fix is None:
+            fix = []
+        if not isinstance(fix, (list, tuple)):
+            raise InvalidInputError(f"`fix` must be a list of part names; got {_short(fix)}"
+                                    + (f" (write [{fix!r}])" if isinstance(fix, str) else ""))
+        for other in fix:
+            if not isinstance(other, str) or other not in names:
+                raise InvalidInputError(f"`fix` names {_short(other)}, which is not a part of the shape {list(names)}")
         key = {"resize": "half_size", "move": "center"}.get(kind)
         if key is not None:
             values = op.get(key)
@@ -259,15 +266,19 @@ class ShapeEditor:
             for axis, value in values.items():
                 if axis not in _AXES:
                     raise InvalidInputError(f"`{key}` axes must be x, y or z; got {axis!r}")
-                if not isinstance(value, (int, float)) or isinstance(value, bool) or not np.isfinite(value):
-                    raise InvalidInputError(f"`{key}.{axis}` must be a finite number; got {value!r}")
+                if (not isinstance(value, (int, float)) or isinstance(value, bool) or not np.isfinite(value)
+                        or abs(value) > MAX_COORDINATE):
+                    raise InvalidInputError(f"`{key}.{axis}` must be a finite number within +-{MAX_COORDINATE:g}; "
+                                            f"got {_short(value)}")
                 if key == "half_size" and value <= 0:
                     raise InvalidInputError(f"`half_size.{axis}` must be > 0; got {value} (remove the part instead)")
         if kind == "deform":
             offset = op.get("offset")
             if not (isinstance(offset, (list, tuple)) and len(offset) == 3 and all(
-                    isinstance(v, (int, float)) and np.isfinite(v) for v in offset)):
-                raise InvalidInputError(f"`offset` of the deform edit must be 3 finite numbers; got {offset!r}")
+                    isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v)
+                    and abs(v) <= MAX_COORDINATE for v in offset)):
+                raise InvalidInputError(f"`offset` of the deform edit must be 3 finite numbers within "
+                                        f"+-{MAX_COORDINATE:g}; got {_short(offset)}")
             if "handle" not in op:
                 raise InvalidInputError("the deform edit needs `handle`: {\"axis\": \"y\", \"above\": 0.8} or "
                                         "{\"vertices\": [indices]}")

@@ -2,12 +2,35 @@
 
 from __future__ import annotations
 
+import errno
 import os
 import tempfile
 from os import PathLike
 from pathlib import Path
 
-__all__ = ["atomic_write_text", "atomic_write_bytes"]
+__all__ = ["atomic_write_text", "atomic_write_bytes", "inside"]
+
+
+def inside(root: str | PathLike, *relative: str) -> Path:
+    """``root / relative...``, refused unless it resolves to a place inside `root` (symbolic links and
+    ``..`` followed): every file a command writes for a part goes through this.
+
+    >>> inside("/out", "parts", "seat.obj").as_posix()
+    '/out/parts/seat.obj'
+    >>> inside("/out", "parts", "../../x.obj")
+    Traceback (most recent call last):
+    ...
+    sdm_core.exceptions.InvalidInputError: '/out/parts/../../x.obj' lies outside the output folder '/out'; \
+part names must not lead out of it
+    """
+    from ..exceptions import InvalidInputError
+
+    base = Path(root)
+    target = base.joinpath(*relative)
+    if not target.resolve().is_relative_to(base.resolve()):
+        raise InvalidInputError(f"{str(target)!r} lies outside the output folder {str(base)!r}; part names must not "
+                                "lead out of it")
+    return target
 
 
 def atomic_write_bytes(path: str | PathLike, data: bytes) -> Path:
@@ -17,8 +40,13 @@ def atomic_write_bytes(path: str | PathLike, data: bytes) -> Path:
     file (if any) is left untouched.
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    if path.is_dir():
+        raise IsADirectoryError(errno.EISDIR, "is a folder; give a file name to write", str(path))
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    except OSError as err:  # name the file the caller asked for, not the temporary one
+        raise type(err)(err.errno, f"cannot write here: {err.strerror or err}", str(path)) from None
     try:
         os.fchmod(fd, 0o666 & ~_umask())  # mkstemp makes 0600; give the file normal permissions
         with os.fdopen(fd, "wb") as handle:
@@ -26,11 +54,14 @@ def atomic_write_bytes(path: str | PathLike, data: bytes) -> Path:
             handle.flush()
             os.fsync(handle.fileno())
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as err:
         try:
             os.unlink(tmp)
         except FileNotFoundError:
             pass
+        if isinstance(err, OSError):  # a full disk, a quota: name the target; the old file is untouched
+            raise type(err)(err.errno, f"cannot write: {err.strerror or err} (the previous file, if any, is "
+                            "kept)", str(path)) from None
         raise
     return path
 

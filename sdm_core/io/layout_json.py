@@ -12,6 +12,7 @@ from os import PathLike
 from pathlib import Path
 from typing import Any
 
+from .._json import read_json_file, strict_json_loads
 from .._validation import check_name
 from ..exceptions import LayoutError
 from ..structures import GROUND, Box, EqualLength, Layout, Part, Support, Symmetry
@@ -81,6 +82,7 @@ def layout_from_dict(doc: Any) -> Layout:
     if doc.get("version") != VERSION or isinstance(doc.get("version"), bool):
         raise LayoutError(f"`version` must be {VERSION}; got {doc.get('version')!r}. This reader knows "
                           f"sdm-layout version {VERSION} only")
+    collapsed = _collapsed(doc.get("refinement"))
     parts = []
     for k, raw in enumerate(_list(doc, "parts", required=True)):
         path = f"parts[{k}]"
@@ -91,9 +93,9 @@ def layout_from_dict(doc: Any) -> Layout:
             raise LayoutError(f"`{path}.name` must not be {GROUND!r}, the reserved virtual floor part; "
                               "rename the part")
         label = check_name(raw["label"], f"{path}.label", error=LayoutError)
-        # a refinement's output (it carries its report) may hold parts its relations collapsed to zero size
+        # a refinement's output may hold parts its relations collapsed to zero size, where its report says so
         box = Box.checked(raw["center"], raw["half_size"], path=path, error=LayoutError,
-                          allow_zero="refinement" in doc)
+                          allow_zero=[a for a in range(3) if (name, a) in collapsed])
         parts.append(Part(name, label, box, extra=_extra(raw, _PART)))
     support = []
     for k, raw in enumerate(_list(doc, "support")):
@@ -123,6 +125,21 @@ def layout_from_dict(doc: Any) -> Layout:
         raise LayoutError(f"`fixed` must be a JSON object of part name -> attributes; got {fixed!r}")
     return Layout(parts=parts, support=support, symmetry=symmetry, equal_length=equal_length, fixed=fixed,
                   category=doc.get("category"), up_axis=doc.get("up_axis", "y"), extra=_extra(doc, _TOP))
+
+
+def _collapsed(report) -> set[tuple[str, int]]:
+    """(part, axis) pairs whose zero half size a refinement report accounts for (``bound_active`` names
+    ``"seat.half_size.y lower"``); nothing for a document without a report or with another one."""
+    active = report.get("bound_active") if isinstance(report, dict) else None
+    if not isinstance(active, list):
+        return set()
+    out = set()
+    for entry in active:
+        if isinstance(entry, str) and entry.endswith(" lower") and ".half_size." in entry:
+            name, _, axis = entry[: -len(" lower")].rpartition(".half_size.")
+            if axis in ("x", "y", "z"):
+                out.add((name, "xyz".index(axis)))
+    return out
 
 
 def layout_to_dict(layout: Layout) -> dict:
@@ -160,12 +177,7 @@ def _deep(value):
 
 def layout_from_json(text: str, *, source: str = "<string>") -> Layout:
     """Parse sdm-layout JSON text; a syntax error becomes a LayoutError with line and column."""
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise LayoutError(f"{source} is not valid JSON: {err.msg} at line {err.lineno}, "
-                          f"column {err.colno}") from None
-    return layout_from_dict(doc)
+    return layout_from_dict(strict_json_loads(text, source=source, error=LayoutError))
 
 
 def layout_to_json(layout: Layout, *, indent: int | None = 2) -> str:
@@ -182,17 +194,7 @@ def read_layout(path: str | PathLike) -> Layout:
         If the file is missing, not JSON, or any field is invalid (the message names the JSON path).
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise LayoutError(f"layout file {str(path)!r} does not exist") from None
-    except UnicodeDecodeError:
-        raise LayoutError(f"layout file {str(path)!r} is not UTF-8 text") from None
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise LayoutError(f"layout file {str(path)!r} is not valid JSON: {err.msg} at line {err.lineno}, "
-                          f"column {err.colno}") from None
+    doc = read_json_file(path, what="layout file", error=LayoutError)
     try:
         return layout_from_dict(doc)
     except LayoutError as err:

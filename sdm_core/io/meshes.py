@@ -11,7 +11,6 @@ material) and GLB/GLTF node names are the part names, labelled by the same rule.
 
 from __future__ import annotations
 
-import json
 import re
 from os import PathLike
 from pathlib import Path
@@ -19,6 +18,8 @@ from pathlib import Path
 import numpy as np
 
 from .._extras import require
+from .._json import strict_json_loads
+from .._validation import _short, check_name, check_vertices
 from ..exceptions import LayoutError, MeshError
 from ..structures import CategorySpec, Shape
 
@@ -53,13 +54,33 @@ def load_mesh(path: str | PathLike, *, name: str | None = None):
     who = f"part {name!r}: " if name else ""
     if not path.is_file():
         raise MeshError(f"{who}mesh file {str(path)!r} does not exist")
+    if path.suffix.lower() in _TEXT_FORMATS and not _is_text(path):
+        raise MeshError(f"{who}{path.name} is not a text file, and {path.suffix.upper().lstrip('.')} files are text; "
+                        "is it another format or damaged?")
     try:
         mesh = trimesh.load(path, force="mesh", process=False)
-    except Exception as err:  # trimesh raises many kinds on broken files
-        raise MeshError(f"{who}cannot read {path.name} ({err})") from None
+    except Exception as err:  # trimesh raises many kinds on broken files  # noqa: BLE001
+        raise MeshError(f"{who}cannot read {path.name} ({_describe(err)})") from None
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
         raise MeshError(f"{who}{path.name} holds no triangles; export the part as a triangle mesh")
+    check_vertices(mesh.vertices, f"{who}{path.name}", error=MeshError)
     return mesh
+
+
+_TEXT_FORMATS = (".obj", ".off")
+
+
+def _is_text(path: Path, probe: int = 1 << 16) -> bool:
+    """True if the start of `path` decodes as UTF-8 and holds no NUL byte."""
+    with path.open("rb") as handle:
+        head = handle.read(probe)
+    if b"\0" in head:
+        return False
+    try:
+        head.decode("utf-8")
+    except UnicodeDecodeError as err:
+        return err.start >= len(head) - 3  # a multi-byte character cut by the probe's end
+    return True
 
 
 def write_mesh(mesh, path: str | PathLike) -> Path:
@@ -91,39 +112,66 @@ def _check_labels(triples, spec) -> None:
                               f"(labels: {', '.join(spec.labels)}); rename the file or map it in parts.json")
 
 
+def _manifest_rows(manifest: Path) -> list:
+    try:
+        doc = strict_json_loads(manifest.read_text(encoding="utf-8"), source=str(manifest), error=MeshError)
+    except UnicodeDecodeError:
+        raise MeshError(f"{manifest}: not UTF-8 text") from None
+    rows = doc.get("parts") if isinstance(doc, dict) and "parts" in doc else (
+        [{"file": f, "label": lab} for f, lab in doc.items()] if isinstance(doc, dict) else None)
+    if not isinstance(rows, list):
+        raise MeshError(f"{manifest}: must hold {{\"parts\": [{{\"file\", \"label\"}}, ...]}} or "
+                        "{\"file\": \"label\"}")
+    return rows
+
+
 def load_part_folder(folder: str | PathLike, *, category=None) -> Shape:
-    """A Shape from a folder of per-part mesh files (naming rule or ``parts.json``)."""
+    """A Shape from a folder of per-part mesh files (naming rule or ``parts.json``).
+
+    Part names and labels are checked as file names (:func:`~sdm_core._validation.check_name`); a
+    manifest's ``file`` must name a mesh file inside `folder`.
+    """
     folder = Path(folder)
     if not folder.is_dir():
         raise MeshError(f"part folder {str(folder)!r} does not exist or is not a folder")
     manifest = folder / "parts.json"
     entries = []
     if manifest.exists():
-        try:
-            doc = json.loads(manifest.read_text(encoding="utf-8"))
-        except json.JSONDecodeError as err:
-            raise MeshError(f"{manifest}: not valid JSON ({err.msg} at line {err.lineno})") from None
-        rows = doc.get("parts") if isinstance(doc, dict) and "parts" in doc else (
-            [{"file": f, "label": lab} for f, lab in doc.items()] if isinstance(doc, dict) else None)
-        if not isinstance(rows, list):
-            raise MeshError(f"{manifest}: must hold {{\"parts\": [{{\"file\", \"label\"}}, ...]}} or "
-                            "{\"file\": \"label\"}")
-        for k, row in enumerate(rows):
+        inside = folder.resolve()
+        for k, row in enumerate(_manifest_rows(manifest)):
             if not isinstance(row, dict) or "file" not in row or "label" not in row:
-                raise MeshError(f"{manifest}: `parts[{k}]` needs \"file\" and \"label\"; got {row!r}")
+                raise MeshError(f"{manifest}: `parts[{k}]` needs \"file\" and \"label\"; got {_short(row)}")
+            if not isinstance(row["file"], str) or not row["file"]:
+                raise MeshError(f"{manifest}: `parts[{k}].file` must be a file name (a string); got "
+                                f"{_short(row['file'])}")
             path = folder / row["file"]
-            if not path.exists():
+            if not path.resolve().is_relative_to(inside):
+                raise MeshError(f"{manifest}: `parts[{k}].file` must name a file inside {str(folder)!r}; got "
+                                f"{row['file']!r}")
+            if not path.is_file():
                 raise MeshError(f"{manifest}: `parts[{k}].file` {row['file']!r} does not exist in {folder}")
-            entries.append((row.get("name", path.stem), row["label"], path))
+            name = check_name(row.get("name", path.stem), f"{manifest.name} parts[{k}].name", error=MeshError)
+            label = check_name(row["label"], f"{manifest.name} parts[{k}].label", error=MeshError)
+            entries.append((name, label, path))
     else:
-        files = sorted(p for p in folder.iterdir() if p.suffix.lower() in MESH_SUFFIXES)
+        files = sorted(p for p in folder.iterdir() if p.suffix.lower() in MESH_SUFFIXES and p.is_file())
         if not files:
             raise MeshError(f"part folder {str(folder)!r} holds no mesh file ({', '.join(MESH_SUFFIXES)})")
-        entries = [(p.stem, label_of(p.stem), p) for p in files]
+        entries = [(check_name(p.stem, f"file {p.name!r}: part name", error=MeshError), label_of(p.stem), p)
+                   for p in files]
+    _check_unique([name for name, _, _ in entries], str(folder))
     triples = [(name, label, load_mesh(path, name=name)) for name, label, path in entries]
     _check_labels(triples, _spec(category))
     spec = _spec(category)
     return Shape.from_meshes(triples, category=spec.name if spec else None)
+
+
+def _check_unique(names: list[str], where: str) -> None:
+    seen = set()
+    for name in names:
+        if name in seen:
+            raise MeshError(f"{where}: part name {name!r} is used twice; every part needs its own name")
+        seen.add(name)
 
 
 def load_labeled_mesh(path: str | PathLike, *, category=None) -> Shape:
@@ -131,12 +179,12 @@ def load_labeled_mesh(path: str | PathLike, *, category=None) -> Shape:
     trimesh = require("trimesh")
 
     path = Path(path)
-    if not path.exists():
+    if not path.is_file():
         raise MeshError(f"mesh file {str(path)!r} does not exist")
     if path.suffix.lower() == ".obj":
         groups = _obj_groups(path)
     else:
-        scene = trimesh.load_scene(path)
+        scene = _load_scene(trimesh, path)
         groups = []
         for node in scene.graph.nodes_geometry:
             transform, geometry = scene.graph[node]
@@ -146,24 +194,61 @@ def load_labeled_mesh(path: str | PathLike, *, category=None) -> Shape:
     if len(groups) == 0 or (len(groups) == 1 and groups[0][0] in ("", None)):
         raise MeshError(f"mesh file {path.name!r} has no part labels (no OBJ o/g names or GLB node names); "
                         "export one object per part named by its label, or use a folder of part files")
+    kind = "group" if path.suffix.lower() == ".obj" else "node"
+    for name, _ in groups:
+        check_name(name, f"{path.name}: {kind} name", error=MeshError)
     triples = [(name, label_of(name), mesh) for name, mesh in groups]
     _check_labels(triples, _spec(category))
     spec = _spec(category)
     return Shape.from_meshes(triples, category=spec.name if spec else None)
 
 
+def _load_scene(trimesh, path: Path):
+    try:
+        return trimesh.load_scene(path)
+    except Exception as err:  # trimesh raises many kinds on broken files  # noqa: BLE001
+        raise MeshError(f"cannot read {path.name} as a {path.suffix.lstrip('.').upper()} scene: "
+                        f"{_describe(err)}") from None
+
+
+def _describe(err: Exception) -> str:
+    text = str(err).strip()
+    return f"{type(err).__name__}: {text}" if text else type(err).__name__
+
+
+def _obj_index(token: str, n_vertices: int, where: str) -> int:
+    head = token.split("/")[0]
+    try:
+        i = int(head)
+    except ValueError:
+        raise MeshError(f"{where}: face index {token!r} is not an integer") from None
+    if i == 0 or i > n_vertices or i < -n_vertices:
+        raise MeshError(f"{where}: face index {i} refers to no vertex (the file has {n_vertices} before it; "
+                        "indices start at 1, negative ones count back)")
+    return i - 1 if i > 0 else n_vertices + i
+
+
 def _obj_groups(path: Path) -> list[tuple[str, object]]:
-    """(name, mesh) per OBJ ``o``/``g`` block (faces may be polygons, indices v, v/t, v/t/n or negative)."""
+    """(name, mesh) per OBJ ``o``/``g`` block (faces may be polygons, indices v, v/t, v/t/n or negative).
+
+    A malformed line raises :class:`MeshError` naming the file and the line."""
     trimesh = require("trimesh")
 
     vertices, groups, current = [], {}, None
     order = []
-    for line in path.read_text(encoding="utf-8", errors="replace").splitlines():
+    for number, line in enumerate(path.read_text(encoding="utf-8", errors="replace").splitlines(), 1):
         parts = line.split()
         if not parts:
             continue
+        where = f"{path.name} line {number}"
         if parts[0] == "v":
-            vertices.append([float(x) for x in parts[1:4]])
+            try:
+                xyz = [float(x) for x in parts[1:4]]
+            except ValueError:
+                raise MeshError(f"{where}: vertex {' '.join(parts[1:4])!r} is not three numbers") from None
+            if len(xyz) != 3:
+                raise MeshError(f"{where}: a vertex needs three coordinates; got {len(xyz)}")
+            vertices.append(xyz)
         elif parts[0] in ("o", "g"):
             current = " ".join(parts[1:]) or None
             if current is not None and current not in groups:
@@ -174,10 +259,11 @@ def _obj_groups(path: Path) -> list[tuple[str, object]]:
                 current = ""
                 groups.setdefault(current, [])
                 order.append(current)
-            idx = [int(p.split("/")[0]) for p in parts[1:]]
-            idx = [i - 1 if i > 0 else len(vertices) + i for i in idx]
+            if len(parts) < 4:
+                raise MeshError(f"{where}: a face needs at least three vertices; got {len(parts) - 1}")
+            idx = [_obj_index(p, len(vertices), where) for p in parts[1:]]
             groups[current].extend([idx[0], idx[k], idx[k + 1]] for k in range(1, len(idx) - 1))
-    vertices = np.array(vertices, dtype=float).reshape(-1, 3)
+    vertices = check_vertices(np.array(vertices, dtype=float).reshape(-1, 3), path.name, error=MeshError)
     out = []
     for name in order:
         faces = np.array(groups[name], dtype=np.int64).reshape(-1, 3)

@@ -23,7 +23,7 @@ import numpy as np
 
 from .._extras import require
 from ..exceptions import InvalidInputError, MeshError
-from ._atomic import atomic_write_bytes, atomic_write_text
+from ._atomic import atomic_write_bytes, atomic_write_text, inside
 from .layout_json import read_layout, write_layout
 
 __all__ = ["read_shape_folder", "write_shape_folder"]
@@ -59,6 +59,8 @@ def write_shape_folder(path: str | PathLike, layout, parts, *, refinement=None, 
     missing = sorted({name for name, _, _ in parts} - set(layout.names))
     if missing:
         raise InvalidInputError(f"parts {missing} are not in the layout (names: {list(layout.names)})")
+    for name, _, _ in parts:  # every part file inside the folder, before anything is written
+        inside(root, "parts", f"{name}.obj")
     union = None
     if watertight:  # before anything is written: a part that cannot be made solid leaves no folder behind
         from ..geometry.watertight import watertight_union
@@ -73,7 +75,7 @@ def write_shape_folder(path: str | PathLike, layout, parts, *, refinement=None, 
     write_layout(layout, root / "layout.json")
     lines, offset = [], 0
     for name, _, mesh in parts:
-        atomic_write_text(root / "parts" / f"{name}.obj", mesh.export(file_type="obj"))
+        atomic_write_text(inside(root, "parts", f"{name}.obj"), mesh.export(file_type="obj"))
         lines.append(f"g {name}")
         lines += [f"v {x:.9g} {y:.9g} {z:.9g}" for x, y, z in mesh.vertices]
         lines += [f"f {a + 1 + offset} {b + 1 + offset} {c + 1 + offset}" for a, b, c in mesh.faces]
@@ -105,5 +107,5 @@ def read_shape_folder(path: str | PathLike):
         raise MeshError(f"{str(root)!r} is not a shape folder (no layout.json); a folder of part meshes is read "
                         "with load_part_folder")
     layout = read_layout(root / "layout.json")
-    parts = [(p.name, p.label, load_mesh(root / "parts" / f"{p.name}.obj", name=p.name)) for p in layout.parts]
+    parts = [(p.name, p.label, load_mesh(inside(root, "parts", f"{p.name}.obj"), name=p.name)) for p in layout.parts]
     return layout, parts

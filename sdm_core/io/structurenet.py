@@ -37,10 +37,10 @@ from dataclasses import dataclass
 from functools import lru_cache
 from importlib import resources
 from os import PathLike
-from pathlib import Path
 
 import numpy as np
 
+from .._json import read_json_file, strict_json_loads
 from .._validation import check_array, check_open_interval
 from ..exceptions import LayoutError
 from ..structures import GROUND, Box, CategorySpec, Layout, Part, Support, Symmetry
@@ -161,18 +161,9 @@ def _parse(source) -> dict:
     if isinstance(source, dict):
         return source
     if isinstance(source, (str, PathLike)) and not str(source).lstrip().startswith("{"):
-        path = Path(source)
-        try:
-            text = path.read_text(encoding="utf-8")
-        except FileNotFoundError:
-            raise LayoutError(f"StructureNet file {str(path)!r} does not exist") from None
+        doc = read_json_file(source, what="StructureNet file", error=LayoutError)
     else:
-        text = str(source)
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise LayoutError(f"StructureNet input is not valid JSON: {err.msg} at line {err.lineno}, "
-                          f"column {err.colno}") from None
+        doc = strict_json_loads(str(source), source="StructureNet input", error=LayoutError)
     if not isinstance(doc, dict):
         raise LayoutError(f"`$` must be a JSON object (the root node); got {type(doc).__name__}")
     return doc

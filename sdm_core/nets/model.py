@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from .._json import read_json_file
 from ..datasets.dataset import denormalize_features, normalize_features
 from ..exceptions import CheckpointError, LayoutError
 from .partvae import PartVAE, PartVAEConfig
@@ -61,9 +62,22 @@ class SDMNet:
         doc_path = root / "model.json"
         if not doc_path.is_file():
             raise CheckpointError(f"{str(root)!r} is not a model directory (no model.json); train one with `sdm train`")
-        doc = json.loads(doc_path.read_text())
-        if doc.get("format") != "sdm-model":
-            raise CheckpointError(f"{doc_path}: `format` must be 'sdm-model'; got {doc.get('format')!r}")
+        doc = read_json_file(doc_path, what="model file", error=CheckpointError)
+        if not isinstance(doc, dict) or doc.get("format") != "sdm-model":
+            got = doc.get("format") if isinstance(doc, dict) else doc
+            raise CheckpointError(f"{doc_path}: `format` must be 'sdm-model'; got {got!r}")
+        missing = [k for k in ("resolution", "partvae_configs", "spvae_config", "slots") if k not in doc]
+        if missing:
+            raise CheckpointError(f"{doc_path} is damaged or not written by `sdm train`: it lacks "
+                                  f"{', '.join(repr(k) for k in missing)}; train the model again")
+        try:
+            return cls._from_doc(root, doc)
+        except (KeyError, TypeError, ValueError, AttributeError) as err:
+            raise CheckpointError(f"{doc_path} is damaged or not written by `sdm train` "
+                                  f"({type(err).__name__}: {err}); train the model again") from None
+
+    @classmethod
+    def _from_doc(cls, root: Path, doc: dict) -> SDMNet:
         from ..geometry import get_template
 
         tpl = get_template(doc["resolution"])

@@ -269,7 +269,7 @@ def build_problem(layout: Layout, *, alpha: float = 10.0, eps: float = 0.1, grou
     Raises
     ------
     LayoutError
-        If `layout` is not a Layout.
+        If `layout` is not a Layout, or a part has a zero half size (a collapsed refinement result).
     InvalidInputError
         If a parameter is out of range.
 
@@ -291,6 +291,12 @@ def build_problem(layout: Layout, *, alpha: float = 10.0, eps: float = 0.1, grou
     eps = check_open_interval(eps, "eps", 0.0, 0.5)
     bound_pad = check_nonnegative(bound_pad, "bound_pad")
     centers, halves = layout.centers, layout.half_sizes
+    flat = np.argwhere(halves <= 0)
+    if len(flat):
+        k, axis = (int(v) for v in flat[0])
+        raise LayoutError(f"`parts[{k}].half_size` must be > 0 on every axis to refine; part "
+                          f"{layout.names[k]!r} has 0 along {'xyz'[axis]} (collapsed by an earlier refinement). "
+                          "Give it a positive size or remove the relations that collapse it")
     lo, hi = (centers - halves).min(axis=0), (centers + halves).max(axis=0)
     scale = float(np.max(hi - lo))
     if ground_y is None:

@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from .._validation import check_array, check_name
+from .._validation import MAX_COORDINATE, check_array, check_name
 from ..exceptions import InvalidInputError
 
 __all__ = ["Box", "Part", "GROUND"]
@@ -65,21 +65,27 @@ class Box:
     def __post_init__(self):
         self._check("center", "half_size", InvalidInputError)
 
-    def _check(self, center_name: str, half_name: str, error, allow_zero: bool = False) -> None:
-        object.__setattr__(self, "center", check_array(self.center, center_name, shape=(3,), error=error))
-        half = check_array(self.half_size, half_name, shape=(3,), error=error)
-        if np.any(half < 0) or (not allow_zero and np.any(half == 0)):
+    def _check(self, center_name: str, half_name: str, error, allow_zero=False) -> None:
+        object.__setattr__(self, "center", check_array(self.center, center_name, shape=(3,), error=error,
+                                                       limit=MAX_COORDINATE))
+        half = check_array(self.half_size, half_name, shape=(3,), error=error, limit=MAX_COORDINATE)
+        zero_ok = np.zeros(3, dtype=bool)
+        if allow_zero is True:
+            zero_ok[:] = True
+        elif allow_zero:
+            zero_ok[list(allow_zero)] = True
+        if np.any(half < 0) or np.any((half == 0) & ~zero_ok):
             raise error(f"`{half_name}` must be > 0 on every axis; got {half.tolist()}. "
                         "Give a strictly positive half length (a flat part still needs a small thickness)")
         object.__setattr__(self, "half_size", half)
 
     @classmethod
-    def checked(cls, center, half_size, *, path: str, error=InvalidInputError, allow_zero: bool = False) -> Box:
+    def checked(cls, center, half_size, *, path: str, error=InvalidInputError, allow_zero=False) -> Box:
         """Build a box whose errors name `path` (``parts[2]``) and raise `error`.
 
-        ``allow_zero=True`` admits zero half sizes: only refinement results use it, for parts that the
-        relations collapse (reported; a document is read back with them only when it carries its
-        refinement report).
+        ``allow_zero`` admits zero half sizes (True: on every axis; a collection of axis indices: on
+        those): only refinement results use it, for parts that the relations collapse (reported; a
+        document is read back with them only where its refinement report names the collapse).
         """
         box = object.__new__(cls)
         object.__setattr__(box, "center", center)

@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from .._validation import check_array, check_in, check_name
+from .._validation import MAX_COORDINATE, check_array, check_in, check_name
 from ..exceptions import InvalidInputError
 from .box import _frozen_mapping
 
@@ -114,10 +114,14 @@ class Symmetry:
                         "A self-symmetric part is not a pair: leave it out")
         object.__setattr__(self, "parts", parts)
         plane = np.array(check_array(self.plane, f"{path}plane", shape=(4,), error=error))
-        norm = float(np.linalg.norm(plane[:3]))
+        big = float(np.abs(plane[:3]).max())
+        norm = big * float(np.linalg.norm(plane[:3] / big)) if big > 0 else 0.0  # no overflow at 1e308
         if norm <= 1e-12:
             raise error(f"`{path}plane` must have a non-zero normal (a, b, c); got {plane.tolist()}")
-        plane /= norm
+        plane = (plane / big) / (norm / big)
+        if abs(plane[3]) > MAX_COORDINATE:
+            raise error(f"`{path}plane` must pass within +-{MAX_COORDINATE:g} of the origin (d of the unit-normal "
+                        f"plane); got {plane[3]:g} from {self.plane!r}")
         plane.flags.writeable = False
         object.__setattr__(self, "plane", plane)
         object.__setattr__(self, "extra", _frozen_mapping(self.extra, f"{path}extra", error))

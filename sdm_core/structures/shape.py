@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._validation import check_vertices
 from ..exceptions import MeshError
 from .box import Box, Part
 from .layout import Layout
@@ -30,10 +31,11 @@ def mesh_arrays(name: str, mesh) -> tuple[np.ndarray, np.ndarray]:
     if vertices.ndim != 2 or vertices.shape[1] != 3 or len(vertices) == 0 or len(faces) == 0:
         raise MeshError(f"part {name!r}: the mesh is empty ({len(vertices)} vertices, {len(faces)} faces); "
                         "remove the part or export its geometry again")
-    if not np.isfinite(vertices).all():
-        bad = int((~np.isfinite(vertices)).any(axis=1).sum())
-        raise MeshError(f"part {name!r}: {bad} vertices are NaN or infinite; repair the mesh (e.g. "
-                        "trimesh's remove_infinite_values) before loading")
+    check_vertices(vertices, f"part {name!r}", error=MeshError)
+    if faces.ndim != 2 or faces.shape[1] != 3 or faces.dtype.kind not in "iu" or faces.min() < 0 \
+            or faces.max() >= len(vertices):
+        raise MeshError(f"part {name!r}: faces must be (m, 3) vertex indices in [0, {len(vertices)}); repair the "
+                        "mesh or export it again")
     return vertices, faces
 
 
@@ -50,6 +52,9 @@ def part_from_mesh(name: str, label: str, mesh) -> Part:
     extent = upper - lower
     if not np.any(extent > 0):
         raise MeshError(f"part {name!r}: all vertices coincide; the part has no extent")
+    if extent.max() < 1e-12 * float(np.abs(vertices).max()):
+        raise MeshError(f"part {name!r}: its extent {extent.max():g} is below the float precision of its "
+                        f"coordinates (up to {float(np.abs(vertices).max()):g}); the part has no usable extent")
     # flat parts (a sheet) get a thickness of 1e-6 of their size so that the box stays valid
     half = np.maximum(extent / 2.0, 1e-6 * float(extent.max()))
     return Part(name, label, Box((lower + upper) / 2.0, half), mesh=mesh)

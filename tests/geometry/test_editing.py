@@ -200,7 +200,7 @@ def test_cli_edit_writes_the_edited_folder_and_rejects_impossible_edits(tmp_path
     seat = shape.layout.part("seat").center[1]
     assert main(["edit", str(tmp_path / "in"), "-o", str(tmp_path / "bad"), "--script", str(tmp_path / "fix.json")
                  ]) == 1
-    assert "is not a readable JSON file" in capsys.readouterr().err
+    assert "fix.json' cannot be read: No such file or directory" in capsys.readouterr().err
     (tmp_path / "fix.json").write_text(json.dumps([{"op": "resize", "part": "leg_front_left",
                                                     "half_size": {"y": seat}, "fix": ["seat"]}]))
     assert main(["edit", str(tmp_path / "in"), "-o", str(tmp_path / "bad"), "--script", str(tmp_path / "fix.json")

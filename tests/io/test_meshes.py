@@ -66,7 +66,7 @@ def test_loader_errors(tmp_path):
     with pytest.raises(MeshError, match=r"`parts\[0\].file` 'missing.obj' does not exist"):
         load_part_folder(tmp_path)
     (tmp_path / "parts.json").write_text("{oops")
-    with pytest.raises(MeshError, match=r"parts.json: not valid JSON"):
+    with pytest.raises(MeshError, match=r"parts.json is not valid JSON: Expecting property name enclosed in double quotes at line 1, column 2"):
         load_part_folder(tmp_path)
     (tmp_path / "parts.json").write_text(json.dumps({"parts": [{"file": "top.obj"}]}))
     with pytest.raises(MeshError, match=r"`parts\[0\]` needs \"file\" and \"label\""):
