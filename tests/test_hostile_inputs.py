@@ -330,11 +330,12 @@ def test_binary_garbage_and_broken_scenes_are_named(tmp_path, capsys):
     header += b" " * (-len(header) % 4)
     glb.write_bytes(b"glTF" + (2).to_bytes(4, "little") + (20 + len(header)).to_bytes(4, "little")
                     + len(header).to_bytes(4, "little") + b"JSON" + header)
-    with pytest.raises(MeshError, match=r"cannot read seat.glb as a GLB scene: [A-Z]\w+Error"):
+    message = r"seat.glb declares 1,000,000,000,000 bytes of buffer data but the file holds \d+; it is truncated"
+    with pytest.raises(MeshError, match=message):
         load_labeled_mesh(glb)
     (folder / "seat.obj").unlink()
     glb.rename(folder / "seat.glb")
-    with pytest.raises(MeshError, match=r"part 'seat': cannot read seat.glb \([A-Z]\w+Error"):
+    with pytest.raises(MeshError, match=r"part 'seat': " + message):
         load_part_folder(folder)
 
 
@@ -347,3 +348,33 @@ def test_a_shape_folder_round_trip_still_works(tmp_path):
     result = refine(layout)
     assert result.status.value == "optimal"
     assert np.isfinite(result.layout.centers).all() and copy.deepcopy(layout).names == layout.names
+
+
+def test_a_scene_with_more_nodes_than_any_shape_has_parts_is_refused_before_loading(tmp_path):
+    scene = trimesh.Scene()
+    unit = trimesh.creation.box()
+    for k in range(1001):
+        scene.add_geometry(unit, node_name=f"p{k}", geom_name="g")
+    (tmp_path / "many.glb").write_bytes(scene.export(file_type="glb"))
+    with pytest.raises(MeshError, match=r"many.glb declares 1,002 nodes; a shape has at most 1000 parts"):
+        load_labeled_mesh(tmp_path / "many.glb")
+
+
+def test_prepare_names_the_part_that_cannot_be_registered(tmp_path):
+    from sdm_core.datasets.preparation import PrepareConfig, folder_sources, prepare
+
+    shape = tmp_path / "src" / "flat_leg"
+    shape.mkdir(parents=True)
+    trimesh.creation.box(extents=[1, 0.04, 0.7]).apply_translation([0, 0.72, 0]).export(shape / "top.obj")
+    for name, x, z in (("leg_front_left", -0.45, 0.3), ("leg_front_right", 0.45, 0.3)):
+        leg = trimesh.creation.box(extents=[0.05, 0.7, 0.05]).apply_translation([x, 0.35, z])
+        if name == "leg_front_right":  # every vertex on one vertical line: no surface at all
+            v = leg.vertices.copy()
+            v[:, [0, 2]] = v[:, [0, 2]].mean(axis=0)
+            leg.vertices = v
+        leg.export(shape / f"{name}.obj")
+    report = prepare(folder_sources(tmp_path / "src"), tmp_path / "ds", progress=False,
+                     config=PrepareConfig(category="table", resolution="4.8k", iterations=2, stiffness=(10.0, 1.0),
+                                          fine_stiffness=(), samples=3000, quality_points=500))
+    assert report.failed == {"flat_leg": "MeshError: part 'leg_front_right': the mesh has no surface area to "
+                                         "sample; it needs at least one non-degenerate face"}

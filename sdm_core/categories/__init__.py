@@ -25,7 +25,8 @@ from .._json import read_json_file
 from ..exceptions import CategoryError
 from ..structures import CategorySpec, SupportKind, SupportRule
 
-__all__ = ["builtin_categories", "get_category", "load_category", "category_from_dict", "category_to_dict"]
+__all__ = ["as_category", "builtin_categories", "get_category", "load_category", "category_from_dict",
+           "category_to_dict"]
 
 _FORMAT = "sdm-category"
 
@@ -38,6 +39,24 @@ def builtin_categories() -> tuple[str, ...]:
     """
     files = resources.files(__name__).iterdir()
     return tuple(sorted(f.name[:-5] for f in files if f.name.endswith(".json")))
+
+
+def as_category(category) -> CategorySpec | None:
+    """`category` as a spec: None stays None, a :class:`CategorySpec` is itself, a string names a
+    built-in category.
+
+    >>> as_category("mug").name, as_category(None)
+    ('mug', None)
+    >>> as_category(3)
+    Traceback (most recent call last):
+    ...
+    sdm_core.exceptions.CategoryError: `category` must be a CategorySpec, a built-in name or None; got 3
+    """
+    if category is None or isinstance(category, CategorySpec):
+        return category
+    if isinstance(category, str):
+        return get_category(category)
+    raise CategoryError(f"`category` must be a CategorySpec, a built-in name or None; got {category!r}"[:200])
 
 
 @cache

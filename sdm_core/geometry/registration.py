@@ -188,7 +188,10 @@ def register_part(mesh, *, resolution="19.2k", config: RegistrationConfig | None
     target_res = parse_resolution(resolution)
     start = time.perf_counter()
     box, diagonal = _check_mesh(mesh, name, min_extent)
-    points, normals = sample_surface(mesh, cfg.samples, seed=cfg.seed)
+    try:
+        points, normals = sample_surface(mesh, cfg.samples, seed=cfg.seed)
+    except MeshError as err:
+        raise MeshError(f"part {name!r}: {err}") from None
     oriented = bool(getattr(mesh, "is_watertight", False) and getattr(mesh, "is_winding_consistent", False))
     if oriented and float(getattr(mesh, "volume", 1.0)) < 0:
         normals = -normals

@@ -11,6 +11,7 @@ material) and GLB/GLTF node names are the part names, labelled by the same rule.
 
 from __future__ import annotations
 
+import json
 import re
 from os import PathLike
 from pathlib import Path
@@ -21,7 +22,7 @@ from .._extras import require
 from .._json import strict_json_loads
 from .._validation import _short, check_name, check_vertices
 from ..exceptions import LayoutError, MeshError
-from ..structures import CategorySpec, Shape
+from ..structures import Shape
 
 __all__ = ["MESH_SUFFIXES", "label_of", "load_labeled_mesh", "load_mesh", "load_part_folder", "load_shape",
            "write_mesh"]
@@ -57,6 +58,11 @@ def load_mesh(path: str | PathLike, *, name: str | None = None):
     if path.suffix.lower() in _TEXT_FORMATS and not _is_text(path):
         raise MeshError(f"{who}{path.name} is not a text file, and {path.suffix.upper().lstrip('.')} files are text; "
                         "is it another format or damaged?")
+    if path.suffix.lower() in (".glb", ".gltf"):
+        try:
+            _check_gltf(path)
+        except MeshError as err:
+            raise MeshError(f"{who}{err}") from None
     try:
         mesh = trimesh.load(path, force="mesh", process=False)
     except Exception as err:  # trimesh raises many kinds on broken files  # noqa: BLE001
@@ -96,11 +102,9 @@ def write_mesh(mesh, path: str | PathLike) -> Path:
 
 
 def _spec(category):
-    if category is None or isinstance(category, CategorySpec):
-        return category
-    from ..categories import get_category
+    from ..categories import as_category
 
-    return get_category(category)
+    return as_category(category)
 
 
 def _check_labels(triples, spec) -> None:
@@ -141,14 +145,19 @@ def load_part_folder(folder: str | PathLike, *, category=None) -> Shape:
         for k, row in enumerate(_manifest_rows(manifest)):
             if not isinstance(row, dict) or "file" not in row or "label" not in row:
                 raise MeshError(f"{manifest}: `parts[{k}]` needs \"file\" and \"label\"; got {_short(row)}")
-            if not isinstance(row["file"], str) or not row["file"]:
+            if not isinstance(row["file"], str) or not row["file"] or "\x00" in row["file"]:
                 raise MeshError(f"{manifest}: `parts[{k}].file` must be a file name (a string); got "
                                 f"{_short(row['file'])}")
             path = folder / row["file"]
-            if not path.resolve().is_relative_to(inside):
-                raise MeshError(f"{manifest}: `parts[{k}].file` must name a file inside {str(folder)!r}; got "
-                                f"{row['file']!r}")
-            if not path.is_file():
+            try:
+                if not path.resolve().is_relative_to(inside):
+                    raise MeshError(f"{manifest}: `parts[{k}].file` must name a file inside {str(folder)!r}; got "
+                                    f"{row['file']!r}")
+                present = path.is_file()
+            except OSError as err:  # a name too long for the file system, say
+                raise MeshError(f"{manifest}: `parts[{k}].file` {_short(row['file'])} cannot be a file here: "
+                                f"{err.strerror or err}") from None
+            if not present:
                 raise MeshError(f"{manifest}: `parts[{k}].file` {row['file']!r} does not exist in {folder}")
             name = check_name(row.get("name", path.stem), f"{manifest.name} parts[{k}].name", error=MeshError)
             label = check_name(row["label"], f"{manifest.name} parts[{k}].label", error=MeshError)
@@ -194,6 +203,9 @@ def load_labeled_mesh(path: str | PathLike, *, category=None) -> Shape:
     if len(groups) == 0 or (len(groups) == 1 and groups[0][0] in ("", None)):
         raise MeshError(f"mesh file {path.name!r} has no part labels (no OBJ o/g names or GLB node names); "
                         "export one object per part named by its label, or use a folder of part files")
+    if len(groups) > MAX_PARTS:
+        raise MeshError(f"{path.name} has {len(groups):,} parts; a shape has at most {MAX_PARTS} (export one shape "
+                        "per file)")
     kind = "group" if path.suffix.lower() == ".obj" else "node"
     for name, _ in groups:
         check_name(name, f"{path.name}: {kind} name", error=MeshError)
@@ -203,7 +215,52 @@ def load_labeled_mesh(path: str | PathLike, *, category=None) -> Shape:
     return Shape.from_meshes(triples, category=spec.name if spec else None)
 
 
+MAX_PARTS = 1000
+"""Most parts one shape may have (a chair has about 20; PartNet's largest shapes a few hundred)."""
+
+
+def _gltf_header(path: Path):
+    """The JSON header of a .glb/.gltf file, read without loading its buffers (None if unreadable)."""
+    try:
+        with path.open("rb") as handle:
+            if path.suffix.lower() == ".glb":
+                head = handle.read(20)
+                if len(head) < 20 or head[:4] != b"glTF" or head[16:20] != b"JSON":
+                    return None
+                size = int.from_bytes(head[12:16], "little")
+                if size > 64 << 20:
+                    raise MeshError(f"{path.name}: its JSON header declares {size:,} bytes; not a shape file")
+                doc = json.loads(handle.read(size))
+            else:
+                doc = json.loads(handle.read(64 << 20))
+    except (ValueError, UnicodeDecodeError):
+        return None  # trimesh reports what is wrong with the file
+    return doc if isinstance(doc, dict) else None
+
+
+def _check_gltf(path: Path) -> None:
+    """Refuse a .glb/.gltf whose header declares more parts than a shape has, or (GLB) more bytes of
+    embedded buffer than the file holds, before trimesh allocates them."""
+    doc = _gltf_header(path)
+    if doc is None:
+        return
+    nodes = doc.get("nodes")
+    if isinstance(nodes, list) and len(nodes) > MAX_PARTS:
+        raise MeshError(f"{path.name} declares {len(nodes):,} nodes; a shape has at most {MAX_PARTS} parts (is it a "
+                        "scene of many shapes? export one shape per file)")
+    buffers = doc.get("buffers")
+    if path.suffix.lower() == ".glb" and isinstance(buffers, list):
+        declared = sum(b.get("byteLength", 0) for b in buffers if isinstance(b, dict) and "uri" not in b
+                       and isinstance(b.get("byteLength", 0), int))
+        size = path.stat().st_size
+        if declared > size:
+            raise MeshError(f"{path.name} declares {declared:,} bytes of buffer data but the file holds {size:,}; "
+                            "it is truncated or damaged: export it again")
+
+
 def _load_scene(trimesh, path: Path):
+    if path.suffix.lower() in (".glb", ".gltf"):
+        _check_gltf(path)
     try:
         return trimesh.load_scene(path)
     except Exception as err:  # trimesh raises many kinds on broken files  # noqa: BLE001

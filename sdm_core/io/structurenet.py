@@ -41,7 +41,7 @@ from os import PathLike
 import numpy as np
 
 from .._json import read_json_file, strict_json_loads
-from .._validation import check_array, check_open_interval
+from .._validation import MAX_COORDINATE, check_array, check_open_interval
 from ..exceptions import LayoutError
 from ..structures import GROUND, Box, CategorySpec, Layout, Part, Support, Symmetry
 from ..structures._hops import hops_from
@@ -215,7 +215,7 @@ def _walk(node, json_path, parent_path, leaves, adj, sym_edges, ignored, warning
 
 
 def _aligned_box(raw, path: str) -> tuple[Box, float]:
-    values = check_array(raw, path, shape=(12,), error=LayoutError)
+    values = check_array(raw, path, shape=(12,), error=LayoutError, limit=MAX_COORDINATE)
     center, size, ax1, ax2 = values[:3], values[3:6], values[6:9], values[9:12]
     n1, n2 = np.linalg.norm(ax1), np.linalg.norm(ax2)
     if n1 < 1e-12 or n2 < 1e-12 or np.linalg.norm(np.cross(ax1, ax2)) < 1e-9 * n1 * n2:

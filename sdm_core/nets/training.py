@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import io
 import logging
+import pickle
 from dataclasses import asdict, dataclass
 from os import PathLike
 from pathlib import Path
@@ -71,8 +72,13 @@ def load_checkpoint(path: str | PathLike) -> dict:
     try:
         state = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as err:  # torch raises RuntimeError, UnpicklingError, EOFError ... on damaged files
-        raise CheckpointError(f"checkpoint {str(path)!r} is damaged or not a checkpoint ({type(err).__name__}: "
-                              f"{err}); delete it to train from the start, or restore a copy") from None
+        if isinstance(err, pickle.UnpicklingError) or "weights_only" in str(err):
+            # torch's own message suggests weights_only=False, i.e. running the file's code: never advised here
+            why = "it holds objects other than tensors and numbers, which sdm_core never writes and never runs"
+        else:
+            why = f"{type(err).__name__}: {str(err).splitlines()[0][:200] if str(err) else 'unreadable'}"
+        raise CheckpointError(f"checkpoint {str(path)!r} is damaged or not an sdm_core checkpoint ({why}); delete "
+                              "it to train from the start, or restore a copy") from None
     if not isinstance(state, dict) or "model" not in state or "step" not in state:
         raise CheckpointError(f"checkpoint {str(path)!r} is not an sdm_core training checkpoint (no model/step); "
                               "delete it to train from the start")

@@ -16,8 +16,8 @@ def analyze_layout(shape: Shape, *, category=None, tolerance: float = 0.005,
     Parameters
     ----------
     shape : Shape
-    category : CategorySpec, optional
-        Checks labels and supplies the support look-up table and the partner table.
+    category : CategorySpec or str, optional
+        A spec or a built-in name. Checks labels and supplies the support look-up table and the partner table.
     tolerance : float, default 0.005
         Contact gap in units of the shape's diagonal.
     length_tolerance : float, default 0.05
@@ -25,10 +25,12 @@ def analyze_layout(shape: Shape, *, category=None, tolerance: float = 0.005,
     return_analysis : bool, default False
         Also return the :class:`SupportAnalysis` (contacts, broken relations).
     """
+    from ..categories import as_category
     from .equal_length import equal_length_groups
     from .graph import analyze_support
     from .symmetry import detect_symmetric_pairs
 
+    category = as_category(category)
     analysis = analyze_support(shape, category=category, tolerance=tolerance)
     parts = [Part(p.name, p.label, Box(p.center, p.half_size)) for p in shape.parts]
     layout = Layout(parts, analysis.support, detect_symmetric_pairs(shape, category=category),

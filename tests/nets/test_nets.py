@@ -137,8 +137,18 @@ def test_checkpoint_contents_and_errors(tmp_path):
     assert state["model_config"]["latent"] == 4 and len(state["history"]) == 3
     damaged = tmp_path / "bad.pt"
     damaged.write_bytes((tmp_path / "c.pt").read_bytes()[:200])
-    with pytest.raises(CheckpointError, match="is damaged or not a checkpoint"):
+    with pytest.raises(CheckpointError, match="is damaged or not an sdm_core checkpoint"):
         train_vae(model, _spvae_data(), 5, DEMO, checkpoint=damaged, resume=True)
+
+    class Payload:  # a pickle that would run code when loaded without weights_only
+        def __reduce__(self):
+            return (print, ("ran",))
+
+    torch.save({"model": Payload(), "step": 1}, tmp_path / "evil.pt")
+    with pytest.raises(CheckpointError, match=r"it holds objects other than tensors and numbers, which sdm_core "
+                       r"never writes and never runs\); delete it") as caught:
+        load_checkpoint(tmp_path / "evil.pt")
+    assert "weights_only" not in str(caught.value)
     torch.save({"weights": torch.zeros(2)}, tmp_path / "other.pt")
     with pytest.raises(CheckpointError, match="is not an sdm_core training checkpoint"):
         load_checkpoint(tmp_path / "other.pt")
