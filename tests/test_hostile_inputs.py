@@ -378,3 +378,18 @@ def test_prepare_names_the_part_that_cannot_be_registered(tmp_path):
                                           fine_stiffness=(), samples=3000, quality_points=500))
     assert report.failed == {"flat_leg": "MeshError: part 'leg_front_right': the mesh has no surface area to "
                                          "sample; it needs at least one non-degenerate face"}
+
+
+def test_a_denormal_half_size_is_refused_not_scaled_to_infinity(tmp_path, capsys):
+    """Found by benchmarks/fuzz.py: a half size of 5e-324 passed as positive, and carrying the part mesh onto
+    its refined box scaled it by 1e321 (NaN vertices, a traceback from the preview)."""
+    shape = make_shape("mug", 1, variant="handle")
+    src = tmp_path / "in"
+    write_shape_folder(src, shape.layout, [(p.name, p.label, p.mesh) for p in shape.shape.parts], preview=False)
+    doc = json.loads((src / "layout.json").read_text())
+    doc["parts"][0]["half_size"][0] = 5e-324
+    (src / "layout.json").write_text(json.dumps(doc))
+    assert main(["refine", str(src), "-o", str(tmp_path / "out"), "--meshes"]) == 1
+    assert ("`parts[0].half_size` must be 0 (collapsed) or at least 1e-13 of the layout's size"
+            in capsys.readouterr().err)
+    assert not (tmp_path / "out").exists()

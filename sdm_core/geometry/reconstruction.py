@@ -113,7 +113,11 @@ def map_between_boxes(vertices, source: Box, target: Box) -> np.ndarray:
         raise InvalidInputError(f"vertices must have shape (n, 3); got {v.shape}")
     src_half, dst_half = np.asarray(source.half_size, float), np.asarray(target.half_size, float)
     scale = np.divide(dst_half, src_half, out=np.ones(3), where=src_half > 0)
-    return (v - source.center) * scale + target.center
+    out = (v - source.center) * scale + target.center
+    if not np.isfinite(out).all():
+        raise InvalidInputError(f"the map from box {source.half_size.tolist()} onto box {target.half_size.tolist()} "
+                                "scales the mesh beyond floating point; one of the boxes is degenerate")
+    return out
 
 
 def carry_mesh(mesh, source: Box, target: Box):

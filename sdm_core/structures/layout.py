@@ -19,6 +19,11 @@ FIXABLE = ("center", "half_size")
 """Box attributes that a layout's `fixed` entry may pin."""
 
 
+MIN_RELATIVE_HALF_SIZE = 1e-13
+"""Smallest positive half size, relative to the layout's size D: thinner parts (5e-324) only arrive by
+mistake and overflow every ratio of sizes; a refinement writes the parts it collapses below 1e-12 D as 0."""
+
+
 @dataclass(frozen=True, eq=False)
 class Layout:
     """Part boxes of one shape with their support, symmetry and equal-length relations.
@@ -99,6 +104,15 @@ class Layout:
                 raise LayoutError(f"`parts[{k}].name` must be unique; got {part.name!r}, already used by "
                                   f"parts[{index[part.name]}]. Rename one of the two parts")
             index[part.name] = k
+        halves = np.array([p.half_size for p in self.parts])
+        centers = np.array([p.center for p in self.parts])
+        size = float(np.max((centers + halves).max(axis=0) - (centers - halves).min(axis=0)))
+        thin = np.argwhere((halves > 0) & (halves < MIN_RELATIVE_HALF_SIZE * size))
+        if len(thin):
+            k, axis = (int(v) for v in thin[0])
+            raise LayoutError(f"`parts[{k}].half_size` must be 0 (collapsed) or at least {MIN_RELATIVE_HALF_SIZE:g} "
+                              f"of the layout's size {size:.6g}; got {halves[k, axis]:.3g} along {'xyz'[axis]} for "
+                              f"{self.parts[k].name!r}. Give the part a real thickness")
         return index
 
     def _known(self, name: str, path: str, index, *, allow_ground: bool = False) -> None:

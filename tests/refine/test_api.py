@@ -1,5 +1,6 @@
 import importlib.util
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -194,3 +195,51 @@ def test_cli_bench_quick(capsys):
                  "--sizes", "5", "--seeds", "2", "--repeats", "1"]) == 0
     table = capsys.readouterr().out
     assert "| table | 5 | perturbed | disjunctive | 2/2 |" in table and "relaxed (baseline)" in table
+
+
+def test_cli_refines_many_files_in_one_process(tmp_path, capsys):
+    src = tmp_path / "in"
+    for k in range(3):
+        write_layout(perturb(make_chair_layout(k), k), src / f"chair_{k}.json")
+    write_layout(_infeasible_layout(), src / "contradiction.json")
+    (src / "broken.json").write_text('{"format": "sdm-layout", "version": 1, "parts": []}')
+    out = tmp_path / "out"
+    assert main(["refine", str(src), "-o", str(out), "--workers", "2"]) == 1  # a bad file: exit 1, the rest done
+    text = capsys.readouterr().out
+    assert "5 inputs: 1 bad input, 1 infeasible, 3 optimal" in text and "broken.json         bad input:" in text
+    summary = json.loads((out / "summary.json").read_text())
+    rows = {Path(r["input"]).name: r for r in summary["files"]}
+    assert summary["counts"] == {"optimal": 3, "infeasible": 1, "bad input": 1} and summary["workers"] == 2
+    for k in range(3):
+        alone = refine(perturb(make_chair_layout(k), k))
+        refined = read_layout(out / f"chair_{k}.json")
+        assert refined.extra["refinement"]["status"] == "optimal"
+        assert np.allclose(refined.centers, alone.layout.centers, atol=1e-12)
+        assert rows[f"chair_{k}.json"]["objective"] == pytest.approx(alone.objective, rel=1e-12)
+        assert json.loads((out / f"chair_{k}.report.json").read_text())["status"] == "optimal"
+    assert "fixed a.center" in rows["contradiction.json"]["message"] and not (out / "contradiction.json").exists()
+    assert "`parts` must hold at least one part" in rows["broken.json"]["message"]
+    # explicit files and a quoted glob; all optimal: exit 0
+    assert main(["refine", str(src / "chair_0.json"), str(src / "chair_1.json"), "-o", str(tmp_path / "two")]) == 0
+    assert sorted(p.name for p in (tmp_path / "two").iterdir() if not p.name.startswith(".")) == [
+        "chair_0.json", "chair_0.report.json", "chair_1.json", "chair_1.report.json", "summary.json"]
+    assert main(["refine", str(src / "chair_*.json"), "-o", str(tmp_path / "glob")]) == 0
+    assert json.loads((tmp_path / "glob" / "summary.json").read_text())["counts"] == {"optimal": 3}
+    assert main(["refine", str(src / "contradiction.json"), str(src / "chair_0.json"), "-o", str(tmp_path / "i")]) == 3
+    capsys.readouterr()
+    # usage errors
+    (tmp_path / "other").mkdir()
+    write_layout(make_chair_layout(0), tmp_path / "other" / "chair_0.json")
+    cases = [
+        ([str(src / "chair_0.json"), str(tmp_path / "other" / "chair_0.json"), "-o", str(tmp_path / "x")],
+         "would both be written as chair_0.json"),
+        ([str(src / "nothing_*.json"), "-o", str(tmp_path / "x")], "matches no file"),
+        ([str(src), str(src), "--meshes", "-o", str(tmp_path / "x")], "--meshes refines one shape folder at a time"),
+        ([str(src), str(src / "chair_0.json")], "many inputs need -o OUT_DIR"),
+        ([str(src), "-o", str(src / "chair_0.json")], "is a file; many inputs are written into a folder"),
+        ([str(src), "-o", str(tmp_path / "x"), "--workers", "0"], "--workers must be an integer >= 1; got 0"),
+    ]
+    for args, message in cases:
+        assert main(["refine", *args]) == 1, args
+        assert message in capsys.readouterr().err, message
+    assert not (tmp_path / "x").exists()

@@ -183,3 +183,14 @@ def test_a_refinement_with_collapsed_parts_is_written_and_read_back_with_its_rep
 
 def layout_support(layout):
     return layout.support
+
+
+def test_milp_reports_optimal_when_its_master_repeats_an_assignment():
+    """A repeated assignment is convergence (the cuts at its QP optimum pin the master's value there): on this
+    chair the master repeats with a relative gap of 3.6e-9 left by HiGHS's tolerance, above the 1e-9 target;
+    it used to be reported as a time limit after 0.5 s."""
+    layout = perturb(make_chair_layout(8), 8)
+    got = refine(layout, backend="milp", time_limit=30.0)
+    assert got.status is Status.OPTIMAL, got.message
+    assert got.backend_report["message"].startswith("converged: the master repeated its assignment with relative gap")
+    assert got.objective == pytest.approx(refine(layout, backend="disjunctive").objective, rel=1e-9)

@@ -23,6 +23,10 @@ from .base import SolverBackend, register_backend
 from .common import bounds_all, exact_qp, mixed_integer_rows
 
 GAP = 1e-9
+"""Relative gap at which the loop stops certified."""
+CONVERGED = 1e-7
+"""Relative gap below which a repeated assignment counts as convergence (the master's MIP tolerances are
+1e-7 absolute on an objective scaled to about 100, so its bound is exact only to about 1e-9 relative)."""
 
 
 @register_backend("milp")
@@ -84,6 +88,7 @@ class MilpBackend(SolverBackend):
         best, best_v, best_b = np.inf, None, None
         lower = relaxation.objective
         rounds = 0
+        converged = False
         seen: set[bytes] = set()
         while rounds < max_rounds:
             remaining = time_limit - (time.perf_counter() - start)
@@ -111,7 +116,12 @@ class MilpBackend(SolverBackend):
             sol = qp.solve(branches)
             if sol.feasible and sol.objective < best:
                 best, best_v, best_b = sol.objective, sol.v, branches
-            if best - lower <= GAP * max(abs(best), 1e-12) or (key in seen and best - lower <= 1e-8 * max(best, 1e-9)):
+            if best - lower <= GAP * max(abs(best), 1e-12):
+                break
+            if key in seen and best - lower <= CONVERGED * max(best, 1e-9):
+                # the master proposed an assignment it has seen: its cuts at that assignment's QP optimum make
+                # the master's value there the optimum up to HiGHS's own tolerance, so the loop has converged
+                converged = True
                 break
             seen.add(key)
             if sol.feasible:
@@ -121,8 +131,10 @@ class MilpBackend(SolverBackend):
         if best_v is None:
             return BackendOutcome(Status.TIME_LIMIT, nodes=rounds, bound=lower, native="no assignment solved",
                                   solve_time=elapsed)
-        gap_ok = best - lower <= GAP * max(abs(best), 1e-12) or best - lower <= 1e-14
+        gap_ok = best - lower <= GAP * max(abs(best), 1e-12) or best - lower <= 1e-14 or converged
         status = Status.OPTIMAL if gap_ok else Status.TIME_LIMIT
+        message = "" if gap_ok and not converged else (
+            f"converged: the master repeated its assignment with relative gap {(best - lower) / max(best, 1e-12):.2g} "
+            "(HiGHS's tolerance)" if converged else f"stopped after {rounds} masters with gap {best - lower:.3g}")
         return BackendOutcome(status, v=best_v, objective=best, bound=min(lower, best), nodes=rounds,
-                              branches=best_b, native=f"{rounds} master(s)", solve_time=elapsed,
-                              message="" if gap_ok else f"stopped after {rounds} masters with gap {best - lower:.3g}")
+                              branches=best_b, native=f"{rounds} master(s)", solve_time=elapsed, message=message)
