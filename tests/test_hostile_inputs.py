@@ -231,7 +231,7 @@ def _hold_lock(folder, ready):
         time.sleep(60)
 
 
-def test_an_output_folder_in_use_is_refused_and_a_killed_holder_leaves_no_lock(tmp_path):
+def test_an_output_folder_in_use_is_refused_and_a_killed_holder_leaves_no_lock(tmp_path, capsys):
     import multiprocessing
 
     ctx = multiprocessing.get_context("fork")
@@ -244,6 +244,11 @@ def test_an_output_folder_in_use_is_refused_and_a_killed_holder_leaves_no_lock(t
                            r"for it to finish or write into another folder"):
             with folder_lock(tmp_path / "out", what="sdm prepare"):
                 pass
+        # a second `sdm prepare` into the folder is refused before it touches anything
+        capsys.readouterr()
+        assert main(["prepare", "mug", "--procedural", "2", "-o", str(tmp_path / "out")]) == 1
+        assert f"is in use (sdm prepare, process {proc.pid})" in capsys.readouterr().err
+        assert sorted(p.name for p in (tmp_path / "out").iterdir()) == [".sdm-lock"]
     finally:
         proc.kill()  # kill -9: the kernel drops the lock with the process
         proc.join()
