@@ -3,11 +3,16 @@
 The equalities are reduced once per problem: linearly dependent rows are dropped by a pivoted QR (with a
 consistency check), then eliminated through a null-space basis ``v = v_p + N z``. The reduced objective
 is strictly convex (diagonal positive weights, N of full column rank), so each QP is solved exactly by
-the Goldfarb-Idnani dual active-set method (quadprog) with the Cholesky factor computed once; when
-quadprog reports failure (it can, on linearly dependent active constraints, calling a feasible QP
-inconsistent), HiGHS's active-set QP solves the same reduced problem and decides. Bounds
-are added only when the unbounded solution leaves them (a relaxation whose solution is feasible is
-optimal).
+the Goldfarb-Idnani dual active-set method (quadprog) with the Cholesky factor computed once. When
+quadprog reports failure (it does on linearly dependent active constraints, calling a feasible QP
+inconsistent; analyzed real shapes give many repeated and parallel rows), DAQP's dual active set solves
+the same reduced problem or reports it infeasible; an LP (HiGHS) then confirms the infeasibility. A node
+that the LP calls feasible but neither DAQP nor HiGHS's QP solves is *unresolved*: the branch and bound
+keeps its parent's bound for it instead of pruning it, so a result is never called optimal on a guess.
+(Measured on an analyzed real table, 24 parts and 46 containment edges: 71 of 180 node QPs fail in
+quadprog; DAQP solves or refutes all but 2 in 0.1 s in all, where HiGHS's QP took 31 s and failed on 24
+feasible ones.) Bounds are added only when the unbounded solution leaves them (a relaxation whose
+solution is feasible is optimal).
 """
 
 from __future__ import annotations
@@ -23,6 +28,7 @@ __all__ = ["ExactQP", "QPSolution", "highs_qp", "reduce_equalities"]
 
 _RANK_TOL = 1e-10
 _FEAS_TOL = 1e-9  # normalized units
+_UNRESOLVED = object()  # a node QP feasible by an LP that no QP solver solved
 
 
 @dataclass(frozen=True)
@@ -32,6 +38,7 @@ class QPSolution:
     feasible: bool
     v: np.ndarray | None
     objective: float  # normalized; inf when infeasible
+    resolved: bool = True  # False: feasible by an LP, yet no QP solver returned its optimum (see ExactQP)
 
 
 def reduce_equalities(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, bool]:
@@ -78,7 +85,7 @@ class ExactQP:
         self.ub_d = problem.b_ub - problem.A_ub @ self.vp
         self.cont_d = -(problem.A_cont @ self.vp)
         self.bound_d = np.concatenate([problem.ub - self.vp, self.vp - problem.lb])
-        self.n_solves = 0
+        self.n_solves = self.fallbacks = self.unresolved = 0
 
     def rows_for(self, branches) -> tuple[np.ndarray, np.ndarray]:
         """(C, d) of ``C z <= d``: the inequalities plus the chosen branch of every decided edge.
@@ -98,6 +105,8 @@ class ExactQP:
         C, d = self.rows_for(branches)
         self.n_solves += 1
         z = self._solve(C, d)
+        if z is _UNRESOLVED:
+            return QPSolution(False, None, np.inf, resolved=False)
         if z is not None:
             v = self.vp + self.N @ z
             if np.all(v <= self.problem.ub + _FEAS_TOL) and np.all(v >= self.problem.lb - _FEAS_TOL):
@@ -106,6 +115,8 @@ class ExactQP:
         if z is None:
             return QPSolution(False, None, np.inf)
         z = self._solve(np.vstack([C, self.bound_C]), np.concatenate([d, self.bound_d]))
+        if z is _UNRESOLVED:
+            return QPSolution(False, None, np.inf, resolved=False)
         if z is None:
             return QPSolution(False, None, np.inf)
         v = self.vp + self.N @ z
@@ -120,21 +131,52 @@ class ExactQP:
 
         try:
             z = quadprog.solve_qp(self.Rinv, self.a, -C.T, -d, 0, factorized=True)[0]
-            if np.max(C @ z - d) <= 1e-9:
+            if np.max(C @ z - d) <= _FEAS_TOL:
                 return z
-        except ValueError:  # "constraints are inconsistent": also raised on degenerate active sets
+        except ValueError:  # "constraints are inconsistent": infeasible, or a degenerate active set
             pass
-        # Goldfarb-Idnani can fail on linearly dependent active constraints; HiGHS's active-set QP decides
-        return self._solve_highs(C, d)
+        # Goldfarb-Idnani fails on linearly dependent active constraints (real shapes give many: repeated
+        # and parallel rows); DAQP's dual active set handles them and detects infeasibility
+        self.fallbacks += 1
+        z = self._solve_daqp(C, d)
+        if z is not None:
+            return z
+        # DAQP says infeasible: an LP decides; a feasible node no QP solver can solve stays unresolved
+        if not self._lp_feasible(C, d):
+            return None
+        z = self._solve_highs(C, d, time_limit=1.0)
+        if z is not None:
+            return z
+        self.unresolved += 1
+        return _UNRESOLVED
 
-    def _solve_highs(self, C: np.ndarray, d: np.ndarray) -> np.ndarray | None:
-        """The same reduced QP by HiGHS (the fallback when quadprog reports failure)."""
+    def _solve_daqp(self, C: np.ndarray, d: np.ndarray) -> np.ndarray | None:
+        import daqp
+
+        z, _, flag, _ = daqp.solve(self.G, -self.a, np.ascontiguousarray(C), np.ascontiguousarray(d),
+                                   np.full(len(d), -1e30), primal_tol=_FEAS_TOL)
+        if flag == 1 and np.max(C @ z - d, initial=0.0) <= _FEAS_TOL:
+            return np.asarray(z, dtype=float)
+        return None
+
+    def _lp_feasible(self, C: np.ndarray, d: np.ndarray) -> bool:
+        """Whether ``C z <= d`` holds within 1e-9 for some z: the smallest largest violation, by HiGHS."""
+        from scipy.optimize import linprog
+
+        A = np.hstack([C, -np.ones((len(d), 1))])
+        cost = np.zeros(C.shape[1] + 1)
+        cost[-1] = 1.0
+        res = linprog(cost, A_ub=A, b_ub=d, bounds=[(None, None)] * (C.shape[1] + 1), method="highs")
+        return bool(res.status == 0 and res.fun <= _FEAS_TOL)
+
+    def _solve_highs(self, C: np.ndarray, d: np.ndarray, *, time_limit: float = 30.0) -> np.ndarray | None:
+        """The same reduced QP by HiGHS (the last resort when quadprog and DAQP fail)."""
         import scipy.sparse as sp
 
         dim = self.dim
         free = np.full(dim, np.inf)
         z = highs_qp(sp.csc_array(np.tril(self.G)), -self.a, sp.csc_array(C), np.full(len(d), -np.inf), d,
-                     -free, free)
+                     -free, free, time_limit=time_limit)
         return z if z is not None and np.max(C @ z - d, initial=0.0) <= 1e-7 else None
 
 

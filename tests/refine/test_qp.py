@@ -105,3 +105,60 @@ def test_relaxation_baseline_survives_a_relaxation_highs_fails_at_the_tight_tole
     objective, violations = relaxation_baseline(layout)
     assert violations is not None and math.isfinite(objective)
     assert objective <= refine(layout).objective + 1e-9
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_daqp_fallback_agrees_with_quadprog_on_every_branch_choice(seed, monkeypatch):
+    """Where quadprog fails (degenerate active sets of analyzed real shapes) DAQP solves the node QP; here
+    quadprog is made to fail everywhere and DAQP must give quadprog's own answers, infeasible ones too."""
+    import quadprog
+
+    layout = perturb(make_chair_layout(seed, base="legs", arms=True, stretchers="h"), seed)
+    problem = build_problem(layout)
+    rng = np.random.default_rng(seed)
+    choices = [rng.integers(-1, 2, problem.n_edges) for _ in range(12)]
+    truth = [exact_qp(problem).solve(b) for b in choices]
+    assert all(t.feasible for t in truth)
+
+    def broken(*args, **kwargs):
+        raise ValueError("constraints are inconsistent, no solution")
+
+    monkeypatch.setattr(quadprog, "solve_qp", broken)
+    qp = type(exact_qp(problem))(problem)
+    for branches, expected in zip(choices, truth):
+        got = qp.solve(branches)
+        assert got.feasible == expected.feasible and got.resolved
+        if expected.feasible:
+            assert got.objective == pytest.approx(expected.objective, rel=1e-8, abs=1e-14)
+    assert qp.fallbacks >= len(choices) and qp.unresolved == 0
+    # an infeasible node (z_0 <= -1 and z_0 >= 1): DAQP refutes it, the LP confirms, nothing is unresolved
+    rows = np.zeros((2, qp.dim))
+    rows[0, 0], rows[1, 0] = 1.0, -1.0
+    assert qp._solve(rows, np.array([-1.0, -1.0])) is None and qp.unresolved == 0
+
+
+def test_a_node_no_solver_resolves_is_never_pruned_as_infeasible(monkeypatch):
+    """A node QP that an LP calls feasible but no QP solver solves keeps its parent's bound: the branch and
+    bound then reports an uncertified result instead of a wrong optimum or a wrong 'infeasible'."""
+    from sdm_core.refine import refine
+    from sdm_core.refine.qp import ExactQP
+
+    layout = perturb(make_table_layout(0, base="legs", stretchers="none"), 0)
+    honest = refine(layout, backend="disjunctive")
+    assert honest.status.value == "optimal"
+    real = ExactQP._solve
+
+    def flaky(self, C, d):
+        if len(d) > self.ub_C.shape[0]:  # every node with a decided edge: nothing solves it
+            self.unresolved += 1
+            from sdm_core.refine.qp import _UNRESOLVED
+
+            return _UNRESOLVED
+        return real(self, C, d)
+
+    monkeypatch.setattr(ExactQP, "_solve", flaky)
+    got = refine(layout, backend="disjunctive")
+    assert got.status.value in ("time_limit", "error") and got.status.value != "optimal"
+    assert "not certified:" in got.backend_report["message"]
+    assert "node QP(s) are feasible (by an LP) but quadprog, DAQP and HiGHS returned no optimum" in \
+        got.backend_report["message"]

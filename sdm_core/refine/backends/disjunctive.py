@@ -2,7 +2,9 @@
 
 Each node is the convex QP with the undecided disjunctions dropped (a valid lower bound) and the decided
 ones enforced; the most violated undecided edge is branched on, depth first, children in order of their
-bound, with the incumbent pruning. The equalities are eliminated once (null-space basis) and every node
+bound, with the incumbent pruning. A node whose QP no solver resolves (see :mod:`sdm_core.refine.qp`)
+keeps its parent's bound and is branched further; one left at a leaf makes the result uncertified
+(``time_limit`` with the gap) rather than wrongly optimal. The equalities are eliminated once (null-space basis) and every node
 QP is solved exactly by a dual active-set method with the Cholesky factor reused across nodes
 (:mod:`sdm_core.refine.qp`). The problem's structure (few edges, most satisfied by the relaxation)
 keeps trees tiny.
@@ -40,27 +42,33 @@ class DisjunctiveBackend(SolverBackend):
         root_branches = np.full(n_edges, -1, dtype=np.int64)
         root = qp.solve(root_branches)
         nodes = 1
-        if not root.feasible:
+        if not root.feasible and root.resolved:
             return BackendOutcome(Status.INFEASIBLE, nodes=nodes, native="root relaxation infeasible",
                                   solve_time=time.perf_counter() - start)
         best, best_v, best_branches = np.inf, None, None
-        stack = [(root, root_branches)]
+        # a node: (bound, branches, v); v is None for an unresolved QP (its parent's bound and point kept)
+        stack = [(root.objective if root.resolved else 0.0, root_branches, root.v if root.resolved else None,
+                  problem.x0)]
+        unresolved = []  # bounds of unresolved leaves: never pruned as infeasible, never claimed optimal
         while stack:
             if time.perf_counter() - start > time_limit:
-                open_bound = min(node.objective for node, _ in stack)
-                status = Status.TIME_LIMIT
-                return BackendOutcome(status, v=best_v, objective=best, bound=min(best, open_bound), nodes=nodes,
-                                      branches=best_branches, native="time limit",
+                open_bound = min([b for b, *_ in stack] + unresolved)
+                return BackendOutcome(Status.TIME_LIMIT, v=best_v, objective=best, bound=min(best, open_bound),
+                                      nodes=nodes, branches=best_branches, native="time limit",
                                       solve_time=time.perf_counter() - start)
-            node, branches = stack.pop()
-            if not _improves(node.objective, best):
+            bound, branches, v, parent_v = stack.pop()
+            if not _improves(bound, best):
                 continue
-            viol = problem.containment_violation(node.v)
+            point = v if v is not None else parent_v
+            viol = problem.containment_violation(point)
             edge = viol.min(axis=1) if n_edges else np.zeros(0)
             edge[branches >= 0] = -np.inf
-            if n_edges == 0 or edge.max() <= _FEAS:
-                best, best_v = node.objective, node.v
+            if v is not None and (n_edges == 0 or edge.max() <= _FEAS):
+                best, best_v = bound, v
                 best_branches = np.where(branches >= 0, branches, np.argmin(viol, axis=1)) if n_edges else branches
+                continue
+            if v is None and (n_edges == 0 or np.all(branches >= 0)):
+                unresolved.append(bound)
                 continue
             e = int(np.argmax(edge))
             children = []
@@ -70,12 +78,27 @@ class DisjunctiveBackend(SolverBackend):
                 sol = qp.solve(child)
                 nodes += 1
                 if sol.feasible and _improves(sol.objective, best):
-                    children.append((sol, child))
-            children.sort(key=lambda item: -item[0].objective)  # the better child is popped first
+                    children.append((sol.objective, child, sol.v, sol.v))
+                elif not sol.resolved and _improves(bound, best):
+                    children.append((bound, child, None, point))
+            children.sort(key=lambda item: -item[0])  # the better child is popped first
             stack.extend(children)
         elapsed = time.perf_counter() - start
+        open_bound = min(unresolved, default=np.inf)
         if best_v is None:
+            if unresolved:
+                return BackendOutcome(Status.ERROR, nodes=nodes, bound=open_bound, solve_time=elapsed,
+                                      native="unresolved nodes", message=_unresolved_text(len(unresolved), qp))
             return BackendOutcome(Status.INFEASIBLE, nodes=nodes, native="every branch infeasible",
                                   solve_time=elapsed)
+        if _improves(open_bound, best):  # an unsolved node might still hold a better point
+            return BackendOutcome(Status.TIME_LIMIT, v=best_v, objective=best, bound=open_bound, nodes=nodes,
+                                  branches=best_branches, native="unresolved nodes", solve_time=elapsed,
+                                  message=_unresolved_text(len(unresolved), qp))
         return BackendOutcome(Status.OPTIMAL, v=best_v, objective=best, bound=best, nodes=nodes,
                               branches=best_branches, native="tree exhausted", solve_time=elapsed)
+
+
+def _unresolved_text(count: int, qp) -> str:
+    return (f"not certified: {count} node QP(s) are feasible (by an LP) but quadprog, DAQP and HiGHS returned no "
+            f"optimum ({qp.unresolved} unresolved QP solves in all); the bound keeps their parents' values")
