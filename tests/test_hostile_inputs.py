@@ -398,3 +398,109 @@ def test_a_denormal_half_size_is_refused_not_scaled_to_infinity(tmp_path, capsys
     assert ("`parts[0].half_size` must be 0 (collapsed) or at least 1e-13 of the layout's size"
             in capsys.readouterr().err)
     assert not (tmp_path / "out").exists()
+
+
+# -- found by a hostile review of the commands ---------------------------------------------------------
+
+def test_category_files_with_lists_where_labels_belong_are_messages():
+    from sdm_core.categories import category_from_dict
+    from sdm_core.exceptions import CategoryError
+
+    doc = {"format": "sdm-category", "version": 1, "name": "x", "labels": ["seat", "leg"]}
+    with pytest.raises(CategoryError, match=r"`partners` names unknown label \['leg'\]"):
+        category_from_dict({**doc, "partners": {"seat": ["leg"]}})
+    with pytest.raises(CategoryError, match=r"`support\[0\]\.supporter` must be a label \(a string\); got \['leg'\]"):
+        category_from_dict({**doc, "support": [{"supporter": ["leg"], "supported": "seat", "kind": "below"}]})
+
+
+def test_numbers_that_break_the_numerics_are_refused_at_the_boundary(tmp_path, capsys):
+    from sdm_core.geometry import register_part
+
+    layout = perturb(make_chair_layout(1), 1)
+    with pytest.raises(InvalidInputError, match=r"`alpha` must be a float in the range \(0, 1e\+06\]; got 1e\+20"):
+        build_problem(layout, alpha=1e20)
+    with pytest.raises(InvalidInputError, match=r"min_extent must be in \[1e-6, 1\)"):
+        register_part(trimesh.creation.box(), resolution="4.8k", min_extent=1e-16)
+    good = write_layout(layout, tmp_path / "in.json")
+    assert main(["refine", str(good), "-o", str(tmp_path / "o.json"), "--alpha", "1e20"]) == 1
+    assert "`alpha` must be a float in the range (0, 1e+06]" in capsys.readouterr().err
+    for args, message in (
+        (["demo", "--layouts-only", "--seed", "-1", "-o", str(tmp_path / "d")], "must be an integer in [0, 2**32)"),
+        (["generate", str(tmp_path), "-n", "1000000000", "-o", str(tmp_path / "g")], "must be an integer in [0, 100,000]"),
+        (["prepare", "chair", "--procedural", "1000000000", "-o", str(tmp_path / "p")], "[1, 1,000,000]"),
+        (["evaluate", str(tmp_path), str(tmp_path), "-o", str(tmp_path / "e.json"), "--points", "300000000"],
+         "[1, 100,000]"),
+        (["train", str(tmp_path), "-o", str(tmp_path / "m"), "--device", "foo"], "must be cpu, cuda or cuda:N"),
+    ):
+        with pytest.raises(SystemExit, match="^2$"):
+            main(args)
+        assert message in capsys.readouterr().err, args
+    assert not any((tmp_path / name).exists() for name in ("o.json", "d", "g", "p", "e.json", "m"))
+
+
+def test_evaluate_names_every_unreadable_shape(tmp_path, capsys):
+    ref = tmp_path / "ref"
+    ref.mkdir()
+    for k in range(3):
+        np.save(ref / f"r{k}.npy", np.random.default_rng(k).random((100, 3)))
+    cases = [("garbage.obj", bytes(range(256)) * 12, "garbage.obj is not a text file"),
+             ("objects.npy", None, "not a NumPy array file"),
+             ("empty.npy", np.zeros((0, 3)), "the point cloud is empty"),
+             ("words.npy", np.array([["a", "b", "c"]]), "must hold an (N, 3) array of numbers"),
+             ("huge.npy", np.full((10, 3), 1e300), "vertices reach 1e+300 in magnitude")]
+    for name, content, message in cases:
+        gen = tmp_path / f"gen_{name}"
+        gen.mkdir()
+        if isinstance(content, bytes):
+            (gen / name).write_bytes(content)
+        elif content is None:
+            np.save(gen / name, np.array([{"a": 1}], dtype=object), allow_pickle=True)
+        else:
+            np.save(gen / name, content)
+        assert main(["evaluate", str(gen), str(ref), "-o", str(tmp_path / "r.json"), "--emd", "none"]) == 1, name
+        assert message in capsys.readouterr().err, name
+    assert not (tmp_path / "r.json").exists()
+
+
+def test_repeated_adjacency_edges_are_expanded_once(monkeypatch):
+    import sdm_core.io.structurenet as sn
+
+    calls = []
+    real = sn._closest_leaf_pairs
+    monkeypatch.setattr(sn, "_closest_leaf_pairs", lambda *a: calls.append(1) or real(*a))
+
+    def leaf(label, c):
+        return {"label": label, "box": [*c, 0.05, 0.05, 0.05, 1, 0, 0, 0, 1, 0]}
+
+    doc = {"label": "thing", "children": [
+        {"label": "a", "children": [leaf("x", (k * 0.1, 0, 0)) for k in range(5)]},
+        {"label": "b", "children": [leaf("y", (k * 0.1, 0.1, 0)) for k in range(5)]}],
+        "edges": [{"part_a": 0, "part_b": 1, "type": "ADJ"}] * 200 + [{"part_a": 1, "part_b": 0, "type": "ADJ"}]}
+    layout = sn.import_structurenet(doc).layout
+    assert len(calls) == 1 and layout.n_parts == 10
+
+
+def test_a_shape_folder_written_again_loses_the_removed_parts(tmp_path, capsys):
+    shape = make_shape("chair", 4, base="legs", arms=True, stretchers="none")
+    folder = tmp_path / "chair"
+    write_shape_folder(folder, shape.layout, [(p.name, p.label, p.mesh) for p in shape.shape.parts], preview=False)
+    assert main(["edit", str(folder), "-o", str(folder), "--remove", "arm_left", "--no-png"]) == 0
+    names = {p.stem for p in (folder / "parts").glob("*.obj")}
+    assert "arm_left" not in names and "arm_right" not in names
+    assert names == set(read_shape_folder(folder)[0].names)
+    assert main(["analyze", str(folder), "-o", str(tmp_path / "again.json")]) == 0
+    assert set(read_layout(tmp_path / "again.json").names) == names
+
+
+def test_many_file_refine_never_writes_one_output_over_another(tmp_path, capsys):
+    src = tmp_path / "in"
+    layout = perturb(make_chair_layout(1), 1)
+    for name in ("x.json", "x.report.json", "summary.json"):
+        write_layout(layout, src / name)
+    for other in ("x.report.json", "summary.json"):
+        assert main(["refine", str(src / "x.json"), str(src / other), "-o", str(tmp_path / "out")]) == 1
+        assert "a name the outputs use (summary.json, NAME.report.json); rename it" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+    assert main(["refine", str(src / "x.json"), str(tmp_path / "in" / ".." / "in" / "x.json"), "-o",
+                 str(tmp_path / "one")]) == 0  # one file named twice is one input
+    assert json.loads((tmp_path / "one" / "summary.json").read_text())["inputs"] == 1

@@ -109,6 +109,9 @@ def category_from_dict(doc, *, source: str = "<dict>") -> CategorySpec:
         axis = row.get("axis")
         if axis is not None and (row["kind"] != "side" or axis not in ("x", "z")):
             raise CategoryError(f"{where}`{path}.axis` must be 'x' or 'z' on a 'side' rule only; got {axis!r}")
+        for end in ("supporter", "supported"):
+            if not isinstance(row[end], str):
+                raise CategoryError(f"{where}`{path}.{end}` must be a label (a string); got {row[end]!r}"[:300])
         key = (row["supporter"], row["supported"])
         if key in rules:
             raise CategoryError(f"{where}`{path}` repeats the rule for {key}; keep one")

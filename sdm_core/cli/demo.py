@@ -27,6 +27,7 @@ from pathlib import Path
 from ..datasets import CHAIR_VARIANTS, TABLE_VARIANTS, make_chair_layout, make_table_layout, perturb
 from ..io import atomic_write_text, read_layout, write_layout
 from ..io.preview import render_layouts_png
+from . import _args
 from ._summary import summarize_layout
 
 
@@ -34,7 +35,7 @@ def add_parser(sub) -> None:
     p = sub.add_parser("demo", help="run the whole method on procedural data (writes under demo_out/)",
                        description=__doc__.split("\n\n")[0])
     p.add_argument("-o", "--out", default="demo_out", help="output folder (default demo_out)")
-    p.add_argument("--seed", type=int, default=0, help="first seed (default 0)")
+    p.add_argument("--seed", type=_args.seed, default=0, help="first seed (default 0)")
     p.add_argument("--category", default="chair", help="procedural category to learn (default chair)")
     p.add_argument("--shapes", type=int, default=40, help="procedural shapes to prepare (default 40)")
     p.add_argument("--resolution", default="4.8k", help="template resolution (default 4.8k)")

@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import json
 
+from . import _args
+
 
 def add_parser(sub) -> None:
     p = sub.add_parser("evaluate", help="MMD, COV, 1-NNA (CD and EMD) and JSD of generated against reference "
@@ -19,12 +21,12 @@ def add_parser(sub) -> None:
     p.add_argument("generated", help="folder of generated shapes")
     p.add_argument("reference", help="folder of reference shapes")
     p.add_argument("-o", "--output", required=True, help="report JSON file")
-    p.add_argument("--points", type=int, default=2048, help="points per shape (default 2048)")
+    p.add_argument("--points", type=_args.count(1, 100_000), default=2048, help="points per shape (default 2048)")
     p.add_argument("--emd", choices=("exact", "approx", "none"), default="exact",
                    help="exact assignment (default), an approximation on 512-point subsets, or none")
     p.add_argument("--normalize", choices=("unit-sphere", "unit-bbox", "none"), default="unit-sphere",
                    help="per-shape normalization (default unit-sphere: centred, radius 0.5)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the surface sampling (default 0)")
+    p.add_argument("--seed", type=_args.seed, default=0, help="seed of the surface sampling (default 0)")
     p.add_argument("--workers", type=int, default=-1,
                    help="processes for the EMD assignments (default -1: one per core)")
     p.add_argument("--markdown", action="store_true", help="also print the report as a markdown table")

@@ -6,13 +6,15 @@ shape.obj/ply/glb, preview.png); ``OUT/index.png`` shows them all.
 
 from __future__ import annotations
 
+from . import _args
+
 
 def add_parser(sub) -> None:
     p = sub.add_parser("generate", help="generate shapes from a trained model", description=__doc__.split("\n\n")[0])
     p.add_argument("model", help="model directory written by `sdm train`")
-    p.add_argument("-n", type=int, default=16, help="number of shapes (default 16)")
+    p.add_argument("-n", type=_args.count(0, 100_000), default=16, help="number of shapes (default 16)")
     p.add_argument("-o", "--output", required=True, help="output folder")
-    p.add_argument("--seed", type=int, default=0, help="seed of the latent draws (default 0)")
+    p.add_argument("--seed", type=_args.seed, default=0, help="seed of the latent draws (default 0)")
     p.add_argument("--no-refine", action="store_true", help="skip the structure refinement")
     p.add_argument("--watertight", action="store_true", help="also write watertight.obj (the union of the parts)")
     p.set_defaults(run=run)

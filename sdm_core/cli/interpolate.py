@@ -7,6 +7,8 @@ shape folder; interpolation also writes ``OUT/strip.png``.
 
 from __future__ import annotations
 
+from . import _args
+
 
 def add_parser(sub) -> None:
     p = sub.add_parser("interpolate", help="shapes between two shapes in the latent space",
@@ -14,7 +16,7 @@ def add_parser(sub) -> None:
     p.add_argument("model", help="model directory written by `sdm train`")
     p.add_argument("a", help="first shape (part folder, shape folder or labeled mesh file)")
     p.add_argument("b", help="second shape")
-    p.add_argument("--steps", type=int, default=8, help="shapes along the way, both ends included (default 8)")
+    p.add_argument("--steps", type=_args.count(1, 10_000), default=8, help="shapes along the way, both ends included (default 8)")
     p.add_argument("-o", "--output", required=True, help="output folder")
     p.add_argument("--no-refine", action="store_true", help="skip the structure refinement")
     p.set_defaults(run=run_interpolate)

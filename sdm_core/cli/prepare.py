@@ -8,6 +8,8 @@ run is cached and resumable; failed shapes are listed at the end and in ``manife
 
 from __future__ import annotations
 
+from . import _args
+
 
 def add_parser(sub) -> None:
     p = sub.add_parser("prepare", help="prepare a dataset (analysis, registration, features) for training",
@@ -15,8 +17,8 @@ def add_parser(sub) -> None:
     p.add_argument("input", help="category name (with --procedural) or a folder of shapes")
     p.add_argument("-o", "--output", required=True, help="dataset directory to write (created; re-runs resume)")
     p.add_argument("--category", help="category of the shapes in a folder (checks labels, orders slots)")
-    p.add_argument("--procedural", type=int, metavar="N", help="generate N procedural shapes of the category")
-    p.add_argument("--seed", type=int, default=0, help="first procedural seed (default 0)")
+    p.add_argument("--procedural", type=_args.count(1, 1_000_000), metavar="N", help="generate N procedural shapes of the category")
+    p.add_argument("--seed", type=_args.seed, default=0, help="first procedural seed (default 0)")
     p.add_argument("--resolution", default="19.2k", help="template resolution: 4.8k, 19.2k (default), 76.8k")
     p.add_argument("--workers", type=int, default=1, help="shapes prepared in parallel (processes)")
     p.add_argument("--preview", action="store_true", help="write preview.png with a sample of shapes")

@@ -199,12 +199,15 @@ def _run_many(args) -> int:
         raise InvalidInputError(f"-o {args.output!r} is a file; many inputs are written into a folder")
     files = _inputs(args.layout)
     stems: dict = {}
+    files = list(dict.fromkeys(f.resolve() for f in files))  # one file named twice is one input
     for f in files:
+        if f.stem == "summary" or f.stem.endswith(".report"):
+            raise InvalidInputError(f"{str(f)!r} would be written over {f.stem}.json, a name the outputs use "
+                                    "(summary.json, NAME.report.json); rename it")
         if f.stem in stems and stems[f.stem] != f:
             raise InvalidInputError(f"{str(stems[f.stem])!r} and {str(f)!r} would both be written as "
                                     f"{f.stem}.json in {args.output!r}; rename one of them")
         stems[f.stem] = f
-    files = list(dict.fromkeys(files))
     started = time.perf_counter()
     rows, layouts, slots = [], [], []
     for f in files:

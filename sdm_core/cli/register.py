@@ -6,6 +6,8 @@ the part (with the sampling floor of the estimate) and the share of folded trian
 
 from __future__ import annotations
 
+from . import _args
+
 
 def add_parser(sub) -> None:
     p = sub.add_parser("register", help="register the template box onto a part mesh",
@@ -17,7 +19,7 @@ def add_parser(sub) -> None:
                    help="pad flat bounding boxes to this fraction of the diagonal (e.g. 0.01)")
     p.add_argument("--features", help="also write the deformation features (V x 9) to this .npy file")
     p.add_argument("--png", help="also write a picture of the part beside the registered mesh")
-    p.add_argument("--seed", type=int, default=0, help="seed of the surface sampling (default 0)")
+    p.add_argument("--seed", type=_args.seed, default=0, help="seed of the surface sampling (default 0)")
     p.set_defaults(run=run)
 
 

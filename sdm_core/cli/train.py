@@ -9,6 +9,7 @@ Checkpoints are written as training goes; ``--resume`` continues an interrupted 
 from __future__ import annotations
 
 from .._extras import require
+from . import _args
 
 
 def add_parser(sub) -> None:
@@ -23,8 +24,8 @@ def add_parser(sub) -> None:
     p.add_argument("--resume", action="store_true", help="continue from the checkpoints in the model directory")
     p.add_argument("--shared-partvae", action="store_true",
                    help="ablation: one PartVAE for all part types (separate mode only)")
-    p.add_argument("--seed", type=int, default=None, help="override the configuration's seed")
-    p.add_argument("--device", default="cpu", help="cpu (default) or cuda")
+    p.add_argument("--seed", type=_args.seed, default=None, help="override the configuration's seed")
+    p.add_argument("--device", type=_args.device, default="cpu", help="cpu (default) or cuda")
     for name in ("partvae-steps", "spvae-steps", "end-to-end-steps", "batch-size"):
         p.add_argument(f"--{name}", type=int, default=None, help=f"override the configuration's {name}")
     p.add_argument("--lr", type=float, default=None, help="override the starting learning rate (SP-VAE, end-to-end)")
@@ -62,8 +63,13 @@ def run(args) -> int:
                 raise InvalidInputError(f"--{name.replace('_', '-')} must be a positive learning rate; got {value}")
             config = replace(config, **{name: value})
     if args.device != "cpu":
-        if args.device == "cuda" and not torch.cuda.is_available():
-            raise InvalidInputError("--device cuda was asked for but no CUDA device is available; use --device cpu")
+        if not torch.cuda.is_available():
+            raise InvalidInputError(f"--device {args.device} was asked for but no CUDA device is available; use "
+                                    "--device cpu")
+        index = args.device.partition(":")[2]
+        if index and int(index) >= torch.cuda.device_count():
+            raise InvalidInputError(f"--device {args.device}: this machine has {torch.cuda.device_count()} CUDA "
+                                    "device(s)")
         config = replace(config, device=args.device)
     if args.shared_partvae and args.mode != "separate":
         raise InvalidInputError("--shared-partvae is an option of --mode separate")

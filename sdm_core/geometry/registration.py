@@ -183,8 +183,8 @@ def register_part(mesh, *, resolution="19.2k", config: RegistrationConfig | None
     cfg = config or RegistrationConfig()
     if not 0.0 <= cfg.plane_weight <= 1.0:
         raise InvalidInputError(f"plane_weight must be in [0, 1]; got {cfg.plane_weight}")
-    if min_extent is not None and not (0.0 < float(min_extent) < 1.0):
-        raise InvalidInputError(f"min_extent must be in (0, 1) (a fraction of the diagonal); got {min_extent}")
+    if min_extent is not None and not (1e-6 <= float(min_extent) < 1.0):
+        raise InvalidInputError(f"min_extent must be in [1e-6, 1) (a fraction of the diagonal); got {min_extent}")
     target_res = parse_resolution(resolution)
     start = time.perf_counter()
     box, diagonal = _check_mesh(mesh, name, min_extent)

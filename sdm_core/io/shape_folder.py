@@ -73,6 +73,10 @@ def write_shape_folder(path: str | PathLike, layout, parts, *, refinement=None, 
         atomic_write_text(root / "watertight.obj", union.mesh.export(file_type="obj"))
         layout = layout.replace(extra={**layout.extra, "watertight": union.report()})
     write_layout(layout, root / "layout.json")
+    keep = {f"{name}.obj" for name, _, _ in parts}
+    for stale in (root / "parts").glob("*.obj"):  # a part removed by an edit must not come back when read
+        if stale.name not in keep and stale.is_file() and not stale.is_symlink():
+            stale.unlink()
     lines, offset = [], 0
     for name, _, mesh in parts:
         atomic_write_text(inside(root, "parts", f"{name}.obj"), mesh.export(file_type="obj"))

@@ -195,6 +195,7 @@ def _walk(node, json_path, parent_path, leaves, adj, sym_edges, ignored, warning
     edges = [] if edges is None else edges
     if not isinstance(edges, list):
         raise LayoutError(f"`{json_path}.edges` must be a list; got {type(edges).__name__}")
+    expanded: set = set()  # child pairs already expanded: a repeated ADJ edge costs nothing
     for k, edge in enumerate(edges):
         if not isinstance(edge, dict):
             warnings.append(f"`{json_path}.edges[{k}]` is not an object; skipped")
@@ -204,7 +205,8 @@ def _walk(node, json_path, parent_path, leaves, adj, sym_edges, ignored, warning
             warnings.append(f"`{json_path}.edges[{k}]` refers to children {a!r}, {b!r} of {len(children)}; skipped")
             continue
         if kind == "ADJ":
-            if a != b:
+            if a != b and (min(a, b), max(a, b)) not in expanded:
+                expanded.add((min(a, b), max(a, b)))
                 adj.update(_closest_leaf_pairs(below[a], below[b], leaves))
         elif kind == "REF_SYM":
             if a != b:

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from .._extras import require
+from .._validation import check_vertices
 from ..exceptions import InvalidInputError
 from .pointclouds import chamfer, emd_approx, emd_exact, nearest_chamfer, pairwise_chamfer, pairwise_emd
 from .sets import coverage, jsd, minimum_matching_distance, normalize, occupancy_grid, one_nna
@@ -24,23 +25,33 @@ _MESHES = (".obj", ".ply", ".glb", ".gltf", ".off", ".stl")
 
 
 def _load_one(path: Path, points: int, seed: int) -> np.ndarray:
-    trimesh = require("trimesh")
-
+    """One shape as a point cloud; every problem with the file is an InvalidInputError naming it."""
     from ..geometry import sample_surface
+    from ..io.meshes import load_mesh
 
     if path.suffix == ".npy":
-        arr = np.load(path)
-        if arr.ndim != 2 or arr.shape[1] != 3:
-            raise InvalidInputError(f"{path}: a point cloud file must hold an (N, 3) array; got shape {arr.shape}")
-        return arr.astype(np.float64)
-    loaded = trimesh.load(path, process=False)
-    if isinstance(loaded, trimesh.Scene):
-        loaded = loaded.to_geometry() if hasattr(loaded, "to_geometry") else loaded.dump(concatenate=True)
-    if isinstance(loaded, trimesh.PointCloud):
-        return np.asarray(loaded.vertices, dtype=np.float64)
-    if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
-        raise InvalidInputError(f"{path}: neither a mesh with faces nor a point cloud")
-    return sample_surface(loaded, points, seed=seed)[0]
+        try:
+            arr = np.load(path, allow_pickle=False)
+        except (ValueError, OSError, EOFError) as err:
+            raise InvalidInputError(f"{path}: not a NumPy array file ({str(err).splitlines()[0][:120]})") from None
+        if arr.ndim != 2 or arr.shape[1] != 3 or arr.dtype.kind not in "iuf":
+            raise InvalidInputError(f"{path}: a point cloud file must hold an (N, 3) array of numbers; got shape "
+                                    f"{arr.shape} of {arr.dtype}")
+        if len(arr) == 0:
+            raise InvalidInputError(f"{path}: the point cloud is empty")
+        return check_vertices(arr, str(path), error=InvalidInputError)
+    trimesh = require("trimesh")
+    if path.suffix.lower() == ".ply":  # a PLY may hold points only
+        try:
+            loaded = trimesh.load(path, process=False)
+        except Exception as err:  # trimesh raises many kinds on broken files  # noqa: BLE001
+            raise InvalidInputError(f"{path}: cannot read it ({type(err).__name__}: {err})"[:300]) from None
+        if isinstance(loaded, trimesh.PointCloud):
+            if len(loaded.vertices) == 0:
+                raise InvalidInputError(f"{path}: the point cloud is empty")
+            return check_vertices(loaded.vertices, str(path), error=InvalidInputError)
+    mesh = load_mesh(path)  # checks text, header, vertices; MeshError names the file
+    return sample_surface(mesh, points, seed=seed)[0]
 
 
 def load_clouds(folder: str | PathLike, *, points: int = 2048, seed: int = 0) -> tuple[list, list]:

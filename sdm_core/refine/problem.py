@@ -234,6 +234,9 @@ class _Rows:
 
 
 _SYM, _GROUND, _FIXED = 1, 2, 3
+MAX_ALPHA = 1e6
+"""Largest size weight: at 1e16 the reduced Hessian already loses its positive definiteness in floating point."""
+
 _STRUCTURES: dict = {}  # structure key -> the data-independent part of a problem (bounded FIFO)
 _MAX_STRUCTURES = 256
 
@@ -288,6 +291,10 @@ def build_problem(layout: Layout, *, alpha: float = 10.0, eps: float = 0.1, grou
     if not isinstance(layout, Layout):
         raise LayoutError(f"`layout` must be a Layout; got {type(layout).__name__}")
     alpha = check_positive(alpha, "alpha")
+    if alpha > MAX_ALPHA:
+        raise InvalidInputError(f"`alpha` must be a float in the range (0, {MAX_ALPHA:g}]; got {alpha:g}. Larger "
+                                "weights make the QP singular in floating point (sizes are then fixed: use "
+                                "`fixed` for that)")
     eps = check_open_interval(eps, "eps", 0.0, 0.5)
     bound_pad = check_nonnegative(bound_pad, "bound_pad")
     centers, halves = layout.centers, layout.half_sizes

@@ -77,7 +77,7 @@ class CategorySpec:
         partners: dict[str, str] = {}
         for a, b in dict(self.partners).items():
             for label in (a, b):
-                if label not in known:
+                if not isinstance(label, str) or label not in known:
                     raise CategoryError(f"category {self.name!r}: `partners` names unknown label {label!r}; "
                                         f"labels are {list(labels)}")
             if a == b:

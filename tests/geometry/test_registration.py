@@ -143,7 +143,7 @@ def test_bad_options():
     cyl = ANALYTIC["cylinder"]()
     with pytest.raises(InvalidInputError, match="plane_weight must be in"):
         register_part(cyl, config=RegistrationConfig(plane_weight=1.5))
-    with pytest.raises(InvalidInputError, match=r"min_extent must be in \(0, 1\)"):
+    with pytest.raises(InvalidInputError, match=r"min_extent must be in \[1e-6, 1\) \(a fraction of the diagonal\); got 2.0"):
         register_part(cyl, min_extent=2.0)
     with pytest.raises(InvalidInputError, match="resolution must be one of"):
         register_part(cyl, resolution="1k")

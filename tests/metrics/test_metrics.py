@@ -290,5 +290,5 @@ def test_sdm_evaluate_on_meshes_and_point_clouds(tmp_path, capsys):
     assert "holds no shape" in capsys.readouterr().err
     np.save(ref / "bad.npy", np.zeros((4, 2)))
     assert main(["evaluate", str(gen), str(ref), "-o", str(tmp_path / "x.json")]) == 1
-    assert "must hold an (N, 3) array; got shape (4, 2)" in capsys.readouterr().err
+    assert "must hold an (N, 3) array of numbers; got shape (4, 2) of float64" in capsys.readouterr().err
     assert not (tmp_path / "x.json").exists()
