@@ -97,7 +97,8 @@ def test_every_part_file_is_resolved_inside_its_folder(tmp_path):
     assert inside(tmp_path, "parts", "seat.obj") == tmp_path / "parts" / "seat.obj"
     (tmp_path / "parts").mkdir()
     os.symlink(tmp_path.parent, tmp_path / "parts" / "up")  # a link that leads out
-    with pytest.raises(InvalidInputError, match=r"lies outside the output folder"):
+    with pytest.raises(InvalidInputError, match=r"lies outside the folder .* \(a symbolic link leads out of it: it "
+                       r"resolves to .*\); nothing is read or written there"):
         inside(tmp_path, "parts", "up", "x.obj")
 
 
@@ -504,3 +505,21 @@ def test_many_file_refine_never_writes_one_output_over_another(tmp_path, capsys)
     assert main(["refine", str(src / "x.json"), str(tmp_path / "in" / ".." / "in" / "x.json"), "-o",
                  str(tmp_path / "one")]) == 0  # one file named twice is one input
     assert json.loads((tmp_path / "one" / "summary.json").read_text())["inputs"] == 1
+
+
+def test_refine_output_flags_that_would_overwrite_each_other_are_refused(tmp_path, capsys):
+    good = write_layout(perturb(make_chair_layout(1), 1), tmp_path / "in.json")
+    same = str(tmp_path / "same.json")
+    for args, message in (
+        (["-o", same, "--report", same], "-o, --report and --export must name different files"),
+        (["-o", str(tmp_path / "o.json"), "--export", str(tmp_path / "x.json")],
+         "--export must name a .lp or .mps file; got"),
+    ):
+        assert main(["refine", str(good), *args]) == 1
+        assert message in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["in.json"]
+    folder = tmp_path / "parts"
+    folder.mkdir()
+    trimesh.creation.box().export(folder / "seat.obj")
+    assert main(["analyze", str(folder), "-o", str(tmp_path / "a.json"), "--length-tolerance", "-1"]) == 1
+    assert "`--length-tolerance` must be a float in the range (0.0, 1.0); got -1.0" in capsys.readouterr().err

@@ -24,12 +24,15 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
+    from .._validation import check_open_interval
     from ..categories import get_category
     from ..io import write_layout
     from ..io.meshes import load_shape
     from ..support import analyze_layout
     from ._summary import summarize_layout
 
+    check_open_interval(args.tolerance, "--tolerance", 0.0, 1.0)
+    check_open_interval(args.length_tolerance, "--length-tolerance", 0.0, 1.0)
     spec = get_category(args.category) if args.category else None
     shape = load_shape(args.input, category=spec)
     layout, analysis = analyze_layout(shape, category=spec, tolerance=args.tolerance,

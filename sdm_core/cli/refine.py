@@ -85,6 +85,13 @@ def run(args) -> int:
         print(f"error: --meshes needs a shape folder (a directory with layout.json and parts/); got {str(source)!r}",
               file=sys.stderr)
         return 1
+    from ..exceptions import InvalidInputError
+
+    if args.export and Path(args.export).suffix.lower() not in (".lp", ".mps"):
+        raise InvalidInputError(f"--export must name a .lp or .mps file; got {args.export!r}")
+    outputs = [Path(p).resolve() for p in (args.output, args.report, args.export) if p]
+    if len(set(outputs)) < len(outputs):
+        raise InvalidInputError("-o, --report and --export must name different files (one would overwrite another)")
     parts = None
     if args.meshes:
         from ..io.shape_folder import read_shape_folder

@@ -20,16 +20,18 @@ def inside(root: str | PathLike, *relative: str) -> Path:
     >>> inside("/out", "parts", "../../x.obj")
     Traceback (most recent call last):
     ...
-    sdm_core.exceptions.InvalidInputError: '/out/parts/../../x.obj' lies outside the output folder '/out'; \
-part names must not lead out of it
+    sdm_core.exceptions.InvalidInputError: '/out/parts/../../x.obj' lies outside the folder '/out' (a name leads out \
+of it: it resolves to '/x.obj'); nothing is read or written there
     """
     from ..exceptions import InvalidInputError
 
     base = Path(root)
     target = base.joinpath(*relative)
-    if not target.resolve().is_relative_to(base.resolve()):
-        raise InvalidInputError(f"{str(target)!r} lies outside the output folder {str(base)!r}; part names must not "
-                                "lead out of it")
+    resolved = target.resolve()
+    if not resolved.is_relative_to(base.resolve()):
+        why = "a symbolic link leads out of it" if ".." not in Path(*relative).parts else "a name leads out of it"
+        raise InvalidInputError(f"{str(target)!r} lies outside the folder {str(base)!r} ({why}: it resolves to "
+                                f"{str(resolved)!r}); nothing is read or written there")
     return target
 
 

@@ -25,12 +25,14 @@ def analyze_layout(shape: Shape, *, category=None, tolerance: float = 0.005,
     return_analysis : bool, default False
         Also return the :class:`SupportAnalysis` (contacts, broken relations).
     """
+    from .._validation import check_open_interval
     from ..categories import as_category
     from .equal_length import equal_length_groups
     from .graph import analyze_support
     from .symmetry import detect_symmetric_pairs
 
     category = as_category(category)
+    length_tolerance = check_open_interval(length_tolerance, "length_tolerance", 0.0, 1.0)
     analysis = analyze_support(shape, category=category, tolerance=tolerance)
     parts = [Part(p.name, p.label, Box(p.center, p.half_size)) for p in shape.parts]
     layout = Layout(parts, analysis.support, detect_symmetric_pairs(shape, category=category),
