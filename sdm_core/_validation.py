@@ -19,7 +19,6 @@ from .exceptions import InvalidInputError
 __all__ = [
     "MAX_COORDINATE",
     "check_array",
-    "check_coordinates",
     "check_vertices",
     "check_positive",
     "check_in",
@@ -78,27 +77,6 @@ def _numbers_only(value, depth: int = 0) -> bool:
 MAX_COORDINATE = 1e9
 """Largest magnitude accepted for a coordinate or a size, in the user's units. Geometry past it (a
 mesh at 1e100) only arrives by mistake, and squares of such numbers overflow in the analysis."""
-
-
-def check_coordinates(value, name: str, *, error=InvalidInputError) -> np.ndarray:
-    """`value` as a float array whose entries are finite and within +-:data:`MAX_COORDINATE`.
-
-    >>> check_coordinates([[0, 1e308, 0]], "vertices")
-    Traceback (most recent call last):
-    ...
-    sdm_core.exceptions.InvalidInputError: `vertices` must hold finite numbers within +-1e+09 (the user's units); \
-got a largest magnitude of 1e+308. Rescale the data (a mesh in metres or millimetres fits)
-    """
-    arr = np.asarray(value, dtype=np.float64)
-    if arr.size == 0:
-        return arr
-    if not np.isfinite(arr).all():
-        raise error(f"`{name}` must be finite; got NaN or inf. Replace NaN/inf by real numbers")
-    largest = float(np.abs(arr).max())
-    if largest > MAX_COORDINATE:
-        raise error(f"`{name}` must hold finite numbers within +-{MAX_COORDINATE:g} (the user's units); got a "
-                    f"largest magnitude of {largest:g}. Rescale the data (a mesh in metres or millimetres fits)")
-    return arr
 
 
 def check_vertices(vertices, who: str, *, error=InvalidInputError) -> np.ndarray:

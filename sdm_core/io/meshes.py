@@ -168,19 +168,10 @@ def load_part_folder(folder: str | PathLike, *, category=None) -> Shape:
             raise MeshError(f"part folder {str(folder)!r} holds no mesh file ({', '.join(MESH_SUFFIXES)})")
         entries = [(check_name(p.stem, f"file {p.name!r}: part name", error=MeshError), label_of(p.stem), p)
                    for p in files]
-    _check_unique([name for name, _, _ in entries], str(folder))
     triples = [(name, label, load_mesh(path, name=name)) for name, label, path in entries]
     _check_labels(triples, _spec(category))
     spec = _spec(category)
     return Shape.from_meshes(triples, category=spec.name if spec else None)
-
-
-def _check_unique(names: list[str], where: str) -> None:
-    seen = set()
-    for name in names:
-        if name in seen:
-            raise MeshError(f"{where}: part name {name!r} is used twice; every part needs its own name")
-        seen.add(name)
 
 
 def load_labeled_mesh(path: str | PathLike, *, category=None) -> Shape:

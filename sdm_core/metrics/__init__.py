@@ -50,6 +50,10 @@ def _load_one(path: Path, points: int, seed: int) -> np.ndarray:
             if len(loaded.vertices) == 0:
                 raise InvalidInputError(f"{path}: the point cloud is empty")
             return check_vertices(loaded.vertices, str(path), error=InvalidInputError)
+        if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
+            raise InvalidInputError(f"{path}: neither a mesh with faces nor a point cloud")
+        check_vertices(loaded.vertices, str(path), error=InvalidInputError)
+        return sample_surface(loaded, points, seed=seed)[0]  # read once, not again by load_mesh
     mesh = load_mesh(path)  # checks text, header, vertices; MeshError names the file
     return sample_surface(mesh, points, seed=seed)[0]
 

@@ -104,9 +104,7 @@ class Layout:
                 raise LayoutError(f"`parts[{k}].name` must be unique; got {part.name!r}, already used by "
                                   f"parts[{index[part.name]}]. Rename one of the two parts")
             index[part.name] = k
-        halves = np.array([p.half_size for p in self.parts])
-        centers = np.array([p.center for p in self.parts])
-        size = float(np.max((centers + halves).max(axis=0) - (centers - halves).min(axis=0)))
+        halves, size = self.half_sizes, self.size
         thin = np.argwhere((halves > 0) & (halves < MIN_RELATIVE_HALF_SIZE * size))
         if len(thin):
             k, axis = (int(v) for v in thin[0])
