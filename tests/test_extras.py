@@ -36,7 +36,7 @@ def test_the_lock_pins_every_package_with_hashes_and_torch_at_the_cpu_build():
     blocks = re.split(r"\n(?=[A-Za-z0-9])", text.split("\n", 2)[2].strip())
     assert len(blocks) == len(pins) and all("--hash=sha256:" in block for block in blocks)
     base = _locked(ROOT / "requirements" / "base.txt")
-    assert set(base) == {"numpy", "scipy", "networkx", "quadprog", "daqp", "highspy"}
+    assert set(base) == {"numpy", "scipy", "networkx", "quadprog", "daqp", "piqp", "highspy", "threadpoolctl"}
     assert all(pins[name] == version for name, version in base.items())  # the same versions as the full lock
 
 

@@ -10,6 +10,7 @@ import numpy as np
 from .._validation import check_array, check_positive
 from ..exceptions import InfeasibleError, InvalidInputError, RefinementFailedError, SolverTimeout
 from ..structures import Box, EqualLength, Layout, Part, Support, Symmetry
+from ._threads import single_blas_thread
 from .backends import get_backend
 from .finalize import finalize
 from .problem import build_problem
@@ -34,7 +35,9 @@ def refine(layout: Layout, *, backend="auto", alpha: float = 10.0, eps: float = 
     ground_y : float, optional
         Floor height (default: the lowest bottom face of the input).
     time_limit : float, default=60.0
-        Seconds per solve; reaching it is the status ``time_limit``, not an error.
+        Seconds for the whole call (formulating, solving, polishing; the conflict search of an infeasible
+        layout stops there with a conflict that may not be minimal). Reaching it is the status
+        ``time_limit``, not an error. Calls return within 1.5x the limit (benchmarks/RESULTS.md).
     strict : bool, default=False
         Raise InfeasibleError / SolverTimeout / RefinementFailedError instead of returning those statuses.
     bound_pad : float, default=0.25
@@ -58,12 +61,21 @@ def refine(layout: Layout, *, backend="auto", alpha: float = 10.0, eps: float = 
     clock = time.perf_counter
     started = clock()
     time_limit = check_positive(time_limit, "time_limit")
-    problem = build_problem(layout, alpha=alpha, eps=eps, ground_y=ground_y, bound_pad=bound_pad)
-    solver = get_backend(backend, problem)
-    outcome = solver.solve(problem, time_limit=time_limit, options=options or {})
-    result = finalize(problem, outcome, solver.name, started=started, clock=clock)
+    with single_blas_thread():
+        result = _refine(layout, backend, alpha, eps, ground_y, time_limit, bound_pad, options, started, clock)
     if strict:
         _raise_unless_solved(result)
+    return result
+
+
+def _refine(layout, backend, alpha, eps, ground_y, time_limit, bound_pad, options, started, clock) -> RefineResult:
+    problem = build_problem(layout, alpha=alpha, eps=eps, ground_y=ground_y, bound_pad=bound_pad)
+    solver = get_backend(backend, problem)
+    # the limit is for the whole call: the backend gets what formulating left (at least a tenth of it)
+    remaining = max(time_limit - (clock() - started), 0.1 * time_limit)
+    outcome = solver.solve(problem, time_limit=remaining, options=options or {})
+    result = finalize(problem, outcome, solver.name, started=started, clock=clock,
+                      deadline=started + time_limit)
     return result
 
 

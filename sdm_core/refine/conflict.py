@@ -13,11 +13,12 @@ from .backends._silence import silenced
 from .backends.common import bounds_all, mixed_integer_rows
 from .problem import RefinementProblem, Relation
 
-__all__ = ["find_conflict", "is_feasible"]
+__all__ = ["find_conflict", "feasibility", "is_feasible"]
 
 
-def is_feasible(problem: RefinementProblem, relations: set[int], *, time_limit: float = 10.0) -> bool:
-    """Whether the constraints of the given relations (plus the variable bounds) can hold together."""
+def feasibility(problem: RefinementProblem, relations: set[int], *, time_limit: float = 10.0) -> bool | None:
+    """Whether the constraints of the given relations (plus the variable bounds) can hold together:
+    True, False, or None when HiGHS decides neither within `time_limit` seconds."""
     from scipy.optimize import Bounds, LinearConstraint, milp
 
     A_eq, b_eq, A_ub, b_ub = mixed_integer_rows(problem, relations=relations)
@@ -31,16 +32,42 @@ def is_feasible(problem: RefinementProblem, relations: set[int], *, time_limit: 
     with silenced():
         result = milp(np.zeros(n), constraints=constraints, integrality=problem.integer.astype(int),
                       bounds=Bounds(lb, ub), options={"time_limit": time_limit, "presolve": True})
-    return result.status == 0
+    if result.status == 0:
+        return True
+    return False if result.status == 2 else None
 
 
-def find_conflict(problem: RefinementProblem, *, time_limit: float = 30.0) -> tuple[Relation, ...]:
-    """A minimal infeasible subset of `problem.relations` (empty if the problem is feasible)."""
+def is_feasible(problem: RefinementProblem, relations: set[int], *, time_limit: float = 10.0) -> bool:
+    """:func:`feasibility` with an undecided test counted as feasible (not proven infeasible)."""
+    return feasibility(problem, relations, time_limit=time_limit) is not False
+
+
+def find_conflict(problem: RefinementProblem, *, time_limit: float = 30.0,
+                  deadline: float | None = None) -> tuple[tuple[Relation, ...], bool]:
+    """A minimal infeasible subset of `problem.relations` (empty if the problem is not proven infeasible)
+    and whether it is minimal.
+
+    The deletion filter drops a relation only when the rest is proven infeasible, so what it returns is
+    always infeasible together. `time_limit` caps each test; at `deadline` (a ``time.perf_counter()``
+    value) the search stops and returns the relations not yet dropped, marked not minimal; a test that
+    times out keeps its relation and also marks the result not minimal.
+    """
+    import time
+
+    def limit() -> float:
+        return time_limit if deadline is None else max(min(time_limit, deadline - time.perf_counter()), 0.05)
+
     active = set(range(len(problem.relations)))
-    if is_feasible(problem, active, time_limit=time_limit):
-        return ()
+    if feasibility(problem, active, time_limit=limit()) is not False:
+        return (), True
+    minimal = True
     for r in sorted(active):
-        trial = active - {r}
-        if not is_feasible(problem, trial, time_limit=time_limit):
-            active = trial
-    return tuple(problem.relations[r] for r in sorted(active))
+        if deadline is not None and time.perf_counter() > deadline:
+            minimal = False
+            break
+        verdict = feasibility(problem, active - {r}, time_limit=limit())
+        if verdict is False:
+            active = active - {r}
+        elif verdict is None:
+            minimal = False
+    return tuple(problem.relations[r] for r in sorted(active)), minimal

@@ -57,7 +57,7 @@ def _bound_active(problem: RefinementProblem, v: np.ndarray) -> tuple[str, ...]:
 
 
 def finalize(problem: RefinementProblem, outcome: BackendOutcome, backend: str, *, started: float,
-             clock) -> RefineResult:
+             clock, deadline: float | None = None) -> RefineResult:
     """Polish the backend's point (exact QP on its branches), verify it on the boxes, build the result."""
     layout = problem.layout
     params = {"alpha": problem.alpha, "eps": problem.eps, "ground_y": problem.ground_y,
@@ -70,8 +70,13 @@ def finalize(problem: RefinementProblem, outcome: BackendOutcome, backend: str, 
                   nodes=outcome.nodes, backend_report=report, params=params)
 
     if outcome.status is Status.INFEASIBLE:
-        conflict = find_conflict(problem)
+        # the conflict search may use what is left of the limit, and at least a quarter of it
+        if deadline is not None:
+            deadline = max(deadline, clock() + 0.25 * (deadline - started))
+        conflict, minimal = find_conflict(problem, deadline=deadline)
         text = "; ".join(r.describe() for r in conflict)
+        if conflict and not minimal:
+            text += " (the time limit stopped the search: these cannot hold together, but a subset may not either)"
         return RefineResult(status=Status.INFEASIBLE, layout=None, objective=float("nan"), bound=float("inf"),
                             gap=float("nan"), branch={}, violations_after={}, bound_active=(), conflict=conflict,
                             message=f"infeasible: these relations cannot hold together: {text}" if conflict
@@ -89,9 +94,10 @@ def finalize(problem: RefinementProblem, outcome: BackendOutcome, backend: str, 
     branches = outcome.branches
     if branches is None:
         branches = np.argmin(problem.containment_violation(v), axis=1)
-    polished = exact_qp(problem).solve(np.asarray(branches, dtype=np.int64))  # also without edges: exact QP
-    if polished.feasible:
-        v = polished.v
+    if not outcome.polished:
+        polished = exact_qp(problem).solve(np.asarray(branches, dtype=np.int64))  # also without edges: exact QP
+        if polished.feasible:
+            v = polished.v
     v = np.clip(v, problem.lb, problem.ub)  # solver noise of order 1e-15 outside the bounds
     objective = problem.objective(v)
     centers, halves = problem.to_boxes(v)

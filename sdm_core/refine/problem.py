@@ -401,10 +401,13 @@ def build_problem(layout: Layout, *, alpha: float = 10.0, eps: float = 0.1, grou
     A_eq, b_eq, eq_rel = eq.build(N)
     A_ub, b_ub, ub_rel = ub_rows.build(N)
     A_cont, _, _ = cont.build(N)
-    dense = A_cont.toarray()
+    pos, neg = A_cont.copy(), A_cont.copy()
+    pos.data, neg.data = np.maximum(pos.data, 0.0), np.minimum(neg.data, 0.0)
+    if A_cont.shape[0] * N <= 200_000:  # small: a dense product is faster than a sparse one
+        pos, neg = pos.toarray(), neg.toarray()
     recipe = np.array(eq.recipe, dtype=np.int64).reshape(-1, 2)
     structure = {"A_eq": A_eq, "eq_relation": eq_rel, "A_ub": A_ub, "b_ub": b_ub, "ub_relation": ub_rel,
-                 "A_cont": A_cont, "cont_pos": np.maximum(dense, 0.0), "cont_neg": np.minimum(dense, 0.0),
+                 "A_cont": A_cont, "cont_pos": pos, "cont_neg": neg,
                  "edges": tuple(edges), "relations": tuple(relations),
                  "cont_relation": np.array(cont_relation, dtype=np.int64), "recipe": recipe,
                  "normals": np.array([sym.normal for sym in layout.symmetry]).reshape(-1, 3)}
@@ -460,7 +463,7 @@ def _from_structure(st: dict, layout, alpha, eps, ground_y, bound_pad, origin, s
     b_eq[code == _GROUND] = ground_rhs
     fixed = code == _FIXED
     b_eq[fixed] = x0[param[fixed]]
-    big_m = np.maximum(st["cont_pos"] @ ub + st["cont_neg"] @ lb, 1e-9) if len(st["cont_pos"]) else np.zeros(0)
+    big_m = np.maximum(st["cont_pos"] @ ub + st["cont_neg"] @ lb, 1e-9) if st["cont_pos"].shape[0] else np.zeros(0)
     return RefinementProblem(
         layout=layout, alpha=alpha, eps=eps, ground_y=ground_y, bound_pad=bound_pad, origin=origin, scale=scale,
         x0=x0, weights=weights, lb=lb, ub=ub, A_eq=st["A_eq"], b_eq=b_eq, eq_relation=st["eq_relation"],

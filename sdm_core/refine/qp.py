@@ -24,7 +24,7 @@ import scipy.linalg as la
 
 from .problem import RefinementProblem
 
-__all__ = ["ExactQP", "QPSolution", "highs_qp", "reduce_equalities"]
+__all__ = ["ExactQP", "SparseQP", "QPSolution", "highs_qp", "reduce_equalities", "DENSE_MAX_VARIABLES"]
 
 _RANK_TOL = 1e-10
 _FEAS_TOL = 1e-9  # normalized units
@@ -39,6 +39,7 @@ class QPSolution:
     v: np.ndarray | None
     objective: float  # normalized; inf when infeasible
     resolved: bool = True  # False: feasible by an LP, yet no QP solver returned its optimum (see ExactQP)
+    z: np.ndarray | None = None  # the reduced point (a warm start for child nodes)
 
 
 def reduce_equalities(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, bool]:
@@ -85,7 +86,8 @@ class ExactQP:
         self.ub_d = problem.b_ub - problem.A_ub @ self.vp
         self.cont_d = -(problem.A_cont @ self.vp)
         self.bound_d = np.concatenate([problem.ub - self.vp, self.vp - problem.lb])
-        self.n_solves = self.fallbacks = self.unresolved = 0
+        self._bounds = np.zeros(0, dtype=np.int64)  # rows of bound_C some node has needed (see solve)
+        self.n_solves = self.fallbacks = self.unresolved = self.lp_checks = 0
 
     def rows_for(self, branches) -> tuple[np.ndarray, np.ndarray]:
         """(C, d) of ``C z <= d``: the inequalities plus the chosen branch of every decided edge.
@@ -98,66 +100,128 @@ class ExactQP:
         rows = np.concatenate(sel)
         return np.vstack([self.ub_C, self.cont_C[rows]]), np.concatenate([self.ub_d, self.cont_d[rows]])
 
-    def solve(self, branches) -> QPSolution:
-        """The exact optimum with the given branches (normalized units)."""
+    def solve(self, branches, *, start=None) -> QPSolution:
+        """The exact optimum with the given branches (normalized units).
+
+        `start` (a reduced point, e.g. the parent node's :attr:`QPSolution.z`) warm-starts DAQP's active set.
+        Variable bounds enter lazily: only the bound rows some node has needed are carried; a solution
+        that leaves another bound adds it and is solved again (a relaxation whose solution is feasible is
+        optimal, so the answer is the one with every bound).
+        """
         if not self.consistent:
             return QPSolution(False, None, np.inf)
         C, d = self.rows_for(branches)
         self.n_solves += 1
-        z = self._solve(C, d)
-        if z is _UNRESOLVED:
-            return QPSolution(False, None, np.inf, resolved=False)
-        if z is not None:
+        while True:
+            if len(self._bounds):
+                Cb, db = np.vstack([C, self.bound_C[self._bounds]]), np.concatenate([d, self.bound_d[self._bounds]])
+            else:
+                Cb, db = C, d
+            z = self._solve(Cb, db, start=start, branches=branches)
+            if z is _UNRESOLVED:
+                return QPSolution(False, None, np.inf, resolved=False)
+            if z is None:  # infeasible with some bounds is infeasible with all of them
+                return QPSolution(False, None, np.inf)
             v = self.vp + self.N @ z
-            if np.all(v <= self.problem.ub + _FEAS_TOL) and np.all(v >= self.problem.lb - _FEAS_TOL):
-                return QPSolution(True, v, self.problem.normalized_objective(v))
-        # infeasible without bounds is infeasible with them; otherwise the bounds are needed
-        if z is None:
-            return QPSolution(False, None, np.inf)
-        z = self._solve(np.vstack([C, self.bound_C]), np.concatenate([d, self.bound_d]))
-        if z is _UNRESOLVED:
-            return QPSolution(False, None, np.inf, resolved=False)
-        if z is None:
-            return QPSolution(False, None, np.inf)
-        v = self.vp + self.N @ z
-        return QPSolution(True, v, self.problem.normalized_objective(v))
+            outside = np.flatnonzero(np.concatenate([v - self.problem.ub, self.problem.lb - v]) > _FEAS_TOL)
+            outside = outside[~np.isin(outside, self._bounds)]  # carried ones hold within the solve's tolerance
+            if not len(outside):
+                return QPSolution(True, v, self.problem.normalized_objective(v), z=z)
+            self._bounds = np.union1d(self._bounds, outside)
+            start = z
 
-    def _solve(self, C: np.ndarray, d: np.ndarray) -> np.ndarray | None:
+    def _solve(self, C: np.ndarray, d: np.ndarray, *, start=None, branches=None) -> np.ndarray | None:
+        """The reduced QP ``min 1/2 z'Gz - a'z`` s.t. ``C z <= d``: z, None (infeasible) or _UNRESOLVED.
+
+        DAQP first (warm-started from `start`); where it fails, quadprog (a second dual active-set
+        method); an infeasibility either reports is confirmed by an LP (over the original sparse rows of
+        `branches` when given) before the node is called infeasible; a node the LP calls feasible that
+        no QP solver solves (HiGHS's QP last, capped at 1 s) is unresolved.
+        """
         if self.dim == 0:
             return np.zeros(0) if np.all(d >= -_FEAS_TOL) else None
         if C.shape[0] == 0:
             return self.Rinv @ (self.Rinv.T @ self.a)  # unconstrained minimizer G^-1 a
-        import quadprog
-
-        try:
-            z = quadprog.solve_qp(self.Rinv, self.a, -C.T, -d, 0, factorized=True)[0]
-            if np.max(C @ z - d) <= _FEAS_TOL:
-                return z
-        except ValueError:  # "constraints are inconsistent": infeasible, or a degenerate active set
-            pass
-        # Goldfarb-Idnani fails on linearly dependent active constraints (real shapes give many: repeated
-        # and parallel rows); DAQP's dual active set handles them and detects infeasibility
-        self.fallbacks += 1
-        z = self._solve_daqp(C, d)
+        z, flag = self._solve_daqp(C, d, start)
         if z is not None:
             return z
-        # DAQP says infeasible: an LP decides; a feasible node no QP solver can solve stays unresolved
-        if not self._lp_feasible(C, d):
+        self.fallbacks += 1
+        if flag != -1:  # DAQP stopped without a verdict (cycling, iteration limit): quadprog tries
+            z = self._solve_quadprog(C, d)
+            if z is not None:
+                return z
+        # DAQP (or quadprog) says infeasible: an LP decides; a feasible node no QP solver solves stays unresolved
+        self.lp_checks += 1
+        feasible = self._lp_feasible(C, d) if branches is None else self._lp_feasible_sparse(branches)
+        if not feasible:
             return None
-        z = self._solve_highs(C, d, time_limit=1.0)
+        # feasible only within the LP's slack (a degenerate node: parts at zero size, faces exactly flush):
+        # DAQP with the rows relaxed by that slack, the point accepted within twice it
+        z, _ = self._solve_daqp(C, d + _FEAS_TOL, start, tolerance=2 * _FEAS_TOL, d_check=d)
+        if z is None:
+            z = self._solve_quadprog(C, d) if flag == -1 else None
+        if z is None:
+            z = self._solve_highs(C, d, time_limit=1.0)
         if z is not None:
             return z
         self.unresolved += 1
         return _UNRESOLVED
 
-    def _solve_daqp(self, C: np.ndarray, d: np.ndarray) -> np.ndarray | None:
+    def _solve_quadprog(self, C: np.ndarray, d: np.ndarray) -> np.ndarray | None:
+        import quadprog
+
+        try:
+            z = quadprog.solve_qp(self.Rinv, self.a, -C.T, -d, 0, factorized=True)[0]
+        except ValueError:  # "constraints are inconsistent": infeasible, or a degenerate active set
+            return None
+        return z if np.max(C @ z - d) <= _FEAS_TOL else None
+
+    def _solve_daqp(self, C: np.ndarray, d: np.ndarray, start=None, *, tolerance: float = _FEAS_TOL,
+                    d_check=None) -> tuple[np.ndarray | None, int]:
+        """(z, DAQP's exit flag): z when DAQP reports an optimum that holds ``C z <= d_check`` (default `d`)
+        within `tolerance`."""
         import daqp
 
+        extra = {} if start is None else {"primal_start": np.ascontiguousarray(start, dtype=float)}
         z, _, flag, _ = daqp.solve(self.G, -self.a, np.ascontiguousarray(C), np.ascontiguousarray(d),
-                                   np.full(len(d), -1e30), primal_tol=_FEAS_TOL)
-        if flag == 1 and np.max(C @ z - d, initial=0.0) <= _FEAS_TOL:
-            return np.asarray(z, dtype=float)
-        return None
+                                   np.full(len(d), -1e30), primal_tol=_FEAS_TOL, **extra)
+        d_check = d if d_check is None else d_check
+        if flag == 1 and np.max(C @ z - d_check, initial=0.0) <= tolerance:
+            return np.asarray(z, dtype=float), flag
+        return None, flag
+
+    def _lp_feasible_sparse(self, branches) -> bool:
+        """Whether the node's rows hold within 1e-9 for some point inside the bounds, by a HiGHS LP over the
+        original sparse rows (equalities, inequalities, the chosen branches; bounds as column bounds)."""
+        import highspy
+        import scipy.sparse as sp
+
+        from .backends._silence import silenced
+
+        problem = self.problem
+        sel = [np.arange(8 * e + 4 * b, 8 * e + 4 * b + 4) for e, b in enumerate(branches) if b >= 0]
+        blocks = [problem.A_eq, problem.A_ub] + ([problem.A_cont[np.concatenate(sel)]] if sel else [])
+        A = sp.vstack(blocks, format="csc")
+        m_eq, m_ub = problem.A_eq.shape[0], problem.A_ub.shape[0]
+        inf = highspy.kHighsInf
+        upper = np.concatenate([problem.b_eq, problem.b_ub, np.zeros(A.shape[0] - m_eq - m_ub)]) + _FEAS_TOL
+        lower = np.concatenate([problem.b_eq - _FEAS_TOL, np.full(A.shape[0] - m_eq, -inf)])
+        lp = highspy.HighsLp()
+        lp.num_col_, lp.num_row_ = A.shape[1], A.shape[0]
+        lp.col_cost_ = np.zeros(A.shape[1])
+        lp.col_lower_, lp.col_upper_ = problem.lb - _FEAS_TOL, problem.ub + _FEAS_TOL
+        lp.row_lower_, lp.row_upper_ = lower, upper
+        lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+        lp.a_matrix_.start_, lp.a_matrix_.index_, lp.a_matrix_.value_ = A.indptr, A.indices, A.data
+        with silenced():
+            h = highspy.Highs()
+            h.setOptionValue("output_flag", False)
+            h.setOptionValue("time_limit", 5.0)
+            h.passModel(lp)
+            h.run()
+        status = h.getModelStatus()
+        # anything but a proof of infeasibility counts as feasible: the node is then never pruned on a guess
+        return status != highspy.HighsModelStatus.kInfeasible
 
     def _lp_feasible(self, C: np.ndarray, d: np.ndarray) -> bool:
         """Whether ``C z <= d`` holds within 1e-9 for some z: the smallest largest violation, by HiGHS."""
@@ -178,6 +242,59 @@ class ExactQP:
         z = highs_qp(sp.csc_array(np.tril(self.G)), -self.a, sp.csc_array(C), np.full(len(d), -np.inf), d,
                      -free, free, time_limit=time_limit)
         return z if z is not None and np.max(C @ z - d, initial=0.0) <= 1e-7 else None
+
+
+DENSE_MAX_VARIABLES = 240
+"""Up to this many continuous variables (40 parts) node QPs are eliminated and solved densely
+(:class:`ExactQP`); above it the dense QR and active sets grow as n^3 (24 s for the QR alone at 400 parts),
+and :class:`SparseQP` solves them in the original sparse variables."""
+
+
+class SparseQP:
+    """Node QPs of large problems in the original sparse variables, by PIQP's proximal interior point.
+
+    The same interface as :class:`ExactQP` (``solve(branches)``): equalities stay equalities, bounds stay
+    column bounds, a sparse factorization per solve (O(n) per iteration for these banded structures:
+    0.14 s for the root of a 1000-part stack). The optimum is met to PIQP's tolerance (1e-10 absolute
+    and relative, in normalized units) rather than to an active set; a node PIQP certifies primal
+    infeasible is infeasible; any other stop (iteration limit, numerical trouble) leaves it unresolved.
+    """
+
+    TOLERANCE = 1e-10
+
+    def __init__(self, problem: RefinementProblem):
+        import scipy.sparse as sp
+
+        self.problem = problem
+        self.dim = problem.n_continuous
+        self.P = sp.diags_array(2.0 * problem.weights, format="csc")
+        self.c = -2.0 * problem.weights * problem.x0
+        self.A_eq = sp.csc_array(problem.A_eq)
+        self.consistent = True  # an inconsistent system is found by the root solve (primal infeasible)
+        self.n_solves = self.fallbacks = self.unresolved = self.lp_checks = 0
+
+    def solve(self, branches, *, start=None) -> QPSolution:
+        """The optimum with the given branches (normalized units); `start` is ignored (interior point)."""
+        import piqp
+        import scipy.sparse as sp
+
+        problem = self.problem
+        self.n_solves += 1
+        sel = [np.arange(8 * e + 4 * b, 8 * e + 4 * b + 4) for e, b in enumerate(branches) if b >= 0]
+        G = sp.vstack([problem.A_ub] + ([problem.A_cont[np.concatenate(sel)]] if sel else []), format="csc")
+        h = np.concatenate([problem.b_ub, np.zeros(G.shape[0] - problem.A_ub.shape[0])])
+        solver = piqp.SparseSolver()
+        solver.settings.verbose = False
+        solver.settings.eps_abs = solver.settings.eps_rel = self.TOLERANCE
+        solver.setup(self.P, self.c, self.A_eq, problem.b_eq, G, np.full(len(h), -np.inf), h, problem.lb, problem.ub)
+        status = solver.solve()
+        if status == piqp.PIQP_SOLVED:
+            v = np.clip(np.array(solver.result.x), problem.lb, problem.ub)
+            return QPSolution(True, v, problem.normalized_objective(v))
+        if status == piqp.PIQP_PRIMAL_INFEASIBLE:
+            return QPSolution(False, None, np.inf)
+        self.unresolved += 1
+        return QPSolution(False, None, np.inf, resolved=False)
 
 
 def _factorize(problem: RefinementProblem) -> dict:

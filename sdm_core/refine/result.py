@@ -45,6 +45,7 @@ class BackendOutcome:
     native: str = ""
     message: str = ""
     solve_time: float = 0.0
+    polished: bool = False  # v is already the node QP's optimum on `branches`: finalize does not re-solve it
 
 
 @dataclass(frozen=True, eq=False)

@@ -94,6 +94,14 @@ class Box:
         return box
 
     @classmethod
+    def trusted(cls, center: np.ndarray, half_size: np.ndarray) -> Box:
+        """A box from read-only (3,) float arrays already checked as :meth:`checked` would (no copy)."""
+        box = object.__new__(cls)
+        object.__setattr__(box, "center", center)
+        object.__setattr__(box, "half_size", half_size)
+        return box
+
+    @classmethod
     def from_bounds(cls, lower, upper) -> Box:
         """Box spanning the corners `lower` and `upper` ((3,) float each, ``lower < upper``)."""
         lower = check_array(lower, "lower", shape=(3,))
@@ -161,7 +169,12 @@ class Part:
 
     def with_box(self, box: Box) -> Part:
         """The same part with another box (mesh and extra fields kept)."""
-        return Part(self.name, self.label, box, self.mesh, self.extra)
+        if not isinstance(box, Box):
+            raise InvalidInputError(f"`box` must be a Box; got {type(box).__name__}")
+        part = object.__new__(Part)  # name, label and extra were checked when this part was made
+        part.__dict__.update(self.__dict__)
+        object.__setattr__(part, "box", box)
+        return part
 
     def __repr__(self) -> str:
         return f"Part({self.name!r}, {self.label!r}, {self.box!r})"

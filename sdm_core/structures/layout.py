@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from .._validation import MAX_COORDINATE
 from ..exceptions import LayoutError
 from .box import GROUND, Box, FrozenDict, Part, _frozen_mapping
 from .relations import EqualLength, Support, SupportKind, Symmetry, axis_index
@@ -311,8 +312,14 @@ class Layout:
         if centers.shape != (self.n_parts, 3) or half_sizes.shape != (self.n_parts, 3):
             raise LayoutError(f"`centers` and `half_sizes` must have shape ({self.n_parts}, 3); "
                               f"got {centers.shape} and {half_sizes.shape}")
-        parts = tuple(p.with_box(Box.checked(c, h, path=f"parts[{k}]", error=LayoutError, allow_zero=allow_degenerate))
-                      for k, (p, c, h) in enumerate(zip(self.parts, centers, half_sizes)))
+        if _valid_boxes(centers, half_sizes, allow_degenerate):  # all at once; else per box, for the message
+            centers, half_sizes = centers.copy(), half_sizes.copy()
+            centers.flags.writeable = half_sizes.flags.writeable = False
+            parts = tuple(p.with_box(Box.trusted(c, h)) for p, c, h in zip(self.parts, centers, half_sizes))
+        else:
+            parts = tuple(p.with_box(Box.checked(c, h, path=f"parts[{k}]", error=LayoutError,
+                                                 allow_zero=allow_degenerate))
+                          for k, (p, c, h) in enumerate(zip(self.parts, centers, half_sizes)))
         def undefined_side(e) -> bool:
             a, i, j = axis_index(e.axis), parts[self._index[e.supporter]], parts[self._index[e.supported]]
             if allow_degenerate and (i.half_size[a] <= 0 or j.half_size[a] <= 0):
@@ -385,3 +392,11 @@ def _merge_groups(groups: list[tuple[list[str], int]]) -> list[tuple[set[str], i
                 keep.append((other, other_axis))
         merged = [*keep, (members, axis)]
     return merged
+
+
+def _valid_boxes(centers: np.ndarray, half_sizes: np.ndarray, allow_zero: bool) -> bool:
+    """Whether every box passes :meth:`Box.checked` (finite, within MAX_COORDINATE, positive sizes)."""
+    both = np.concatenate([centers.ravel(), half_sizes.ravel()])
+    if not np.isfinite(both).all() or (both.size and np.abs(both).max() > MAX_COORDINATE):
+        return False
+    return bool((half_sizes >= 0).all() if allow_zero else (half_sizes > 0).all())

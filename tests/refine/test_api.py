@@ -243,3 +243,89 @@ def test_cli_refines_many_files_in_one_process(tmp_path, capsys):
         assert main(["refine", *args]) == 1, args
         assert message in capsys.readouterr().err, message
     assert not (tmp_path / "x").exists()
+
+
+def test_the_time_limit_covers_the_whole_call(monkeypatch):
+    """What formulating takes is subtracted before the backend starts: the backend gets the rest."""
+    import time
+
+    import sdm_core.refine.api as api
+
+    real_build = api.build_problem
+
+    def slow_build(*args, **kwargs):
+        time.sleep(0.3)
+        return real_build(*args, **kwargs)
+
+    given = []
+    backend = _REGISTRY["disjunctive"]
+    real_solve = backend.solve
+
+    def recording_solve(self, problem, *, time_limit, options=None):
+        given.append(time_limit)
+        return real_solve(self, problem, time_limit=time_limit, options=options)
+
+    monkeypatch.setattr(api, "build_problem", slow_build)
+    monkeypatch.setattr(backend, "solve", recording_solve)
+    result = refine(perturb(make_chair_layout(0), 0), time_limit=1.0)
+    assert result.status is Status.OPTIMAL
+    assert 0.1 <= given[0] <= 0.7
+
+
+def test_the_conflict_search_stops_at_its_deadline_and_says_so(monkeypatch):
+    """Past the deadline the deletion filter returns what it has not dropped (still infeasible, maybe not
+    minimal); a test HiGHS cannot decide keeps its relation and also marks the result not minimal."""
+    import time
+
+    from sdm_core.refine import conflict
+
+    chair = perturb(make_chair_layout(0, base="legs", arms=False, stretchers="none"), 0)
+    h = chair.half_sizes.copy()
+    h[chair.index("leg_front_left"), 1] *= 1.6  # a leg fixed far longer than the fixed seat allows
+    layout = chair.with_boxes(chair.centers, h).replace(fixed={"seat": ["center", "half_size"],
+                                                               "leg_front_left": ["half_size"]})
+    problem = build_problem(layout)
+    full, minimal = conflict.find_conflict(problem)
+    assert minimal and full and len(full) < len(problem.relations)
+    stopped, minimal = conflict.find_conflict(problem, deadline=time.perf_counter() - 1.0)
+    assert not minimal and len(stopped) == len(problem.relations)  # stopped before dropping anything
+    real = conflict.feasibility
+    monkeypatch.setattr(conflict, "feasibility", lambda p, rel, **kw: None if len(rel) < len(p.relations)
+                        else real(p, rel, **kw))
+    undecided, minimal = conflict.find_conflict(problem)
+    assert not minimal and len(undecided) == len(problem.relations)  # nothing dropped on an undecided test
+    monkeypatch.setattr(conflict, "feasibility", lambda p, rel, **kw: None)
+    assert conflict.find_conflict(problem) == ((), True)  # not proven infeasible: no conflict is claimed
+
+
+def test_an_interrupted_conflict_search_is_reported_as_not_minimal(monkeypatch):
+    from sdm_core.refine import finalize
+
+    monkeypatch.setattr(finalize, "find_conflict", lambda problem, deadline=None: (problem.relations[:3], False))
+    result = refine(_infeasible_layout())
+    assert result.status is Status.INFEASIBLE
+    assert "the time limit stopped the search: these cannot hold together, but a subset may not either" in \
+        result.message
+
+
+def test_refine_runs_with_one_blas_thread_and_restores_the_setting(monkeypatch):
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    def blas_threads():
+        return {lib["filepath"]: lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"}
+
+    seen = []
+    backend = _REGISTRY["disjunctive"]
+    real_solve = backend.solve
+
+    def recording_solve(self, problem, **kwargs):
+        seen.append(blas_threads())
+        return real_solve(self, problem, **kwargs)
+
+    monkeypatch.setattr(backend, "solve", recording_solve)
+    refine(perturb(make_chair_layout(0), 0))  # loads scipy.linalg's own BLAS
+    with threadpool_limits(2, user_api="blas"):
+        before = blas_threads()
+        assert refine(perturb(make_chair_layout(1), 1)).status is Status.OPTIMAL
+        assert blas_threads() == before
+    assert seen[-1] and set(seen[-1].values()) == {1}

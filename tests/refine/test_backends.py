@@ -185,10 +185,14 @@ def layout_support(layout):
     return layout.support
 
 
-def test_milp_reports_optimal_when_its_master_repeats_an_assignment():
-    """A repeated assignment is convergence (the cuts at its QP optimum pin the master's value there): on this
-    chair the master repeats with a relative gap of 3.6e-9 left by HiGHS's tolerance, above the 1e-9 target;
-    it used to be reported as a time limit after 0.5 s."""
+def test_milp_reports_optimal_when_its_master_repeats_an_assignment(monkeypatch):
+    """A repeated assignment is convergence (the cuts at its QP optimum pin the master's value there). HiGHS's
+    tolerance can leave a relative gap of a few 1e-9 above the 1e-9 target (seen on perturb(chair 8), which
+    used to be reported as a time limit after 0.5 s); here the gap test is made impossible so that only the repeat
+    can end the loop."""
+    from sdm_core.refine.backends import milp
+
+    monkeypatch.setattr(milp, "GAP", -1.0)  # a gap test that never passes
     layout = perturb(make_chair_layout(8), 8)
     got = refine(layout, backend="milp", time_limit=30.0)
     assert got.status is Status.OPTIMAL, got.message

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from sdm_core.datasets import make_chair_layout, make_table_layout, perturb
+from sdm_core.datasets import make_chair_layout, make_stack_layout, make_table_layout, perturb
 from sdm_core.refine import build_problem
 from sdm_core.refine.backends.common import exact_qp
 from tests.deps import need
@@ -108,10 +108,11 @@ def test_relaxation_baseline_survives_a_relaxation_highs_fails_at_the_tight_tole
 
 
 @pytest.mark.parametrize("seed", range(4))
-def test_the_daqp_fallback_agrees_with_quadprog_on_every_branch_choice(seed, monkeypatch):
-    """Where quadprog fails (degenerate active sets of analyzed real shapes) DAQP solves the node QP; here
-    quadprog is made to fail everywhere and DAQP must give quadprog's own answers, infeasible ones too."""
-    import quadprog
+def test_the_quadprog_fallback_agrees_with_daqp_on_every_branch_choice(seed, monkeypatch):
+    """Where DAQP stops without a verdict (cycling, iteration limit) quadprog solves the node QP; here DAQP is
+    made to fail everywhere and every node quadprog (or HiGHS) resolves must get DAQP's own answer; the rest
+    stay unresolved, never wrongly pruned."""
+    import daqp
 
     layout = perturb(make_chair_layout(seed, base="legs", arms=True, stretchers="h"), seed)
     problem = build_problem(layout)
@@ -120,21 +121,60 @@ def test_the_daqp_fallback_agrees_with_quadprog_on_every_branch_choice(seed, mon
     truth = [exact_qp(problem).solve(b) for b in choices]
     assert all(t.feasible for t in truth)
 
-    def broken(*args, **kwargs):
-        raise ValueError("constraints are inconsistent, no solution")
+    def cycling(H, f, A, bupper, blower, *args, **kwargs):
+        return np.zeros(H.shape[0]), 0.0, -2, {}  # DAQP's exit flag -2: cycling detected
 
-    monkeypatch.setattr(quadprog, "solve_qp", broken)
+    monkeypatch.setattr(daqp, "solve", cycling)
     qp = type(exact_qp(problem))(problem)
+    resolved = 0
     for branches, expected in zip(choices, truth):
         got = qp.solve(branches)
-        assert got.feasible == expected.feasible and got.resolved
+        if not got.resolved:  # degenerate nodes (a size at exactly 0) defeat quadprog: honest, never pruned
+            continue
+        resolved += 1
+        assert got.feasible == expected.feasible
         if expected.feasible:
             assert got.objective == pytest.approx(expected.objective, rel=1e-8, abs=1e-14)
-    assert qp.fallbacks >= len(choices) and qp.unresolved == 0
-    # an infeasible node (z_0 <= -1 and z_0 >= 1): DAQP refutes it, the LP confirms, nothing is unresolved
+    assert qp.fallbacks >= len(choices) and resolved >= len(choices) // 2
+
+
+def test_an_infeasible_node_is_confirmed_by_an_lp_before_it_is_pruned():
+    """DAQP's infeasibility verdict is checked by an LP: the dense one for given rows, the sparse one over
+    the original rows for branches; a node the LP calls feasible is never pruned."""
+    layout = perturb(make_chair_layout(0, base="legs", arms=True, stretchers="h"), 0)
+    qp = type(exact_qp(build_problem(layout)))(build_problem(layout))
     rows = np.zeros((2, qp.dim))
-    rows[0, 0], rows[1, 0] = 1.0, -1.0
-    assert qp._solve(rows, np.array([-1.0, -1.0])) is None and qp.unresolved == 0
+    rows[0, 0], rows[1, 0] = 1.0, -1.0  # z_0 <= -1 and z_0 >= 1
+    assert qp._solve(rows, np.array([-1.0, -1.0])) is None and qp.unresolved == 0 and qp.lp_checks == 1
+    assert qp._lp_feasible_sparse(np.zeros(qp.problem.n_edges, dtype=int))  # the chair's own branches hold
+    assert not qp._lp_feasible(rows, np.array([-1.0, -1.0]))
+
+
+def test_the_sparse_node_solver_agrees_with_the_exact_one():
+    """PIQP in the original sparse variables (layouts above DENSE_MAX_VARIABLES) against the dense exact QP on
+    random branch choices of a 30-part stack and an analyzed real table: same verdicts, objectives within
+    PIQP's 1e-10 (normalized) tolerance."""
+    from sdm_core.refine.qp import ExactQP, SparseQP
+
+    for layout in (perturb(make_stack_layout(30, 1), 1), perturb(make_table_layout(3), 3)):
+        problem = build_problem(layout)
+        dense, sparse = ExactQP(problem), SparseQP(problem)
+        rng = np.random.default_rng(0)
+        for _ in range(12):
+            branches = rng.integers(-1, 2, problem.n_edges)
+            a, b = dense.solve(branches), sparse.solve(branches)
+            assert a.feasible == b.feasible and b.resolved
+            if a.feasible:
+                assert b.objective == pytest.approx(a.objective, rel=1e-6, abs=2e-10)
+                assert b.objective >= a.objective - 2e-10  # never below the exact optimum by more than the tolerance
+
+
+def test_large_layouts_use_the_sparse_node_solver():
+    from sdm_core.refine.qp import DENSE_MAX_VARIABLES, ExactQP, SparseQP
+
+    small, large = build_problem(make_stack_layout(30, 0)), build_problem(make_stack_layout(120, 0))
+    assert small.n_continuous <= DENSE_MAX_VARIABLES < large.n_continuous
+    assert isinstance(exact_qp(small), ExactQP) and isinstance(exact_qp(large), SparseQP)
 
 
 def test_a_node_no_solver_resolves_is_never_pruned_as_infeasible(monkeypatch):
@@ -148,13 +188,13 @@ def test_a_node_no_solver_resolves_is_never_pruned_as_infeasible(monkeypatch):
     assert honest.status.value == "optimal"
     real = ExactQP._solve
 
-    def flaky(self, C, d):
+    def flaky(self, C, d, **kwargs):
         if len(d) > self.ub_C.shape[0]:  # every node with a decided edge: nothing solves it
             self.unresolved += 1
             from sdm_core.refine.qp import _UNRESOLVED
 
             return _UNRESOLVED
-        return real(self, C, d)
+        return real(self, C, d, **kwargs)
 
     monkeypatch.setattr(ExactQP, "_solve", flaky)
     got = refine(layout, backend="disjunctive")

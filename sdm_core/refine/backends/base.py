@@ -32,7 +32,13 @@ class SolverBackend(abc.ABC):
 
     @classmethod
     def is_available(cls) -> bool:
-        return all(importlib.util.find_spec(m) is not None for m in cls.requires)
+        # found once is found for the session (an uninstall mid-session fails on import, as it would anyway)
+        if cls.__dict__.get("_available"):
+            return True
+        found = all(importlib.util.find_spec(m) is not None for m in cls.requires)
+        if found:
+            cls._available = True
+        return found
 
     @abc.abstractmethod
     def solve(self, problem: RefinementProblem, *, time_limit: float = 60.0,

@@ -6,16 +6,19 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..problem import RefinementProblem
-from ..qp import ExactQP
+from ..qp import DENSE_MAX_VARIABLES, ExactQP, SparseQP
 
 __all__ = ["exact_qp", "mixed_integer_rows", "bounds_all"]
 
 
-def exact_qp(problem: RefinementProblem) -> ExactQP:
-    """The problem's :class:`ExactQP`, built once and cached on the problem."""
+def exact_qp(problem: RefinementProblem) -> ExactQP | SparseQP:
+    """The problem's node-QP solver, built once and cached on the problem: :class:`ExactQP` (dense,
+    eliminated equalities, active sets) up to DENSE_MAX_VARIABLES continuous variables, :class:`SparseQP`
+    (PIQP in the original sparse variables) above."""
     qp = problem._cache.get("qp")
     if qp is None:
-        qp = problem._cache["qp"] = ExactQP(problem)
+        kind = ExactQP if problem.n_continuous <= DENSE_MAX_VARIABLES else SparseQP
+        qp = problem._cache["qp"] = kind(problem)
     return qp
 
 
