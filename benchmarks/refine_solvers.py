@@ -18,9 +18,9 @@ import sys
 import time
 from pathlib import Path
 
+from sdm_core.bench.refine import format_table, run_benchmark
 from sdm_core.datasets import make_chair_layout, make_stack_layout, perturb
 from sdm_core.refine import refine, refine_many
-from sdm_core.refine.bench import format_table, run_benchmark
 
 RESULTS = Path(__file__).with_name("RESULTS.md")
 

@@ -19,7 +19,7 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
-    from ..refine.bench import format_table, run_benchmark
+    from ..bench.refine import format_table, run_benchmark
 
     rows = run_benchmark(backends=args.backends, families=args.families, sizes=args.sizes, seeds=args.seeds,
                          repeats=args.repeats, time_limit=args.time_limit, export_dir=args.export_dir,

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .backends._silence import silenced
-from .backends.common import bounds_all, mixed_integer_rows
+from ._silence import silenced
+from .formulation import bounds_all, mixed_integer_rows
 from .problem import RefinementProblem, Relation
 
 __all__ = ["find_conflict", "feasibility", "is_feasible"]

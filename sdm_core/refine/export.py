@@ -30,7 +30,7 @@ def export_problem(problem: RefinementProblem, path: str | PathLike) -> Path:
     path = Path(path)
     if path.suffix.lower() not in EXPORT_FORMATS:
         raise InvalidInputError(f"`path` must end in one of {', '.join(EXPORT_FORMATS)}; got {path.name!r}")
-    from .backends._silence import silenced
+    from ._silence import silenced
     from .backends.scip import ScipBackend
 
     if not ScipBackend.is_available():

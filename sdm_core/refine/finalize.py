@@ -5,15 +5,16 @@ from __future__ import annotations
 import numpy as np
 
 from ..exceptions import LayoutError
-from .backends.common import exact_qp
 from .conflict import find_conflict
+from .formulation import node_qp
 from .problem import RefinementProblem
 from .result import BRANCH_NAMES, BackendOutcome, RefineResult, Status
+from .tolerances import TOL
 from .violations import compute_violations, max_violation
 
 __all__ = ["finalize", "VERIFY_TOL"]
 
-VERIFY_TOL = 1e-6
+VERIFY_TOL = TOL.verify  # the name tests and docs use
 """A solution is reported optimal only if every family holds to VERIFY_TOL * D on the boxes."""
 
 
@@ -21,14 +22,14 @@ def _gap(objective: float, bound: float) -> float:
     if not (np.isfinite(objective) and np.isfinite(bound)):
         return float("nan")
     diff = objective - bound
-    if diff <= 1e-14:
+    if diff <= TOL.zero_gap:
         return 0.0
     return float(diff / max(abs(objective), 1e-12))
 
 
 def _branch_names(problem: RefinementProblem, v: np.ndarray) -> dict[str, str]:
     viol = problem.containment_violation(v)
-    tol = 1e-9
+    tol = TOL.naming
     names = {}
     for e, edge in enumerate(problem.edges):
         support = problem.layout.support[edge.support_index]
@@ -48,10 +49,10 @@ def _branch_names(problem: RefinementProblem, v: np.ndarray) -> dict[str, str]:
 def _bound_active(problem: RefinementProblem, v: np.ndarray) -> tuple[str, ...]:
     names = problem.layout.names
     active = []
-    for k in np.flatnonzero((v <= problem.lb + 1e-9) | (v >= problem.ub - 1e-9)):
+    for k in np.flatnonzero((v <= problem.lb + TOL.naming) | (v >= problem.ub - TOL.naming)):
         part, slot = divmod(int(k), 6)
         attr = "center" if slot < 3 else "half_size"
-        side = "lower" if v[k] <= problem.lb[k] + 1e-9 else "upper"
+        side = "lower" if v[k] <= problem.lb[k] + TOL.naming else "upper"
         active.append(f"{names[part]}.{attr}.{'xyz'[slot % 3]} {side}")
     return tuple(active)
 
@@ -95,13 +96,13 @@ def finalize(problem: RefinementProblem, outcome: BackendOutcome, backend: str, 
     if branches is None:
         branches = np.argmin(problem.containment_violation(v), axis=1)
     if not outcome.polished:
-        polished = exact_qp(problem).solve(np.asarray(branches, dtype=np.int64))  # also without edges: exact QP
+        polished = node_qp(problem).solve(np.asarray(branches, dtype=np.int64))  # also without edges: exact QP
         if polished.feasible:
             v = polished.v
     v = np.clip(v, problem.lb, problem.ub)  # solver noise of order 1e-15 outside the bounds
     objective = problem.objective(v)
     centers, halves = problem.to_boxes(v)
-    halves = np.where(halves <= 1e-12 * problem.scale, 0.0, halves)  # collapsed up to solver noise
+    halves = np.where(halves <= TOL.collapse * problem.scale, 0.0, halves)  # collapsed up to solver noise
     status, message = outcome.status, outcome.message
     collapsed = sorted({layout.names[k] for k in np.flatnonzero((halves <= 0).any(axis=1))})
     if collapsed:

@@ -34,8 +34,10 @@ import scipy.sparse as sp
 from .._validation import check_nonnegative, check_open_interval, check_positive
 from ..exceptions import InvalidInputError, LayoutError
 from ..structures import GROUND, Layout, SupportKind
+from .tolerances import TOL
 
-__all__ = ["ProblemKind", "Relation", "ContainmentEdge", "RefinementProblem", "build_problem", "FAMILIES"]
+__all__ = ["ProblemKind", "Relation", "ContainmentEdge", "RefinementProblem", "StructureCache", "STRUCTURES",
+           "build_problem", "FAMILIES"]
 
 FAMILIES = ("symmetry", "equal_length", "support", "ground", "containment", "stable", "fixed")
 """Constraint family names, as used in violations, conflicts and reports."""
@@ -132,8 +134,7 @@ class RefinementProblem:
     edges: tuple[ContainmentEdge, ...]
     relations: tuple[Relation, ...]
     cont_relation: np.ndarray
-    structure: dict = field(default_factory=dict, repr=False)  # shared by problems of the same structure
-    _cache: dict = field(default_factory=dict, repr=False)
+    structure: dict = field(default_factory=dict, repr=False)  # shared by problems of one structure (read-only)
 
     # -- sizes ----------------------------------------------------------------------------------------
     @property
@@ -237,8 +238,46 @@ _SYM, _GROUND, _FIXED = 1, 2, 3
 MAX_ALPHA = 1e6
 """Largest size weight: at 1e16 the reduced Hessian already loses its positive definiteness in floating point."""
 
-_STRUCTURES: dict = {}  # structure key -> the data-independent part of a problem (bounded FIFO)
-_MAX_STRUCTURES = 256
+class StructureCache:
+    """Problem structures shared by layouts of one structure: the matrices that depend only on part
+    names, relations, side signs, stable supporters and `eps`, and the QP factorizations computed on
+    them (by :mod:`sdm_core.refine.qp`, per `alpha`). Bounded; the oldest entry goes first.
+
+    `build_problem` uses :data:`STRUCTURES` unless given another cache (or None: no sharing). A pipeline
+    that refines many layouts of a few structures may own one, sized to them.
+
+    >>> cache = StructureCache(max_entries=2)
+    >>> from sdm_core.datasets import make_chair_layout
+    >>> p = build_problem(make_chair_layout(0), cache=cache)
+    >>> q = build_problem(make_chair_layout(0), cache=cache)
+    >>> len(cache), p.structure is q.structure
+    (1, True)
+    """
+
+    def __init__(self, max_entries: int = 256):
+        if isinstance(max_entries, bool) or not isinstance(max_entries, int) or max_entries < 1:
+            raise InvalidInputError(f"`max_entries` must be an integer >= 1; got {max_entries!r}")
+        self.max_entries = max_entries
+        self._entries: dict = {}
+
+    def get(self, key) -> dict | None:
+        return self._entries.get(key)
+
+    def put(self, key, structure: dict) -> None:
+        if len(self._entries) >= self.max_entries:
+            self._entries.pop(next(iter(self._entries)))
+        self._entries[key] = structure
+
+    def clear(self) -> None:
+        self._entries.clear()
+
+    def __len__(self) -> int:
+        return len(self._entries)
+
+
+STRUCTURES = StructureCache()
+"""The default cache of :func:`build_problem` (shared by every call in this process and, forked, by
+`refine_many`'s workers)."""
 
 
 def _p(i: int, a: int) -> int:
@@ -250,7 +289,7 @@ def _q(i: int, a: int) -> int:
 
 
 def build_problem(layout: Layout, *, alpha: float = 10.0, eps: float = 0.1, ground_y: float | None = None,
-                  bound_pad: float = 0.25) -> RefinementProblem:
+                  bound_pad: float = 0.25, cache: StructureCache | None = STRUCTURES) -> RefinementProblem:
     """Formulate the refinement of `layout` (docs/refinement.md) as arrays; no solver is imported.
 
     Parameters
@@ -264,6 +303,8 @@ def build_problem(layout: Layout, *, alpha: float = 10.0, eps: float = 0.1, grou
         Floor height; default the lowest bottom face of the input.
     bound_pad : float, default=0.25
         Variable box padding in units of D.
+    cache : StructureCache or None, default=STRUCTURES
+        Where the structure (matrices, factorizations) is looked up and kept; None: built afresh.
 
     Returns
     -------
@@ -323,7 +364,9 @@ def build_problem(layout: Layout, *, alpha: float = 10.0, eps: float = 0.1, grou
 
     ground_rhs = (ground_y - origin[1]) / scale
     key, stable_choices = _structure_key(layout, centers, halves, eps)
-    cached = _STRUCTURES.get(key)
+    if cache is not None and not isinstance(cache, StructureCache):
+        raise InvalidInputError(f"`cache` must be a StructureCache or None; got {type(cache).__name__}")
+    cached = cache.get(key) if cache is not None else None
     if cached is not None:
         return _from_structure(cached, layout, alpha, eps, ground_y, bound_pad, origin, scale, x0, weights, lb, ub,
                                ground_rhs)
@@ -411,9 +454,8 @@ def build_problem(layout: Layout, *, alpha: float = 10.0, eps: float = 0.1, grou
                  "edges": tuple(edges), "relations": tuple(relations),
                  "cont_relation": np.array(cont_relation, dtype=np.int64), "recipe": recipe,
                  "normals": np.array([sym.normal for sym in layout.symmetry]).reshape(-1, 3)}
-    if len(_STRUCTURES) >= _MAX_STRUCTURES:
-        _STRUCTURES.pop(next(iter(_STRUCTURES)))
-    _STRUCTURES[key] = structure
+    if cache is not None:
+        cache.put(key, structure)
     return _from_structure(structure, layout, alpha, eps, ground_y, bound_pad, origin, scale, x0, weights, lb, ub,
                            ground_rhs)
 
@@ -463,7 +505,7 @@ def _from_structure(st: dict, layout, alpha, eps, ground_y, bound_pad, origin, s
     b_eq[code == _GROUND] = ground_rhs
     fixed = code == _FIXED
     b_eq[fixed] = x0[param[fixed]]
-    big_m = np.maximum(st["cont_pos"] @ ub + st["cont_neg"] @ lb, 1e-9) if st["cont_pos"].shape[0] else np.zeros(0)
+    big_m = np.maximum(st["cont_pos"] @ ub + st["cont_neg"] @ lb, TOL.big_m_floor) if st["cont_pos"].shape[0] else np.zeros(0)
     return RefinementProblem(
         layout=layout, alpha=alpha, eps=eps, ground_y=ground_y, bound_pad=bound_pad, origin=origin, scale=scale,
         x0=x0, weights=weights, lb=lb, ub=ub, A_eq=st["A_eq"], b_eq=b_eq, eq_relation=st["eq_relation"],

@@ -23,11 +23,12 @@ import numpy as np
 import scipy.linalg as la
 
 from .problem import RefinementProblem
+from .tolerances import TOL
 
 __all__ = ["ExactQP", "SparseQP", "QPSolution", "highs_qp", "reduce_equalities", "DENSE_MAX_VARIABLES"]
 
-_RANK_TOL = 1e-10
-_FEAS_TOL = 1e-9  # normalized units
+_RANK_TOL = TOL.rank
+_FEAS_TOL = TOL.feasibility  # normalized units
 _UNRESOLVED = object()  # a node QP feasible by an LP that no QP solver solved
 
 
@@ -42,14 +43,24 @@ class QPSolution:
     z: np.ndarray | None = None  # the reduced point (a warm start for child nodes)
 
 
-def reduce_equalities(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, bool]:
+REDUCE_MAX_ENTRIES = 4_000_000
+"""Largest dense equality matrix (rows x columns) :func:`reduce_equalities` factorizes (about 0.2 s);
+past it every row is kept and the solver's presolve drops the dependent ones (a 1000-part stack's QR
+took 28 s)."""
+
+
+def reduce_equalities(A, b: np.ndarray) -> tuple[np.ndarray, bool]:
     """Indices of a maximal independent subset of the rows of ``A v = b`` and whether all rows agree.
 
-    Pivoted QR of ``A.T``; a dropped row is consistent when the kept rows' least-squares solution
-    satisfies it to 1e-9.
+    Pivoted QR of ``A.T`` (dense or sparse `A`); a dropped row is consistent when the kept rows'
+    least-squares solution satisfies it to 1e-9. Above REDUCE_MAX_ENTRIES every row is returned as
+    kept and consistent (the solver decides).
     """
     if A.shape[0] == 0:
         return np.zeros(0, dtype=np.int64), True
+    if A.shape[0] * A.shape[1] > REDUCE_MAX_ENTRIES:
+        return np.arange(A.shape[0]), True
+    A = A.toarray() if hasattr(A, "toarray") else np.asarray(A)
     _, R, piv = la.qr(A.T, mode="economic", pivoting=True)
     diag = np.abs(np.diag(R))
     rank = int(np.sum(diag > _RANK_TOL * max(diag[0], 1.0)))
@@ -196,7 +207,7 @@ class ExactQP:
         import highspy
         import scipy.sparse as sp
 
-        from .backends._silence import silenced
+        from ._silence import silenced
 
         problem = self.problem
         sel = [np.arange(8 * e + 4 * b, 8 * e + 4 * b + 4) for e, b in enumerate(branches) if b >= 0]
@@ -241,7 +252,7 @@ class ExactQP:
         free = np.full(dim, np.inf)
         z = highs_qp(sp.csc_array(np.tril(self.G)), -self.a, sp.csc_array(C), np.full(len(d), -np.inf), d,
                      -free, free, time_limit=time_limit)
-        return z if z is not None and np.max(C @ z - d, initial=0.0) <= 1e-7 else None
+        return z if z is not None and np.max(C @ z - d, initial=0.0) <= TOL.highs_accept else None
 
 
 DENSE_MAX_VARIABLES = 240
@@ -260,7 +271,7 @@ class SparseQP:
     infeasible is infeasible; any other stop (iteration limit, numerical trouble) leaves it unresolved.
     """
 
-    TOLERANCE = 1e-10
+    TOLERANCE = TOL.sparse_qp
 
     def __init__(self, problem: RefinementProblem):
         import scipy.sparse as sp
@@ -335,7 +346,7 @@ def highs_qp(lower_hessian, cost, A, row_lower, row_upper, col_lower, col_upper,
     import highspy
     import scipy.sparse as sp
 
-    from .backends._silence import silenced
+    from ._silence import silenced
 
     A = sp.csc_array(A)
     H = sp.csc_array(lower_hessian)

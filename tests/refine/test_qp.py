@@ -1,11 +1,13 @@
 """The exact QP layer against an independent solver (HiGHS's QP through highspy) on fixed branches."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from sdm_core.datasets import make_chair_layout, make_stack_layout, make_table_layout, perturb
 from sdm_core.refine import build_problem
-from sdm_core.refine.backends.common import exact_qp
+from sdm_core.refine.formulation import node_qp as exact_qp
 from tests.deps import need
 
 
@@ -75,7 +77,7 @@ def test_bounds_are_enforced_when_active():
     ub = problem.ub.copy()
     free = exact_qp(problem).solve(np.zeros(problem.n_edges, dtype=int))
     ub[3] = free.v[3] * 0.9  # seat half size x capped below its optimum without the cap: the cap binds
-    tight = type(problem)(**{**problem.__dict__, "ub": ub, "lb": lb, "_cache": {}})
+    tight = dataclasses.replace(problem, ub=ub, lb=lb)
     sol = exact_qp(tight).solve(np.zeros(tight.n_edges, dtype=int))
     theirs = highs_qp(tight, np.zeros(tight.n_edges, dtype=int))
     assert theirs is not None and sol.feasible  # the cap leaves the chair feasible: both solvers find it
@@ -98,8 +100,8 @@ def test_relaxation_baseline_survives_a_relaxation_highs_fails_at_the_tight_tole
     baseline retries at 1e-7 and its relaxed objective is a lower bound of the exact optimum."""
     import math
 
+    from sdm_core.bench.refine import make_instances, relaxation_baseline
     from sdm_core.refine import refine
-    from sdm_core.refine.bench import make_instances, relaxation_baseline
 
     layout = make_instances("chair", 6, range(2), False)[1]
     objective, violations = relaxation_baseline(layout)

@@ -40,6 +40,14 @@ class SolverBackend(abc.ABC):
             cls._available = True
         return found
 
+    @classmethod
+    def can_solve(cls, problem: RefinementProblem) -> str | None:
+        """None when this backend solves `problem`; otherwise the reason it does not (a sentence)."""
+        if problem.kind not in cls.kinds:
+            return (f"backend {cls.name!r} cannot solve {problem.kind.value} problems; it solves "
+                    f"{sorted(k.value for k in cls.kinds)}")
+        return None
+
     @abc.abstractmethod
     def solve(self, problem: RefinementProblem, *, time_limit: float = 60.0,
               options: Mapping | None = None) -> BackendOutcome:
@@ -91,15 +99,13 @@ def get_backend(backend="auto", problem: RefinementProblem | None = None) -> Sol
     BackendUnavailableError
         For a registered backend that is not installed (the message carries the pip command).
     BackendCapabilityError
-        For a backend that cannot solve the problem's kind.
+        For a backend that cannot solve the problem (its :meth:`SolverBackend.can_solve` reason).
     """
     if isinstance(backend, str) and backend == "auto":
         order = PREFERENCE + tuple(sorted(set(_REGISTRY) - set(PREFERENCE)))
         for name in order:
             cls = _REGISTRY.get(name)
-            if cls is not None and cls.is_available() and (problem is None or problem.kind in cls.kinds):
-                if problem is not None and name == "enumerate" and problem.n_edges > 16:
-                    continue
+            if cls is not None and cls.is_available() and (problem is None or cls.can_solve(problem) is None):
                 return cls()
         kind = problem.kind.value if problem is not None else "any problem"
         raise BackendUnavailableError(f"no installed backend solves {kind}; reinstall sdm_core "
@@ -114,9 +120,9 @@ def get_backend(backend="auto", problem: RefinementProblem | None = None) -> Sol
             raise BackendUnavailableError(f"backend {backend!r} needs {', '.join(cls.requires)}: "
                                           f"{_install_hint(cls)}")
         solver = cls()
-    if problem is not None and problem.kind not in solver.kinds:
-        raise BackendCapabilityError(f"backend {solver.name!r} cannot solve {problem.kind.value} problems; "
-                                     f"it solves {sorted(k.value for k in solver.kinds)}")
+    reason = solver.can_solve(problem) if problem is not None else None
+    if reason is not None:
+        raise BackendCapabilityError(reason)
     return solver
 
 

@@ -13,10 +13,11 @@ from functools import cache
 
 import numpy as np
 
+from .._silence import silenced
+from ..formulation import decode_branches
 from ..problem import RefinementProblem
 from ..qp import reduce_equalities
 from ..result import BackendOutcome, Status
-from ._silence import silenced
 from .base import SolverBackend, register_backend
 
 OBJECTIVE_SCALE = 1e4
@@ -42,11 +43,11 @@ class BonminBackend(SolverBackend):
     def solve(self, problem: RefinementProblem, *, time_limit: float = 60.0, options=None) -> BackendOutcome:
         import casadi as ca
 
-        from .common import bounds_all, mixed_integer_rows
+        from ..formulation import bounds_all, mixed_integer_rows
 
         start = time.perf_counter()
         A_eq, b_eq, A_ub, b_ub = mixed_integer_rows(problem)
-        keep, consistent = reduce_equalities(A_eq.toarray(), b_eq)
+        keep, consistent = reduce_equalities(A_eq, b_eq)
         if not consistent:
             return BackendOutcome(Status.INFEASIBLE, nodes=0, native="equalities inconsistent",
                                   solve_time=time.perf_counter() - start)
@@ -89,10 +90,7 @@ class BonminBackend(SolverBackend):
         else:
             status = Status.ERROR
         has_point = status in (Status.OPTIMAL, Status.TIME_LIMIT) and np.all(np.isfinite(v))
-        branches = None
-        if has_point and problem.n_edges:
-            delta = np.round(v[n:]).reshape(-1, 2)
-            branches = np.where(delta[:, 0] < 0.5, 0, 1).astype(np.int64)
+        branches = decode_branches(problem, v) if has_point else None
         return BackendOutcome(status, v=v[:n] if has_point else None, objective=objective if has_point else np.inf,
                               bound=objective if status is Status.OPTIMAL else -np.inf, nodes=None,
                               branches=branches, native=native, solve_time=time.perf_counter() - start)

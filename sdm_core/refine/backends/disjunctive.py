@@ -16,13 +16,14 @@ import time
 
 import numpy as np
 
+from ..formulation import node_qp
 from ..problem import RefinementProblem
 from ..result import BackendOutcome, Status
+from ..tolerances import TOL
 from .base import SolverBackend, register_backend
-from .common import exact_qp
 
-_FEAS = 1e-9
-_REL = 1e-10
+_FEAS = TOL.feasibility
+_REL = TOL.prune
 
 
 def _improves(bound: float, best: float) -> bool:
@@ -39,7 +40,7 @@ class DisjunctiveBackend(SolverBackend):
         start = time.perf_counter()
         options = dict(options or {})
         strong = int(options.get("strong_candidates", STRONG_CANDIDATES))
-        qp = exact_qp(problem)
+        qp = node_qp(problem)
         n_edges = problem.n_edges
         root_branches = np.full(n_edges, -1, dtype=np.int64)
         root = qp.solve(root_branches)

@@ -8,10 +8,10 @@ import time
 import numpy as np
 
 from ...exceptions import BackendCapabilityError
+from ..formulation import node_qp
 from ..problem import RefinementProblem
 from ..result import BackendOutcome, Status
 from .base import SolverBackend, register_backend
-from .common import exact_qp
 
 MAX_EDGES = 16
 
@@ -21,13 +21,19 @@ class EnumerateBackend(SolverBackend):
     requires = ("quadprog",)
     description = f"all 2^E containment assignments, one exact QP each (refuses E > {MAX_EDGES})"
 
-    def solve(self, problem: RefinementProblem, *, time_limit: float = 60.0, options=None) -> BackendOutcome:
+    @classmethod
+    def can_solve(cls, problem: RefinementProblem) -> str | None:
         if problem.n_edges > MAX_EDGES:
-            raise BackendCapabilityError(f"backend 'enumerate' refuses {problem.n_edges} containment edges "
-                                         f"(2^{problem.n_edges} QPs); it handles at most {MAX_EDGES}. Use "
-                                         "'disjunctive' or 'scip'")
+            return (f"backend 'enumerate' refuses {problem.n_edges} containment edges (2^{problem.n_edges} QPs); "
+                    f"it handles at most {MAX_EDGES}. Use 'disjunctive' or 'scip'")
+        return super().can_solve(problem)
+
+    def solve(self, problem: RefinementProblem, *, time_limit: float = 60.0, options=None) -> BackendOutcome:
+        reason = self.can_solve(problem)
+        if reason is not None:  # called directly, not through get_backend
+            raise BackendCapabilityError(reason)
         start = time.perf_counter()
-        qp = exact_qp(problem)
+        qp = node_qp(problem)
         relaxation = qp.solve(np.full(problem.n_edges, -1, dtype=np.int64))  # a valid bound if stopped early
         if not relaxation.feasible:
             return BackendOutcome(Status.INFEASIBLE, nodes=1, native="relaxation infeasible",

@@ -6,9 +6,9 @@ import time
 
 import numpy as np
 
+from .._silence import silenced
 from ..problem import RefinementProblem
 from ..result import BackendOutcome, Status
-from ._silence import silenced
 from .base import SolverBackend, register_backend
 
 _STATUS = {2: Status.OPTIMAL, 3: Status.INFEASIBLE, 9: Status.TIME_LIMIT}  # GRB.OPTIMAL, INFEASIBLE, TIME_LIMIT
@@ -24,7 +24,7 @@ class GurobiBackend(SolverBackend):
         import gurobipy as gp
         import scipy.sparse as sp
 
-        from .common import bounds_all, mixed_integer_rows
+        from ..formulation import bounds_all, decode_branches, mixed_integer_rows
 
         start = time.perf_counter()
         A_eq, b_eq, A_ub, b_ub = mixed_integer_rows(problem)
@@ -54,8 +54,6 @@ class GurobiBackend(SolverBackend):
             objective = float(model.ObjVal) if has else np.inf
             bound = float(model.ObjBound) if status is not Status.INFEASIBLE else np.inf
             nodes = int(model.NodeCount)
-        branches = None
-        if v is not None and problem.n_edges:
-            branches = np.where(np.round(v[n:]).reshape(-1, 2)[:, 0] < 0.5, 0, 1).astype(np.int64)
+        branches = decode_branches(problem, v) if v is not None else None
         return BackendOutcome(status, v=None if v is None else v[:n], objective=objective, bound=bound, nodes=nodes,
                               branches=branches, native=str(model.Status), solve_time=time.perf_counter() - start)

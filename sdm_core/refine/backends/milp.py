@@ -15,16 +15,17 @@ import time
 import numpy as np
 import scipy.sparse as sp
 
+from .._silence import silenced
+from ..formulation import bounds_all, decode_branches, mixed_integer_rows, node_qp
 from ..problem import ProblemKind, RefinementProblem
 from ..qp import reduce_equalities
 from ..result import BackendOutcome, Status
-from ._silence import silenced
+from ..tolerances import TOL
 from .base import SolverBackend, register_backend
-from .common import bounds_all, exact_qp, mixed_integer_rows
 
-GAP = 1e-9
+GAP = TOL.milp_gap
 """Relative gap at which the loop stops certified."""
-CONVERGED = 1e-7
+CONVERGED = TOL.milp_converged
 """Relative gap below which a repeated assignment counts as convergence (the master's MIP tolerances are
 1e-7 absolute on an objective scaled to about 100, so its bound is exact only to about 1e-9 relative)."""
 
@@ -41,14 +42,14 @@ class MilpBackend(SolverBackend):
         start = time.perf_counter()
         options = dict(options or {})
         max_rounds = int(options.get("max_rounds", 100))
-        qp = exact_qp(problem)
+        qp = node_qp(problem)
         if not qp.consistent:
             return BackendOutcome(Status.INFEASIBLE, nodes=0, native="equalities inconsistent",
                                   solve_time=time.perf_counter() - start)
         n, E = problem.n_continuous, problem.n_edges
         n_all = n + 2 * E
         A_eq, b_eq, A_ub, b_ub = mixed_integer_rows(problem)
-        keep, _ = reduce_equalities(A_eq.toarray(), b_eq)
+        keep, _ = reduce_equalities(A_eq, b_eq)
         A_eq, b_eq = A_eq[keep], b_eq[keep]
         w, x0 = problem.weights, problem.x0
         lb, ub = bounds_all(problem)
@@ -110,8 +111,7 @@ class MilpBackend(SolverBackend):
             bound = getattr(master, "mip_dual_bound", None)
             value = float(bound) if bound is not None and np.isfinite(bound) else float(master.fun)
             lower = max(lower, value / S)
-            delta = np.round(master.x[n:n_all]).astype(int).reshape(-1, 2) if E else np.zeros((0, 2), int)
-            branches = np.where(delta[:, 0] == 0, 0, 1).astype(np.int64)
+            branches = decode_branches(problem, master.x[n:n_all]) if E else np.zeros(0, dtype=np.int64)
             key = branches.tobytes()
             sol = qp.solve(branches)
             if sol.feasible and sol.objective < best:
@@ -131,7 +131,7 @@ class MilpBackend(SolverBackend):
         if best_v is None:
             return BackendOutcome(Status.TIME_LIMIT, nodes=rounds, bound=lower, native="no assignment solved",
                                   solve_time=elapsed)
-        gap_ok = best - lower <= GAP * max(abs(best), 1e-12) or best - lower <= 1e-14 or converged
+        gap_ok = best - lower <= GAP * max(abs(best), 1e-12) or best - lower <= TOL.zero_gap or converged
         status = Status.OPTIMAL if gap_ok else Status.TIME_LIMIT
         message = "" if gap_ok and not converged else (
             f"converged: the master repeated its assignment with relative gap {(best - lower) / max(best, 1e-12):.2g} "

@@ -21,11 +21,11 @@ import numpy as np
 
 from ..datasets import make_chair_layout, make_stack_layout, make_table_layout, perturb
 from ..exceptions import BackendCapabilityError, BackendUnavailableError, InvalidInputError
-from .api import refine
-from .backends import get_backend, registered_backends
-from .problem import build_problem
-from .result import Status
-from .violations import compute_violations
+from ..refine.api import refine
+from ..refine.backends import get_backend, registered_backends
+from ..refine.problem import build_problem
+from ..refine.result import Status
+from ..refine.violations import compute_violations
 
 __all__ = ["FAMILIES", "make_instances", "run_benchmark", "relaxation_baseline", "format_table", "BenchRow"]
 
@@ -74,8 +74,8 @@ def relaxation_baseline(layout) -> tuple[float, dict]:
     than 10 s: its QP solver can cycle on degenerate relaxations)."""
     import scipy.sparse as sp
 
-    from .backends.common import bounds_all, mixed_integer_rows
-    from .qp import highs_qp
+    from ..refine.formulation import bounds_all, mixed_integer_rows
+    from ..refine.qp import highs_qp
 
     problem = build_problem(layout)
     A_eq, b_eq, A_ub, b_ub = mixed_integer_rows(problem)
