@@ -160,22 +160,36 @@ def refine_boxes(centers, half_sizes, *, supports: Sequence = (), symmetries: Se
     return refine(layout, **kwargs)
 
 
-def _refine_one(args):
-    layout, kwargs = args
-    result = refine(layout, **kwargs)
-    object.__setattr__(result, "input_layout", None)  # the parent has it: do not pickle it back
-    return result
+_BATCH: tuple = ()  # (layouts, kwargs) of the refine_many call in progress: forked workers inherit it
 
 
-def refine_many(layouts: Iterable[Layout], *, workers: int = 1, chunksize: int = 8, **kwargs) -> list[RefineResult]:
+def _refine_chunk(bounds: tuple[int, int]) -> list:
+    """Refine layouts[lo:hi] of the inherited batch; send back results without layouts (the parent has the
+    inputs) and the refined boxes as two arrays: pickling whole layouts cost more than refining them."""
+    layouts, kwargs = _BATCH
+    out = []
+    for layout in layouts[bounds[0]:bounds[1]]:
+        result = refine(layout, **kwargs)
+        boxes = None if result.layout is None else (result.layout.centers, result.layout.half_sizes)
+        object.__setattr__(result, "input_layout", None)
+        object.__setattr__(result, "layout", None)
+        out.append((result, boxes))
+    return out
+
+
+def refine_many(layouts: Iterable[Layout], *, workers: int = 1, chunksize: int = 64, **kwargs) -> list[RefineResult]:
     """Refine many layouts, over a process pool when ``workers > 1`` (results in input order).
 
-    Workers are forked, so they share the parent's cache of problem structures; layouts of one structure
-    reuse its matrices and QP factorization. `kwargs` go to :func:`refine` (``strict`` is not allowed
-    here: statuses are returned per layout).
+    Workers are forked and inherit the layouts (nothing is pickled to them) and the parent's cache of
+    problem structures; layouts of one structure reuse its matrices and QP factorization. Each worker
+    refines `chunksize` layouts per task and sends back the refined boxes as arrays. `kwargs` go to
+    :func:`refine` (``strict`` is not allowed here: statuses are returned per layout).
     """
+    global _BATCH
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise InvalidInputError(f"`workers` must be an integer >= 1; got {workers!r}")
+    if isinstance(chunksize, bool) or not isinstance(chunksize, int) or chunksize < 1:
+        raise InvalidInputError(f"`chunksize` must be an integer >= 1; got {chunksize!r}")
     if kwargs.get("strict"):
         raise InvalidInputError("`strict` must be False in refine_many; check each result's status instead")
     layouts = list(layouts)
@@ -183,9 +197,20 @@ def refine_many(layouts: Iterable[Layout], *, workers: int = 1, chunksize: int =
         return [refine(layout, **kwargs) for layout in layouts]
     import multiprocessing as mp
 
-    context = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context()
-    with context.Pool(processes=workers) as pool:
-        results = pool.map(_refine_one, [(layout, kwargs) for layout in layouts], chunksize=chunksize)
-    for layout, result in zip(layouts, results):
+    context = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
+    if context is None:  # no fork: one process (spawned workers would re-import and pickle everything)
+        return [refine(layout, **kwargs) for layout in layouts]
+    chunks = [(lo, min(lo + chunksize, len(layouts))) for lo in range(0, len(layouts), chunksize)]
+    _BATCH = (layouts, kwargs)
+    try:
+        with context.Pool(processes=workers) as pool:
+            parts = pool.map(_refine_chunk, chunks, chunksize=1)
+    finally:
+        _BATCH = ()
+    results = []
+    for layout, (result, boxes) in zip(layouts, (item for part in parts for item in part)):
         object.__setattr__(result, "input_layout", layout)
+        if boxes is not None:
+            object.__setattr__(result, "layout", layout.with_boxes(*boxes, allow_degenerate=True))
+        results.append(result)
     return results

@@ -83,8 +83,16 @@ def test_refine_many_matches_refine_in_order():
     parallel = refine_many(layouts, workers=2, chunksize=2)
     assert [r.objective for r in parallel] == pytest.approx(serial, rel=1e-12)
     assert [r.layout.names for r in parallel] == [lay.names for lay in layouts]
+    for one, many, layout in zip(layouts, parallel, layouts):
+        assert many.input_layout is layout and many.status is Status.OPTIMAL
+        assert np.array_equal(many.layout.half_sizes, refine(one).layout.half_sizes)
+    infeasible = refine_many([layouts[0], _infeasible_layout(), layouts[1]], workers=2, chunksize=1)
+    assert [r.status for r in infeasible] == [Status.OPTIMAL, Status.INFEASIBLE, Status.OPTIMAL]
+    assert infeasible[1].layout is None and infeasible[1].conflict
     with pytest.raises(InvalidInputError, match=r"`workers` must be an integer >= 1; got 0"):
         refine_many(layouts, workers=0)
+    with pytest.raises(InvalidInputError, match=r"`chunksize` must be an integer >= 1; got 0"):
+        refine_many(layouts, workers=2, chunksize=0)
     with pytest.raises(InvalidInputError, match=r"`strict` must be False in refine_many"):
         refine_many(layouts, strict=True)
 

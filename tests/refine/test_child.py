@@ -25,7 +25,7 @@ def _hangs():
 
 
 def _prints():
-    print("native solver chatter")
+    os.write(1, b"native solver chatter\n")
     os.write(2, b"more chatter on fd 2\n")
     return 1
 
