@@ -1,4 +1,4 @@
-"""Refinement backends side by side on chairs, tables and stacks (clean and perturbed, 7 seeds each).
+"""Refinement backends side by side on chairs, tables, stacks, airplanes and the analyzed real shapes.
 
 Writes the table to benchmarks/RESULTS.md (section "Refinement backends") and prints it. Run:
 
@@ -23,32 +23,47 @@ from sdm_core.datasets import make_chair_layout, make_stack_layout, perturb
 from sdm_core.refine import refine, refine_many
 
 RESULTS = Path(__file__).with_name("RESULTS.md")
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def targets(seeds: int, many: int) -> str:
+    """The refinement issue's targets: cold (no cached structure) and cached medians, refine_many rates."""
+    from sdm_core.refine.problem import STRUCTURES
+
     chairs = [perturb(make_chair_layout(s, base="legs", arms=False, stretchers="box"), s) for s in range(seeds)]
     stacks = [perturb(make_stack_layout(30, s), s) for s in range(seeds)]
+    refine(chairs[0])  # imports and first-call costs out of the way
     lines = ["| target | measured (median) | goal |", "|---|---:|---:|"]
-    for name, layouts, goal in (("auto, perturbed 10-part chair, total ms", chairs, 2.0),
-                                ("auto, perturbed 30-part stack, total ms", stacks, 20.0)):
-        times, statuses = [], []
+    for name, layouts, goals in (("perturbed 10-part chair", chairs, (2.0, 1.0)),
+                                 ("perturbed 30-part stack", stacks, (20.0, 20.0))):
+        cold, cached, statuses = [], [], []
         for layout in layouts:
+            for _ in range(5):
+                STRUCTURES.clear()
+                start = time.perf_counter()
+                result = refine(layout)
+                cold.append(1e3 * (time.perf_counter() - start))
             for _ in range(5):
                 start = time.perf_counter()
                 result = refine(layout)
-                times.append(1e3 * (time.perf_counter() - start))
+                cached.append(1e3 * (time.perf_counter() - start))
             statuses.append(result.status.value)
-        ok = all(s == "optimal" for s in statuses)
-        lines.append(f"| {name} | {statistics.median(times):.2f} ms ({'all optimal' if ok else statuses}) | "
-                     f"<= {goal:g} ms |")
+        ok = "all optimal" if all(s == "optimal" for s in statuses) else str(statuses)
+        lines.append(f"| auto, {name}, total ms, cold | {statistics.median(cold):.2f} ms ({ok}) | <= {goals[0]:g} ms |")
+        lines.append(f"| auto, {name}, total ms, cached structure | {statistics.median(cached):.2f} ms | "
+                     f"<= {goals[1]:g} ms |")
     batch = [perturb(make_chair_layout(s), s) for s in range(many)]
     refine_many(batch[:50], workers=2)  # warm the pool path once
-    start = time.perf_counter()
-    results = refine_many(batch, workers=2)
-    rate = len(batch) / (time.perf_counter() - start)
-    n_opt = sum(r.status.value == "optimal" for r in results)
-    lines.append(f"| refine_many, {many} perturbed chairs, 2 workers | {rate:.0f} layouts/s ({n_opt} optimal) | "
-                 ">= 500 layouts/s |")
+    rates = {}
+    for workers in (1, 2):
+        start = time.perf_counter()
+        results = refine_many(batch, workers=workers)
+        rates[workers] = len(batch) / (time.perf_counter() - start)
+        n_opt = sum(r.status.value == "optimal" for r in results)
+        lines.append(f"| refine_many, {many} perturbed chairs, {workers} worker{'s' if workers > 1 else ''} | "
+                     f"{rates[workers]:.0f} layouts/s ({n_opt} optimal) | "
+                     f"{'>= 500 layouts/s' if workers == 2 else '-'} |")
+    lines.append(f"| refine_many speed-up, 2 workers over 1 | {rates[2] / rates[1]:.2f}x | - |")
     return "\n".join(lines)
 
 
@@ -84,6 +99,7 @@ def main(argv=None) -> int:
         args.seeds, args.repeats, args.many = 2, 1, 100
     started = time.time()
     rows = run_benchmark(seeds=args.seeds, repeats=args.repeats, families=["chair"] if args.quick else None,
+                         real=None if args.quick else ROOT / "tests" / "refine" / "data" / "real",
                          progress=lambda text: print(f"... {text}", file=sys.stderr, flush=True))
     table = format_table(rows)
     goal = targets(args.seeds, args.many)
@@ -93,7 +109,10 @@ def main(argv=None) -> int:
               f"heap peak of one extra solve (tracemalloc; native solver memory not included); max rel. obj. "
               f"diff = against enumerate where it applies, else disjunctive (for the relaxed baseline: its "
               f"objective relative to the exact one, negative = below the true optimum because it drops the "
-              f"integers). Wall time of the whole run: {time.time() - started:.0f} s.")
+              f"integers). Family `real`: the 12 development shapes of ../shared/realdev analyzed by `sdm analyze` "
+              f"(tests/refine/data/real, 3-24 parts), as analyzed and perturbed; `airplane`: procedural airplanes "
+              f"whose engines hang from the wings (`above` supports). Wall time of the whole run: "
+              f"{time.time() - started:.0f} s.")
     write_section("Refinement backends", header + "\n\n" + table + "\n\n### Targets\n\n" + goal)
     print(table)
     print()

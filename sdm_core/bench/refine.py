@@ -31,7 +31,10 @@ __all__ = ["FAMILIES", "make_instances", "run_benchmark", "relaxation_baseline",
 
 _CHAIR = {6: ("legs", False, "none"), 8: ("legs", True, "none"), 10: ("legs", False, "box")}
 _TABLE = {5: ("legs", False, "none"), 8: ("legs", False, "h")}
-FAMILIES = {"chair": tuple(_CHAIR), "table": tuple(_TABLE), "stack": (6, 10, 14, 20, 30)}
+FAMILIES = {"chair": tuple(_CHAIR), "table": tuple(_TABLE), "stack": (6, 10, 14, 20, 30), "airplane": (8,)}
+"""Family -> part counts. ``airplane`` (about 8 parts; its engines hang from the wings: ``above`` supports)
+varies its part count with the seed; its size is nominal. A folder of sdm-layout files (e.g. analyzed real
+shapes) is a further family through ``run_benchmark(real=...)``."""
 
 
 def make_instances(family: str, size: int, seeds: Iterable[int], perturbed: bool):
@@ -46,6 +49,10 @@ def make_instances(family: str, size: int, seeds: Iterable[int], perturbed: bool
             layout = make_table_layout(seed, base=base, shelf=shelf, stretchers=st)
         elif family == "stack":
             layout = make_stack_layout(size, seed)
+        elif family == "airplane":
+            from ..datasets import make_layout
+
+            layout = make_layout("airplane", seed)
         else:
             raise InvalidInputError(f"`family` must be one of {sorted(FAMILIES)}; got {family!r}")
         out.append(perturb(layout, seed) if perturbed else layout)
@@ -101,11 +108,14 @@ def relaxation_baseline(layout) -> tuple[float, dict]:
 
 def run_benchmark(*, backends: Sequence[str] | None = None, families: Sequence[str] | None = None,
                   sizes: Sequence[int] | None = None, seeds: int = 7, repeats: int = 3, time_limit: float = 60.0,
-                  export_dir: str | Path | None = None, progress=None) -> list[BenchRow]:
+                  export_dir: str | Path | None = None, progress=None,
+                  real: str | Path | None = None) -> list[BenchRow]:
     """Run every backend on every instance; rows per (family, size, clean/perturbed, backend).
 
     The first available backend in `backends` order that solves all instances exactly is the reference
-    for `max_rel_diff` (``enumerate`` where it applies, else ``disjunctive``).
+    for `max_rel_diff` (``enumerate`` where it applies, else ``disjunctive``). `real`, a folder of
+    sdm-layout files (analyzed real shapes), adds the family ``real`` (size 0: the files' own sizes; its
+    "clean" cell is the files as given, "perturbed" the files perturbed).
     """
     names = list(backends or [b for b in registered_backends()])
     solvers = {}
@@ -115,14 +125,22 @@ def run_benchmark(*, backends: Sequence[str] | None = None, families: Sequence[s
         except BackendUnavailableError:
             continue
     rows: list[BenchRow] = []
-    for family in families or sorted(FAMILIES):
-        for size in sizes or FAMILIES[family]:
-            if size not in FAMILIES[family]:
-                continue
-            for perturbed in (False, True):
-                layouts = make_instances(family, size, range(seeds), perturbed)
+    cells = [(family, size, perturbed, None) for family in families or sorted(FAMILIES)
+             for size in sizes or FAMILIES[family] if size in FAMILIES[family] for perturbed in (False, True)]
+    if real is not None:
+        from ..io import read_layout
+
+        files = sorted(Path(real).glob("*.json"))
+        if not files:
+            raise InvalidInputError(f"`real` must be a folder of sdm-layout .json files; {str(real)!r} has none")
+        found = [read_layout(f) for f in files]
+        cells += [("real", 0, False, found), ("real", 0, True, [perturb(lay, k) for k, lay in enumerate(found)])]
+    for family, size, perturbed, given in cells:
+        if True:
+            if True:
+                layouts = given if given is not None else make_instances(family, size, range(seeds), perturbed)
                 if export_dir is not None:
-                    from .export import export_problem
+                    from ..refine.export import export_problem
 
                     for k, layout in enumerate(layouts):
                         stem = f"{family}{size}_{'perturbed' if perturbed else 'clean'}_{k}"
@@ -193,7 +211,7 @@ def format_table(rows: Sequence[BenchRow]) -> str:
         for r in group:
             relaxed = r.backend.startswith("relaxed")
             lines.append(
-                f"| {r.family} | {r.size} | {'perturbed' if r.perturbed else 'clean'} | {r.backend} | "
+                f"| {r.family} | {r.size or 'each'} | {'perturbed' if r.perturbed else 'clean'} | {r.backend} | "
                 f"{'-' if relaxed else f'{r.optimal}/{r.n}'} | {r.solve_ms:.2f} | {r.total_ms:.2f} | "
                 f"{'-' if relaxed else f'{r.total_ms / fastest:.1f}'} | "
                 f"{'-' if np.isnan(r.nodes) else f'{r.nodes:.0f}'} | {'-' if np.isnan(r.peak_kib) else f'{r.peak_kib:.0f}'} | "

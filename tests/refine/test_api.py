@@ -205,6 +205,20 @@ def test_cli_bench_quick(capsys):
     assert "| table | 5 | perturbed | disjunctive | 2/2 |" in table and "relaxed (baseline)" in table
 
 
+def test_cli_bench_takes_a_folder_of_real_layouts(tmp_path, capsys):
+    real = tmp_path / "real"
+    real.mkdir()
+    for name in ("ChairNoArms3", "Table6"):
+        (real / f"{name}.json").write_text((Path(__file__).parent / "data" / "real" / f"{name}.json").read_text())
+    assert main(["bench", "refine", "--backends", "disjunctive", "--families", "airplane", "--seeds", "1",
+                 "--repeats", "1", "--real", str(real)]) == 0
+    table = capsys.readouterr().out
+    assert "| real | each | clean | disjunctive | 2/2 |" in table and "| airplane | 8 | clean | disjunctive | 1/1 |" in table
+    assert main(["bench", "refine", "--backends", "disjunctive", "--families", "airplane", "--real",
+                 str(tmp_path / "none")]) == 1
+    assert "`real` must be a folder of sdm-layout .json files" in capsys.readouterr().err
+
+
 def test_cli_refines_many_files_in_one_process(tmp_path, capsys):
     src = tmp_path / "in"
     for k in range(3):
