@@ -30,17 +30,20 @@ def export_problem(problem: RefinementProblem, path: str | PathLike) -> Path:
     path = Path(path)
     if path.suffix.lower() not in EXPORT_FORMATS:
         raise InvalidInputError(f"`path` must end in one of {', '.join(EXPORT_FORMATS)}; got {path.name!r}")
-    from ._silence import silenced
-    from .backends.scip import ScipBackend
+    import importlib.util
 
-    if not ScipBackend.is_available():
+    from ._silence import silenced
+    from .scip_model import build, model_data
+
+    if importlib.util.find_spec("pyscipopt") is None:
         raise BackendUnavailableError("exporting .lp/.mps uses SCIP's writers, and pyscipopt is not installed: "
                                       "pip install 'sdm_core[scip]'")
 
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
     with silenced():
-        model, _ = ScipBackend().build_model(problem)
+        data = model_data(problem, start=False)
+        model = build(data, separable=False)[0] if data is not None else None
         if model is None:
             raise InvalidInputError("the problem's equalities contradict each other (it is infeasible); there is "
                                     "no model to export")

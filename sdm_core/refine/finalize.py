@@ -106,8 +106,9 @@ def finalize(problem: RefinementProblem, outcome: BackendOutcome, backend: str, 
     status, message = outcome.status, outcome.message
     collapsed = sorted({layout.names[k] for k in np.flatnonzero((halves <= 0).any(axis=1))})
     if collapsed:
-        message = (f"{', '.join(collapsed)} collapsed to zero size: the relations force it (see bound_active); "
-                   "check them")
+        note = (f"{', '.join(collapsed)} collapsed to zero size: the relations force it (see bound_active); "
+                "check them")
+        message = f"{message}; {note}" if message else note  # the backend's own message (e.g. uncertified) stays
     try:
         refined = layout.with_boxes(centers, halves, allow_degenerate=True)
     except LayoutError as err:

@@ -149,7 +149,9 @@ def test_export_lp_and_mps(tmp_path):
 def test_export_without_scip_names_the_extra(tmp_path, monkeypatch):
     from sdm_core.exceptions import BackendUnavailableError
 
-    monkeypatch.setattr(_REGISTRY["scip"], "is_available", classmethod(lambda cls: False))
+    real_find_spec = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "pyscipopt"
+                        else real_find_spec(name, *a))
     problem = build_problem(make_chair_layout(0))
     with pytest.raises(BackendUnavailableError, match=r"exporting \.lp/\.mps uses SCIP's writers, and pyscipopt is "
                        r"not installed: pip install 'sdm_core\[scip\]'"):

@@ -13,7 +13,7 @@ from functools import cache
 
 import numpy as np
 
-from .._child import CHILD_KILLED, run_in_child
+from .._child import run_in_child
 from .._silence import silenced
 from ..formulation import decode_branches
 from ..problem import RefinementProblem
@@ -42,17 +42,18 @@ class BonminBackend(SolverBackend):
         return super().is_available() and _has_bonmin()
 
     def solve(self, problem: RefinementProblem, *, time_limit: float = 60.0, options=None) -> BackendOutcome:
-        """Bonmin in a child process, stopped at 1.2x `time_limit` + 0.3 s if it has not returned."""
+        """Bonmin in a forked child process, stopped at 1.2x `time_limit` + 0.3 s if it has not returned."""
         start = time.perf_counter()
         grace = 1.2 * time_limit + 0.3
-        kind, value = run_in_child(self._solve_here, (problem, time_limit, options), timeout=grace)
-        if kind == "ok":
-            return value
-        if kind == CHILD_KILLED:
+        got = run_in_child(lambda send: self._solve_here(problem, time_limit, options), kill_at=start + grace)
+        if got.kind == "ok":
+            return got.value
+        if got.kind == "killed":
             return BackendOutcome(Status.TIME_LIMIT, native="stopped", solve_time=time.perf_counter() - start,
                                   message=f"Bonmin did not return at its {time_limit:.3g} s limit; its process was "
                                           f"stopped after {grace:.1f} s (no solution)")
-        return BackendOutcome(Status.ERROR, native="error", message=f"Bonmin failed: {str(value)[-160:]}",
+        text = got.value if got.kind == "error" else f"Bonmin's process {got.value}"
+        return BackendOutcome(Status.ERROR, native="error", message=f"Bonmin failed: {str(text)[-160:]}",
                               solve_time=time.perf_counter() - start)
 
     def _solve_here(self, problem: RefinementProblem, time_limit: float, options) -> BackendOutcome:
