@@ -56,8 +56,9 @@ def main(argv=None) -> int:
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     text = ("Each real development shape analyzed by `sdm analyze --category`, its layout refined (the analyzed "
             f"relations, formulation 'paper'), median of {args.repeats} solves per backend in one run, time limit "
-            f"{args.time_limit:g} s. Peak memory {peak:.0f} MiB. Node QPs that quadprog cannot solve (degenerate "
-            "active sets) go to DAQP; before that change Table13 stopped at its time limit with a worse point.\n\n"
+            f"{args.time_limit:g} s. Peak memory {peak:.0f} MiB. Node QPs by DAQP (degenerate "
+            "active sets of real shapes defeated quadprog), reliability branching and a rounding incumbent: Table13 "
+            "took 60 s without a solution in the issue, 4.9 s with the DAQP fallback, 0.12 s now.\n\n"
             + "\n".join(rows))
     write_section("Refinement of real structures", text)
     return 0

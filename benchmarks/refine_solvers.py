@@ -21,6 +21,7 @@ from pathlib import Path
 from sdm_core.bench.refine import format_table, run_benchmark
 from sdm_core.datasets import make_chair_layout, make_stack_layout, perturb
 from sdm_core.refine import refine, refine_many
+from sdm_core.refine.backends import registered_backends
 
 RESULTS = Path(__file__).with_name("RESULTS.md")
 ROOT = Path(__file__).resolve().parents[1]
@@ -98,9 +99,13 @@ def main(argv=None) -> int:
     if args.quick:
         args.seeds, args.repeats, args.many = 2, 1, 100
     started = time.time()
+    progress = lambda text: print(f"... {text}", file=sys.stderr, flush=True)  # noqa: E731
     rows = run_benchmark(seeds=args.seeds, repeats=args.repeats, families=["chair"] if args.quick else None,
-                         real=None if args.quick else ROOT / "tests" / "refine" / "data" / "real",
-                         progress=lambda text: print(f"... {text}", file=sys.stderr, flush=True))
+                         progress=progress)
+    if not args.quick:  # the real family without bonmin: it ran past 3 minutes on the first real shapes
+        rows += run_benchmark(backends=[b for b in registered_backends() if b != "bonmin"], families=[],
+                              repeats=args.repeats, real=ROOT / "tests" / "refine" / "data" / "real",
+                              progress=progress)
     table = format_table(rows)
     goal = targets(args.seeds, args.many)
     header = (f"Measured {time.strftime('%Y-%m-%d')} on {platform.machine()} ({platform.python_version()}), "
@@ -111,7 +116,8 @@ def main(argv=None) -> int:
               f"objective relative to the exact one, negative = below the true optimum because it drops the "
               f"integers). Family `real`: the 12 development shapes of ../shared/realdev analyzed by `sdm analyze` "
               f"(tests/refine/data/real, 3-24 parts), as analyzed and perturbed; `airplane`: procedural airplanes "
-              f"whose engines hang from the wings (`above` supports). Wall time of the whole run: "
+              f"whose engines hang from the wings (`above` supports); bonmin is not run on `real` (the first real "
+              f"shapes kept it past 3 minutes at its 60 s limit per shape). Wall time of the whole run: "
               f"{time.time() - started:.0f} s.")
     write_section("Refinement backends", header + "\n\n" + table + "\n\n### Targets\n\n" + goal)
     print(table)

@@ -125,7 +125,7 @@ def run_benchmark(*, backends: Sequence[str] | None = None, families: Sequence[s
         except BackendUnavailableError:
             continue
     rows: list[BenchRow] = []
-    cells = [(family, size, perturbed, None) for family in families or sorted(FAMILIES)
+    cells = [(family, size, perturbed, None) for family in (sorted(FAMILIES) if families is None else families)
              for size in sizes or FAMILIES[family] if size in FAMILIES[family] for perturbed in (False, True)]
     if real is not None:
         from ..io import read_layout
