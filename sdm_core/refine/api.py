@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Iterable, Sequence
 
@@ -161,6 +162,7 @@ def refine_boxes(centers, half_sizes, *, supports: Sequence = (), symmetries: Se
 
 
 _BATCH: tuple = ()  # (layouts, kwargs) of the refine_many call in progress: forked workers inherit it
+_BATCH_LOCK = threading.Lock()
 
 
 def _refine_chunk(bounds: tuple[int, int]) -> list:
@@ -201,12 +203,13 @@ def refine_many(layouts: Iterable[Layout], *, workers: int = 1, chunksize: int =
     if context is None:  # no fork: one process (spawned workers would re-import and pickle everything)
         return [refine(layout, **kwargs) for layout in layouts]
     chunks = [(lo, min(lo + chunksize, len(layouts))) for lo in range(0, len(layouts), chunksize)]
-    _BATCH = (layouts, kwargs)
-    try:
-        with context.Pool(processes=workers) as pool:
-            parts = pool.map(_refine_chunk, chunks, chunksize=1)
-    finally:
-        _BATCH = ()
+    with _BATCH_LOCK:  # one batch at a time per process: the workers read it from the module global
+        _BATCH = (layouts, kwargs)
+        try:
+            with context.Pool(processes=workers) as pool:
+                parts = pool.map(_refine_chunk, chunks, chunksize=1)
+        finally:
+            _BATCH = ()
     results = []
     for layout, (result, boxes) in zip(layouts, (item for part in parts for item in part)):
         object.__setattr__(result, "input_layout", layout)

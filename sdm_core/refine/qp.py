@@ -75,6 +75,8 @@ def reduce_equalities(A, b: np.ndarray) -> tuple[np.ndarray, bool]:
 class ExactQP:
     """Reduced, factorized data of one problem; :meth:`solve` takes a branch per containment edge."""
 
+    prune_tolerance = TOL.prune  # relative margin of the branch and bound's pruning (active sets: exact)
+
     def __init__(self, problem: RefinementProblem):
         self.problem = problem
         # the factorization depends only on the structure and alpha: shared by problems of one structure
@@ -272,6 +274,10 @@ class SparseQP:
     """
 
     TOLERANCE = TOL.sparse_qp
+    prune_tolerance = 100 * TOL.sparse_qp
+    """Relative: PIQP's objective is not a certified bound (measured up to 1.3e-10 relative above the exact
+    node optimum on 45-part stacks), so the branch and bound prunes with this margin: `optimal` on large
+    layouts means within 1e-8 relative of the optimum."""
 
     def __init__(self, problem: RefinementProblem):
         import scipy.sparse as sp

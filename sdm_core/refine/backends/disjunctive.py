@@ -26,9 +26,9 @@ _FEAS = TOL.feasibility
 _REL = TOL.prune
 
 
-def _improves(bound: float, best: float) -> bool:
+def _improves(bound: float, best: float, rel: float = _REL) -> bool:
     """Whether a node with lower bound `bound` may still beat the incumbent `best` (inf: none yet)."""
-    return best == np.inf or bound < best - _REL * abs(best) - 1e-15
+    return best == np.inf or bound < best - rel * abs(best) - 1e-15
 
 
 @register_backend("disjunctive")
@@ -68,7 +68,7 @@ class DisjunctiveBackend(SolverBackend):
                                       solve_time=time.perf_counter() - start)
             bound, branches, sol, parent_v = stack.pop()
             while True:  # strong branching may fix edges of this node; it then continues from the fixed node
-                if not _improves(bound, best):
+                if not _improves(bound, best, qp.prune_tolerance):
                     break
                 if time.perf_counter() - start > time_limit:
                     stack.append((bound, branches, sol, parent_v))  # still open: its bound counts
@@ -101,7 +101,7 @@ class DisjunctiveBackend(SolverBackend):
                                       native="unresolved nodes", message=_unresolved_text(len(unresolved), qp))
             return BackendOutcome(Status.INFEASIBLE, nodes=nodes, native="every branch infeasible",
                                   solve_time=elapsed)
-        if _improves(open_bound, best):  # an unsolved node might still hold a better point
+        if _improves(open_bound, best, qp.prune_tolerance):  # an unsolved node might still hold a better point
             return BackendOutcome(Status.TIME_LIMIT, v=best_v, objective=best, bound=open_bound, nodes=nodes,
                                   branches=best_branches, native="unresolved nodes", solve_time=elapsed,
                                   message=_unresolved_text(len(unresolved), qp))
@@ -138,9 +138,9 @@ def _branch(qp, bound, branches, sol, point, edge, best, candidates, counter, hi
             child[e] = b
             got = qp.solve(child, start=start)
             counter[0] += 1
-            if got.feasible and _improves(got.objective, best):
+            if got.feasible and _improves(got.objective, best, qp.prune_tolerance):
                 out.append((got.objective, child, got, got.v))
-            elif not got.resolved and _improves(bound, best):
+            elif not got.resolved and _improves(bound, best, qp.prune_tolerance):
                 out.append((bound, child, None, point))
         if len(out) == 2:
             history[e] += (out[0][0] - bound, out[1][0] - bound, 1.0)
