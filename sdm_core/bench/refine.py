@@ -136,64 +136,62 @@ def run_benchmark(*, backends: Sequence[str] | None = None, families: Sequence[s
         found = [read_layout(f) for f in files]
         cells += [("real", 0, False, found), ("real", 0, True, [perturb(lay, k) for k, lay in enumerate(found)])]
     for family, size, perturbed, given in cells:
-        if True:
-            if True:
-                layouts = given if given is not None else make_instances(family, size, range(seeds), perturbed)
-                if export_dir is not None:
-                    from ..refine.export import export_problem
+        layouts = given if given is not None else make_instances(family, size, range(seeds), perturbed)
+        if export_dir is not None:
+            from ..refine.export import export_problem
 
-                    for k, layout in enumerate(layouts):
-                        stem = f"{family}{size}_{'perturbed' if perturbed else 'clean'}_{k}"
-                        export_problem(build_problem(layout), Path(export_dir) / f"{stem}.lp")
-                        export_problem(build_problem(layout), Path(export_dir) / f"{stem}.mps")
-                objectives: dict[str, list[float]] = {}
-                for name, solver in solvers.items():
-                    if progress:
-                        progress(f"{family} {size} {'perturbed' if perturbed else 'clean'} {name}")
-                    solve, total, nodes, objs, optimal = [], [], [], [], 0
-                    try:
-                        for layout in layouts:
-                            times = []
-                            for _ in range(repeats):
-                                start = time.perf_counter()
-                                result = refine(layout, backend=solver, time_limit=time_limit)
-                                times.append((time.perf_counter() - start, result.solve_time))
-                                if times[0][0] > 0.5:  # slow solves are timed once: the run stays bounded
-                                    break
-                            total.append(statistics.median(t for t, _ in times))
-                            solve.append(statistics.median(s for _, s in times))
-                            nodes.append(result.nodes if result.nodes is not None else np.nan)
-                            objs.append(result.objective if result.status.has_solution else np.nan)
-                            optimal += result.status is Status.OPTIMAL
-                        tracemalloc.start()
-                        refine(layouts[0], backend=solver, time_limit=time_limit)
-                        peak = tracemalloc.get_traced_memory()[1] / 1024
-                        tracemalloc.stop()
-                    except BackendCapabilityError:
-                        continue
-                    objectives[name] = objs
-                    rows.append(BenchRow(family, size, perturbed, name, len(layouts), optimal,
-                                         1e3 * statistics.median(solve), 1e3 * statistics.median(total),
-                                         float(np.nanmedian(nodes)) if not np.all(np.isnan(nodes)) else float("nan"),
-                                         peak, float("nan")))
-                reference = next((objectives[r] for r in ("enumerate", "disjunctive") if r in objectives), None)
-                if reference is not None:
-                    for row in rows[-len(objectives):]:
-                        mine = np.array(objectives[row.backend])
-                        ref = np.array(reference)
-                        row.max_rel_diff = float(np.nanmax(np.abs(mine - ref) / np.maximum(np.abs(ref), 1e-12)))
-                # the official code's approach: integers relaxed
-                start = time.perf_counter()
-                relaxed = [relaxation_baseline(layout) for layout in layouts]
-                elapsed = (time.perf_counter() - start) / len(layouts)
-                violating = sum(v["containment"] > 1e-6 * layout.size for (_, v), layout in zip(relaxed, layouts)
-                                if v is not None)
-                diffs = [(obj - ref) / max(abs(ref), 1e-12) for (obj, v), ref in zip(relaxed, reference or [])
-                         if v is not None]
-                solved = sum(v is not None for _, v in relaxed)  # n of the row: relaxations HiGHS solved
-                rows.append(BenchRow(family, size, perturbed, "relaxed (baseline)", solved, 0, 1e3 * elapsed,
-                                     1e3 * elapsed, float("nan"), float("nan"),
-                                     float(np.min(diffs)) if diffs else float("nan"), violating))
+            for k, layout in enumerate(layouts):
+                stem = f"{family}{size}_{'perturbed' if perturbed else 'clean'}_{k}"
+                export_problem(build_problem(layout), Path(export_dir) / f"{stem}.lp")
+                export_problem(build_problem(layout), Path(export_dir) / f"{stem}.mps")
+        objectives: dict[str, list[float]] = {}
+        for name, solver in solvers.items():
+            if progress:
+                progress(f"{family} {size} {'perturbed' if perturbed else 'clean'} {name}")
+            solve, total, nodes, objs, optimal = [], [], [], [], 0
+            try:
+                for layout in layouts:
+                    times = []
+                    for _ in range(repeats):
+                        start = time.perf_counter()
+                        result = refine(layout, backend=solver, time_limit=time_limit)
+                        times.append((time.perf_counter() - start, result.solve_time))
+                        if times[0][0] > 0.5:  # slow solves are timed once: the run stays bounded
+                            break
+                    total.append(statistics.median(t for t, _ in times))
+                    solve.append(statistics.median(s for _, s in times))
+                    nodes.append(result.nodes if result.nodes is not None else np.nan)
+                    objs.append(result.objective if result.status.has_solution else np.nan)
+                    optimal += result.status is Status.OPTIMAL
+                tracemalloc.start()
+                refine(layouts[0], backend=solver, time_limit=time_limit)
+                peak = tracemalloc.get_traced_memory()[1] / 1024
+                tracemalloc.stop()
+            except BackendCapabilityError:
+                continue
+            objectives[name] = objs
+            rows.append(BenchRow(family, size, perturbed, name, len(layouts), optimal,
+                                 1e3 * statistics.median(solve), 1e3 * statistics.median(total),
+                                 float(np.nanmedian(nodes)) if not np.all(np.isnan(nodes)) else float("nan"),
+                                 peak, float("nan")))
+        reference = next((objectives[r] for r in ("enumerate", "disjunctive") if r in objectives), None)
+        if reference is not None:
+            for row in rows[-len(objectives):]:
+                mine = np.array(objectives[row.backend])
+                ref = np.array(reference)
+                row.max_rel_diff = float(np.nanmax(np.abs(mine - ref) / np.maximum(np.abs(ref), 1e-12)))
+        # the official code's approach: integers relaxed
+        start = time.perf_counter()
+        relaxed = [relaxation_baseline(layout) for layout in layouts]
+        elapsed = (time.perf_counter() - start) / len(layouts)
+        violating = sum(v["containment"] > 1e-6 * layout.size for (_, v), layout in zip(relaxed, layouts)
+                        if v is not None)
+        diffs = [(obj - ref) / max(abs(ref), 1e-12) for (obj, v), ref in zip(relaxed, reference or [])
+                 if v is not None]
+        solved = sum(v is not None for _, v in relaxed)  # n of the row: relaxations HiGHS solved
+        rows.append(BenchRow(family, size, perturbed, "relaxed (baseline)", solved, 0, 1e3 * elapsed,
+                             1e3 * elapsed, float("nan"), float("nan"),
+                             float(np.min(diffs)) if diffs else float("nan"), violating))
     return rows
 
 

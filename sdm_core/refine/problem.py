@@ -193,6 +193,12 @@ class RefinementProblem:
         """Rows of `A_cont` of edge `e`, branch `b` (0: supporter inside, 1: supported inside)."""
         return slice(8 * e + 4 * b, 8 * e + 4 * b + 4)
 
+    def decided_rows(self, branches) -> np.ndarray:
+        """Indices of the `A_cont` rows that `branches` enforce (one entry per edge: 0, 1, or -1 undecided)."""
+        branches = np.asarray(branches, dtype=np.int64)
+        edges = np.flatnonzero(branches >= 0)
+        return ((8 * edges + 4 * branches[edges])[:, None] + np.arange(4)).ravel()
+
     def containment_violation(self, v) -> np.ndarray:
         """(E, 2) float: for each edge and branch, the largest violation of its rows (<= 0 holds)."""
         if not self.edges:

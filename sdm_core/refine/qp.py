@@ -107,10 +107,9 @@ class ExactQP:
 
         `branches` is a sequence with one entry per edge: 0, 1, or -1 (undecided: dropped).
         """
-        sel = [np.arange(8 * e + 4 * b, 8 * e + 4 * b + 4) for e, b in enumerate(branches) if b >= 0]
-        if not sel:
+        rows = self.problem.decided_rows(branches)
+        if not len(rows):
             return self.ub_C, self.ub_d
-        rows = np.concatenate(sel)
         return np.vstack([self.ub_C, self.cont_C[rows]]), np.concatenate([self.ub_d, self.cont_d[rows]])
 
     def solve(self, branches, *, start=None) -> QPSolution:
@@ -212,8 +211,8 @@ class ExactQP:
         from ._silence import silenced
 
         problem = self.problem
-        sel = [np.arange(8 * e + 4 * b, 8 * e + 4 * b + 4) for e, b in enumerate(branches) if b >= 0]
-        blocks = [problem.A_eq, problem.A_ub] + ([problem.A_cont[np.concatenate(sel)]] if sel else [])
+        rows = problem.decided_rows(branches)
+        blocks = [problem.A_eq, problem.A_ub] + ([problem.A_cont[rows]] if len(rows) else [])
         A = sp.vstack(blocks, format="csc")
         m_eq, m_ub = problem.A_eq.shape[0], problem.A_ub.shape[0]
         inf = highspy.kHighsInf
@@ -297,8 +296,8 @@ class SparseQP:
 
         problem = self.problem
         self.n_solves += 1
-        sel = [np.arange(8 * e + 4 * b, 8 * e + 4 * b + 4) for e, b in enumerate(branches) if b >= 0]
-        G = sp.vstack([problem.A_ub] + ([problem.A_cont[np.concatenate(sel)]] if sel else []), format="csc")
+        rows = problem.decided_rows(branches)
+        G = sp.vstack([problem.A_ub] + ([problem.A_cont[rows]] if len(rows) else []), format="csc")
         h = np.concatenate([problem.b_ub, np.zeros(G.shape[0] - problem.A_ub.shape[0])])
         solver = piqp.SparseSolver()
         solver.settings.verbose = False
