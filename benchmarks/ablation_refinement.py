@@ -1,9 +1,13 @@
-"""Ablation: refinement on vs off for generated shapes (violations, stability, set metrics).
+"""Ablation: refinement on vs off for generated shapes (violations, stability, set metrics), under each
+formulation of the refinement.
 
 The separate model of each category (chairs and tables, demo schedule, 4.8K; trained by
-`ablation_common.separate_model` if missing) decodes `--shapes` latents drawn with one seed twice: as
-decoded (the boxes the meshes' bounding boxes give) and through the exact refinement. Both sets are
-measured by the largest violation of every constraint family, the share of shapes that stand (centre of
+`ablation_common.separate_model` if missing) decodes `--shapes` latents drawn with one seed three times:
+as decoded (the boxes the meshes' bounding boxes give) and through the exact refinement under the
+paper's formulation and under the contact formulation (docs/refinement.md). Each set is measured by the
+largest violation of every constraint family (under the formulation it was refined with; the decoded
+set under the contact one), the largest gap between a supported part and its supporter, the share of
+shapes that stand (centre of
 mass over the floor contact, `sdm_core.metrics.physical_stability`), and the set metrics against the 40
 procedural shapes of the category's data (MMD, COV, 1-NNA with Chamfer, JSD; 2048 points, unit-sphere
 normalization). `benchmarks/ablation_refinement_<category>.png` shows shapes before and after.
@@ -39,51 +43,73 @@ HERE = Path(__file__).parent
 FAMILIES = ("support", "ground", "symmetry", "equal_length", "containment", "stable")
 
 
+def contact_gap(layout) -> float:
+    """Largest gap between a supported part and its supporter along the support direction, over the
+    diagonal (0 when every pair meets or overlaps)."""
+    c, h = layout.centers, layout.half_sizes
+    diagonal = float(np.linalg.norm((c + h).max(axis=0) - (c - h).min(axis=0)))
+    worst = 0.0
+    for edge in layout.support:
+        if edge.supporter == "ground":
+            continue
+        t, s = layout.support_direction(edge)
+        i, j = layout.part(edge.supporter), layout.part(edge.supported)
+        worst = max(worst, (s * j.center[t] - j.half_size[t]) - (s * i.center[t] + i.half_size[t]))
+    return worst / diagonal
+
+
 def run(category: str, args) -> tuple[list, str, Path]:
     dataset = ablation_dataset(args.root, category)
     net = separate_model(args.root, dataset)
     reference = data_clouds(dataset, args.points)
     z = np.random.default_rng(args.seed).normal(size=(args.shapes, net.latent_dim)).astype(np.float32)
     runs = {}
-    for refine in (False, True):
+    for key, refine, formulation in (("off", False, "contact"), ("paper", True, "paper"), ("contact", True, "contact")):
         t = time.perf_counter()
-        shapes = net.decode(z, refine=refine)
+        shapes = net.decode(z, refine=refine, formulation=formulation)
         seconds = time.perf_counter() - t
         ok = [s for s in shapes if s.status == "ok" and (not refine or s.refinement.layout is not None)]
-        violations = [constraint_violations(s.layout) for s in ok]
+        violations = [constraint_violations(s.layout, formulation=formulation) for s in ok]
+        gaps = [contact_gap(s.layout) for s in ok]
         stability = [physical_stability(s.layout, s.parts) for s in ok]
         clouds = [cloud([m for _, _, m in s.parts], args.points, 100 + k) for k, s in enumerate(ok)]
         metrics = evaluate_sets(clouds, reference, emd="none", points=args.points, seed=args.seed)
-        runs[refine] = {"shapes": shapes, "ok": ok, "violations": violations, "stability": stability,
-                        "metrics": metrics, "seconds": seconds}
-    off, on = runs[False], runs[True]
+        runs[key] = {"shapes": shapes, "ok": ok, "violations": violations, "stability": stability,
+                     "metrics": metrics, "seconds": seconds, "gaps": gaps}
+    cols = [runs[k] for k in ("off", "paper", "contact")]
+    on = runs["contact"]
     c = f"| {category} |"
-    rows = [f"{c} shapes measured (of {args.shapes}) | {len(off['ok'])} | {len(on['ok'])} |"]
+
+    def row(label, fmt, values):
+        return f"{c} {label} | " + " | ".join(format(v, fmt) for v in values) + " |"
+
+    rows = [f"{c} shapes measured (of {args.shapes}) | " + " | ".join(str(len(r["ok"])) for r in cols) + " |"]
     for family in FAMILIES:
-        rows.append(f"{c} largest {family} violation, median over shapes | "
-                    f"{np.median([v[family] for v in off['violations']]):.3g} | "
-                    f"{np.median([v[family] for v in on['violations']]):.3g} |")
-    rows.append(f"{c} largest violation of any family, max over shapes | "
-                f"{max(max(v.values()) for v in off['violations']):.3g} | "
-                f"{max(max(v.values()) for v in on['violations']):.3g} |")
-    rows.append(f"{c} shapes that stand (centre of mass over the floor contact) | "
-                f"{np.mean([s['stable'] for s in off['stability']]):.0%} | "
-                f"{np.mean([s['stable'] for s in on['stability']]):.0%} |")
+        rows.append(row(f"largest {family} violation, median over shapes", ".3g",
+                        [np.median([v[family] for v in r["violations"]]) for r in cols]))
+    rows.append(row("largest violation of any family, max over shapes", ".3g",
+                    [max(max(v.values()) for v in r["violations"]) for r in cols]))
+    rows.append(row("largest gap between a supported part and its supporter / diagonal, max over shapes", ".3g",
+                    [max(r["gaps"]) for r in cols]))
+    rows.append(row("shapes that stand (centre of mass over the floor contact)", ".0%",
+                    [np.mean([s["stable"] for s in r["stability"]]) for r in cols]))
     for key in ("mmd_cd", "cov_cd", "1nna_cd", "jsd"):
-        rows.append(f"{c} {key} against the 40 data {PLURAL[category]} | {off['metrics'][key]:.5g} | "
-                    f"{on['metrics'][key]:.5g} |")
-    rows.append(f"{c} decode time for the batch (s) | {off['seconds']:.2f} | {on['seconds']:.2f} |")
+        rows.append(row(f"{key} against the 40 data {PLURAL[category]}", ".5g", [r["metrics"][key] for r in cols]))
+    rows.append(row("decode time for the batch (s)", ".2f", [r["seconds"] for r in cols]))
+    off = runs["off"]
     refined_status = [s.refinement.status.value for s in on["shapes"] if s.status == "ok"]
+    paper_status = [s.refinement.status.value for s in runs["paper"]["shapes"] if s.status == "ok"]
     panels, titles = [], []
     for k in range(min(4, len(on["ok"]))):
         before = off["shapes"][k]
         after = on["shapes"][k]
         if before.status == "ok" and after.status == "ok":
             panels += [[m for _, _, m in before.parts], [m for _, _, m in after.parts]]
-            titles += [f"shape {k}: decoded", f"shape {k}: refined ({after.refinement.status.value})"]
+            titles += [f"shape {k}: decoded", f"shape {k}: refined, contact ({after.refinement.status.value})"]
     png = render_meshes_png(panels, HERE / f"ablation_refinement_{category}.png", titles=titles, columns=4)
-    text = (f"{PLURAL[category].capitalize()}: refinement statuses "
-            f"{ {s: refined_status.count(s) for s in sorted(set(refined_status))} }.")
+    text = (f"{PLURAL[category].capitalize()}: refinement statuses, contact "
+            f"{ {s: refined_status.count(s) for s in sorted(set(refined_status))} }, paper "
+            f"{ {s: paper_status.count(s) for s in sorted(set(paper_status))} }.")
     conflicts = [s.refinement.message for s in on["shapes"] if s.status == "ok" and s.refinement.layout is None]
     if conflicts:
         text += (f" The {len(conflicts)} without a refined layout are decoded structures whose relations contradict "
@@ -107,7 +133,7 @@ def main(argv=None) -> int:
     add_arguments(parser, generated=True, points=True)
     args = parser.parse_args(argv)
     started = time.time()
-    rows = ["| category | | refinement off | refinement on |", "|---|---|---:|---:|"]
+    rows = ["| category | | refinement off | refined, paper | refined, contact |", "|---|---|---:|---:|---:|"]
     rows, texts, pngs, _ = run_categories(run, args, rows)
     body = (f"`benchmarks/ablation_refinement.py`, {time.strftime('%Y-%m-%d')}, 2 CPU cores, the separate model of "
             f"each category (demo schedule, 4.8K), {args.shapes} latents (seed {args.seed}) decoded without and "

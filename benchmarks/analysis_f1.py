@@ -3,14 +3,25 @@ of all seven categories (styled part meshes of their own connectivity: turned le
 wings, ...), whose generator knows the true support (with kinds) and symmetry pairs; plus, as a second
 set, plain box meshes of the same layouts.
 
-Writes its table to benchmarks/RESULTS.md (section "Structure analysis F1"). Run:
-    .venv/bin/python benchmarks/analysis_f1.py [--shapes 40]
+With ``--real DIR`` (e.g. ../shared/realdev: ``<category>/<id>/parts`` + ``truth.json``) it also
+analyses real segmented shapes and scores them with that set's own scorer
+(``DIR/../tools/score_analysis.py``: kind-aware support, side axes, symmetric pairs, equal-length
+groups, micro-averaged per category), listing every miss (section "Structure analysis F1 on real
+shapes").
+
+Writes its tables to benchmarks/RESULTS.md (section "Structure analysis F1"). Run:
+    .venv/bin/python benchmarks/analysis_f1.py [--shapes 40] [--real ../shared/realdev] [--real-only]
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 
 import trimesh
 from refine_solvers import write_section
@@ -58,10 +69,58 @@ def measure(category: str, n: int, meshes: str):
     return f1(truth_e, found_e), f1(truth_k, found_k)[2], f1(truth_s, found_s), misses
 
 
+REAL_MEASURES = (("support", "kind-aware support"), ("support+axis", "... and side axes"),
+                 ("support-directed", "support direction"), ("symmetry", "symmetric pairs"),
+                 ("equal_length", "equal-length groups"))
+
+
+def measure_real(root: Path) -> str:
+    """Analyse every shape of `root` with its category and score it with the set's own scorer."""
+    from sdm_core.io import write_layout
+    from sdm_core.io.meshes import load_shape
+    from sdm_core.support import analyze_layout
+
+    scorer = root.parent / "tools" / "score_analysis.py"
+    truths = sorted(root.glob("*/*/truth.json"))
+    times = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for truth in truths:
+            category, sid = truth.parent.parent.name, truth.parent.name
+            shape = load_shape(truth.parent / "parts", category=category)
+            t = time.perf_counter()
+            layout = analyze_layout(shape, category=category)
+            times.append(time.perf_counter() - t)
+            (Path(tmp) / category).mkdir(exist_ok=True)
+            write_layout(layout, Path(tmp) / category / f"{sid}.json")
+        out = Path(tmp) / "scores.json"
+        printed = subprocess.run([sys.executable, str(scorer), tmp, "--truth", str(root), "--per-shape", "--json", str(out)],
+                                 capture_output=True, text=True, check=True).stdout
+        scores = json.loads(out.read_text())["scores"]
+    cats = [c for c in ("chair", "table") if c in scores]
+    lines = ["| measure | " + " | ".join(cats) + " | all |", "|---|" + "---:|" * (len(cats) + 1)]
+    for key, label in REAL_MEASURES:
+        lines.append(f"| {label} F1 | " + " | ".join(f"{scores[c][key]['f1']:.3f}" for c in cats)
+                     + f" | {scores['overall'][key]['f1']:.3f} |")
+    per_shape = printed.split("per shape", 1)[1] if "per shape" in printed else ""
+    return (f"{len(truths)} shapes of `{root.name}`, analysed with their category (`analyze_layout`, "
+            f"{1e3 * sorted(times)[len(times) // 2]:.0f} ms median per shape), scored by `{scorer.name}` of the set "
+            "(micro-averaged per category):\n\n" + "\n".join(lines) +
+            "\n\nPer shape (F1 of support / symmetry / equal-length):\n\n```\nper shape" + per_shape.rstrip() + "\n```\n")
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--shapes", type=int, default=40, help="shapes per category (seeds 0..N-1)")
+    parser.add_argument("--real", help="a folder of real shapes with truth (e.g. ../shared/realdev)")
+    parser.add_argument("--real-only", action="store_true", help="only the real shapes")
     args = parser.parse_args(argv)
+    if args.real:
+        real = measure_real(Path(args.real).resolve())
+        write_section("Structure analysis F1 on real shapes", f"`benchmarks/analysis_f1.py --real {args.real}`, "
+                      f"{time.strftime('%Y-%m-%d')}. " + real)
+        print(real)
+        if args.real_only:
+            return
     started = time.time()
     header = ["| category | meshes | shapes | support P | support R | support F1 | kind-aware F1 | symmetry P | "
               "symmetry R | symmetry F1 |", "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|"]

@@ -37,10 +37,18 @@ def run(args) -> int:
     shape = load_shape(args.input, category=spec)
     layout, analysis = analyze_layout(shape, category=spec, tolerance=args.tolerance,
                                       length_tolerance=args.length_tolerance, return_analysis=True)
+    ambiguous = [{"supporter": i, "supported": j, "evidence": r.describe()}
+                 for i, j, r in analysis.readings if len(r.ambiguous) > 1]
+    report = {"contacts": len(analysis.contacts), "unexpressed": list(analysis.unexpressed),
+              "broken": list(analysis.broken), "ambiguous": ambiguous}
+    layout = layout.replace(extra={**layout.extra, "analysis": report})
     write_layout(layout, args.output)
-    print(f"wrote {args.output}: {len(analysis.contacts)} contacts")
+    print(f"wrote {args.output}: {len(analysis.contacts)} contacts, {len(ambiguous)} ambiguous (evidence in the "
+          "file's \"analysis\" entry)")
     for line in analysis.broken:
         print(f"warning: {line}")
+    for line in analysis.unexpressed:
+        print(f"warning: contact not expressed: {line}")
     print(summarize_layout(layout))
     if args.png:
         from ..io.preview import render_meshes_png

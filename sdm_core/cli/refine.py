@@ -35,7 +35,11 @@ def add_parser(sub) -> None:
                    help="input and output are shape folders: the part meshes move with their boxes")
     p.add_argument("--backend", default="auto", help="solver backend (default auto; see --list-backends)")
     p.add_argument("--alpha", type=float, default=10.0, help="weight of size changes (default 10)")
-    p.add_argument("--eps", type=float, default=0.1, help="contact band in supported half sizes (default 0.1)")
+    p.add_argument("--formulation", choices=("contact", "paper"), default="contact",
+                   help="contact (default): parts may touch, footprints keep the input's nesting (what real shapes "
+                   "satisfy); paper: the paper's MIQP with its contact band")
+    p.add_argument("--eps", type=float, default=0.1,
+                   help="contact band in supported half sizes (--formulation paper; default 0.1)")
     p.add_argument("--ground-y", type=float, default=None, help="floor height (default: lowest input face)")
     p.add_argument("--time-limit", type=float, default=60.0, help="seconds per solve (default 60)")
     p.add_argument("--report", help="also write the refinement report as JSON here")
@@ -100,7 +104,8 @@ def run(args) -> int:
     else:
         layout = read_layout(args.layout)
     if args.export:
-        path = export_problem(build_problem(layout, alpha=args.alpha, eps=args.eps, ground_y=args.ground_y),
+        path = export_problem(build_problem(layout, alpha=args.alpha, eps=args.eps, ground_y=args.ground_y,
+                                             formulation=args.formulation),
                               args.export)
         print(f"wrote {path}")
         if not args.output:
@@ -109,7 +114,7 @@ def run(args) -> int:
         print("error: give -o OUT.json for the refined layout" + (" (-o OUT_FOLDER with --meshes)" if parts else ""))
         return 1
     result = refine(layout, backend=args.backend, alpha=args.alpha, eps=args.eps, ground_y=args.ground_y,
-                    time_limit=args.time_limit)
+                    time_limit=args.time_limit, formulation=args.formulation)
     report = result.report()
     if args.report:
         atomic_write_text(args.report, json.dumps(report, indent=2) + "\n")
@@ -228,7 +233,8 @@ def _run_many(args) -> int:
             rows.append({"input": str(f), "output": None, "status": "bad input", "message": describe_os_error(err)})
     with folder_lock(out, what="sdm refine"):
         results = refine_many(layouts, workers=args.workers, backend=args.backend, alpha=args.alpha, eps=args.eps,
-                              ground_y=args.ground_y, time_limit=args.time_limit) if layouts else []
+                              ground_y=args.ground_y, time_limit=args.time_limit,
+                              formulation=args.formulation) if layouts else []
         for k, result in zip(slots, results):
             row, stem = rows[k], Path(rows[k]["input"]).stem
             report = result.report()

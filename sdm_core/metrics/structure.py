@@ -23,11 +23,13 @@ from ..exceptions import InvalidInputError
 __all__ = ["constraint_violations", "physical_stability", "relation_scores"]
 
 
-def constraint_violations(layout, *, eps: float = 0.1, ground_y: float | None = None) -> dict:
-    """Largest violation per constraint family (0.0 where a family holds), in the layout's units."""
+def constraint_violations(layout, *, eps: float = 0.1, ground_y: float | None = None,
+                          formulation: str = "contact") -> dict:
+    """Largest violation per constraint family (0.0 where a family holds), in the layout's units, under
+    `formulation` (``"contact"`` or ``"paper"``, as in :func:`sdm_core.refine.refine`)."""
     from ..refine.violations import compute_violations
 
-    return compute_violations(layout, eps=eps, ground_y=ground_y)
+    return compute_violations(layout, eps=eps, ground_y=ground_y, formulation=formulation)
 
 
 def _mass(parts, layout):

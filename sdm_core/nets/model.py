@@ -191,14 +191,16 @@ class SDMNet:
         t = torch.linspace(0.0, 1.0, steps)[:, None]
         return self.decode((1 - t) * a + t * b, refine=refine)
 
-    def decode(self, z, *, refine: bool = True, threshold: float = 0.5) -> list[GeneratedShape]:
-        """Shapes from SP-VAE latents ``(B, 128)``."""
+    def decode(self, z, *, refine: bool = True, threshold: float = 0.5,
+               formulation: str = "contact") -> list[GeneratedShape]:
+        """Shapes from SP-VAE latents ``(B, 128)``; `formulation` is the refinement's (docs/refinement.md)."""
         z = torch.as_tensor(z, dtype=torch.float32)
         with torch.no_grad():
             reps = self.spvae.decode(z).numpy().reshape(len(z), self.spec.n_slots, -1)
-        return self.decode_vectors(reps, refine=refine, threshold=threshold)
+        return self.decode_vectors(reps, refine=refine, threshold=threshold, formulation=formulation)
 
-    def decode_vectors(self, reps, *, refine: bool = True, threshold: float = 0.5) -> list[GeneratedShape]:
+    def decode_vectors(self, reps, *, refine: bool = True, threshold: float = 0.5,
+                       formulation: str = "contact") -> list[GeneratedShape]:
         """Shapes from representation vectors ``(B, n_slots, 2n + 9 + 64)`` (what the SP-VAE decodes; a
         pipeline with its own structure generator can hand them in directly)."""
         from ..exceptions import InvalidInputError
@@ -243,7 +245,7 @@ class SDMNet:
             except LayoutError as err:
                 out.append(GeneratedShape(None, [], None, f"invalid decoded structure: {err}"))
                 continue
-            result = refine_layout(layout) if refine else None
+            result = refine_layout(layout, formulation=formulation) if refine else None
             final = result.layout if result is not None and result.layout is not None else layout
             parts = []
             for s in present:

@@ -21,7 +21,8 @@ __all__ = ["refine", "refine_boxes", "refine_many"]
 
 
 def refine(layout: Layout, *, backend="auto", alpha: float = 10.0, eps: float = 0.1, ground_y: float | None = None,
-           time_limit: float = 60.0, strict: bool = False, bound_pad: float = 0.25, options=None) -> RefineResult:
+           time_limit: float = 60.0, strict: bool = False, bound_pad: float = 0.25, formulation: str = "contact",
+           options=None) -> RefineResult:
     """Adjust part boxes so that support, symmetry, equal-length and stability hold (the paper's MIQP).
 
     Parameters
@@ -32,7 +33,7 @@ def refine(layout: Layout, *, backend="auto", alpha: float = 10.0, eps: float = 
     alpha : float, default=10.0
         Weight of size changes against position changes.
     eps : float, default=0.1
-        Contact depth band, in units of the supported part's half size.
+        Contact depth band, in units of the supported part's half size (``formulation="paper"`` only).
     ground_y : float, optional
         Floor height (default: the lowest bottom face of the input).
     time_limit : float, default=60.0
@@ -43,6 +44,10 @@ def refine(layout: Layout, *, backend="auto", alpha: float = 10.0, eps: float = 
         Raise InfeasibleError / SolverTimeout / RefinementFailedError instead of returning those statuses.
     bound_pad : float, default=0.25
         Variable bounds: the input's bounding box padded by this many D.
+    formulation : {"contact", "paper"}, default="contact"
+        ``"contact"``: supported parts touch or overlap their supporters and footprints keep the nesting
+        the input has (a convex QP; what real shapes satisfy). ``"paper"``: the paper's MIQP (a band of
+        ``eps`` to ``2 eps`` and nested footprints chosen by binaries). docs/refinement.md.
     options : mapping, optional
         Passed to the backend (e.g. SCIP parameters).
 
@@ -63,14 +68,17 @@ def refine(layout: Layout, *, backend="auto", alpha: float = 10.0, eps: float = 
     started = clock()
     time_limit = check_positive(time_limit, "time_limit")
     with single_blas_thread():
-        result = _refine(layout, backend, alpha, eps, ground_y, time_limit, bound_pad, options, started, clock)
+        result = _refine(layout, backend, alpha, eps, ground_y, time_limit, bound_pad, formulation, options, started,
+                         clock)
     if strict:
         _raise_unless_solved(result)
     return result
 
 
-def _refine(layout, backend, alpha, eps, ground_y, time_limit, bound_pad, options, started, clock) -> RefineResult:
-    problem = build_problem(layout, alpha=alpha, eps=eps, ground_y=ground_y, bound_pad=bound_pad)
+def _refine(layout, backend, alpha, eps, ground_y, time_limit, bound_pad, formulation, options, started,
+            clock) -> RefineResult:
+    problem = build_problem(layout, alpha=alpha, eps=eps, ground_y=ground_y, bound_pad=bound_pad,
+                            formulation=formulation)
     solver = get_backend(backend, problem)
     # the limit is for the whole call: the backend gets what formulating left (at least a tenth of it)
     remaining = max(time_limit - (clock() - started), 0.1 * time_limit)
@@ -122,7 +130,7 @@ def refine_boxes(centers, half_sizes, *, supports: Sequence = (), symmetries: Se
     >>> r = refine_boxes([[0, 0.5, 0], [0, 1.2, 0]], [[0.1, 0.5, 0.1], [0.4, 0.1, 0.4]],
     ...                  supports=[("ground", 0, "below"), (0, 1, "below")])
     >>> r.status.value, round(float(r.layout.centers[1, 1] - r.layout.half_sizes[1, 1]), 4)
-    ('optimal', 1.017)
+    ('optimal', 1.0248)
     """
     centers = check_array(centers, "centers", shape=(-1, 3))
     half_sizes = check_array(half_sizes, "half_sizes", shape=(centers.shape[0], 3))

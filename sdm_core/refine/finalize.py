@@ -63,7 +63,7 @@ def finalize(problem: RefinementProblem, outcome: BackendOutcome, backend: str, 
     layout = problem.layout
     params = {"alpha": problem.alpha, "eps": problem.eps, "ground_y": problem.ground_y,
               "bound_pad": problem.bound_pad}
-    before = compute_violations(layout, eps=problem.eps, ground_y=problem.ground_y)
+    before = compute_violations(layout, eps=problem.eps, ground_y=problem.ground_y, formulation=problem.formulation)
     scale2 = problem.scale**2
     report = {"status": outcome.native, "objective": outcome.objective * scale2, "bound": outcome.bound * scale2,
               "message": outcome.message}
@@ -116,7 +116,8 @@ def finalize(problem: RefinementProblem, outcome: BackendOutcome, backend: str, 
                             gap=float("nan"), branch={}, violations_after={}, bound_active=_bound_active(problem, v),
                             message=f"{backend}'s solution has no valid boxes: {err}",
                             total_time=clock() - started, **common)
-    after = compute_violations(refined, eps=problem.eps, ground_y=problem.ground_y, reference=layout)
+    after = compute_violations(refined, eps=problem.eps, ground_y=problem.ground_y, reference=layout,
+                               formulation=problem.formulation)
     worst = max_violation(after)
     if status is Status.OPTIMAL and worst > VERIFY_TOL * problem.scale:
         family = max(after, key=after.get)

@@ -34,6 +34,7 @@ import scipy.sparse as sp
 from .._validation import check_nonnegative, check_open_interval, check_positive
 from ..exceptions import InvalidInputError, LayoutError
 from ..structures import GROUND, Layout, SupportKind
+from .contact import DEFAULT_FORMULATION, check_formulation, nesting, stable_bounds
 from .tolerances import TOL
 
 __all__ = ["ProblemKind", "Relation", "ContainmentEdge", "RefinementProblem", "StructureCache", "STRUCTURES",
@@ -110,6 +111,9 @@ class RefinementProblem:
     relations : tuple of Relation
     cont_relation : (E,) int
         Relation index of each edge's containment.
+    formulation : str
+        ``"contact"`` or ``"paper"`` (:mod:`sdm_core.refine.contact`); a ``contact`` problem has no
+        containment edges: its nesting and support rows are in ``A_ub``.
     """
 
     layout: Layout
@@ -134,6 +138,7 @@ class RefinementProblem:
     edges: tuple[ContainmentEdge, ...]
     relations: tuple[Relation, ...]
     cont_relation: np.ndarray
+    formulation: str = DEFAULT_FORMULATION
     structure: dict = field(default_factory=dict, repr=False)  # shared by problems of one structure (read-only)
 
     # -- sizes ----------------------------------------------------------------------------------------
@@ -295,7 +300,8 @@ def _q(i: int, a: int) -> int:
 
 
 def build_problem(layout: Layout, *, alpha: float = 10.0, eps: float = 0.1, ground_y: float | None = None,
-                  bound_pad: float = 0.25, cache: StructureCache | None = STRUCTURES) -> RefinementProblem:
+                  bound_pad: float = 0.25, formulation: str = DEFAULT_FORMULATION,
+                  cache: StructureCache | None = STRUCTURES) -> RefinementProblem:
     """Formulate the refinement of `layout` (docs/refinement.md) as arrays; no solver is imported.
 
     Parameters
@@ -309,6 +315,8 @@ def build_problem(layout: Layout, *, alpha: float = 10.0, eps: float = 0.1, grou
         Floor height; default the lowest bottom face of the input.
     bound_pad : float, default=0.25
         Variable box padding in units of D.
+    formulation : {"contact", "paper"}, default="contact"
+        :mod:`sdm_core.refine.contact`; ``eps`` is used by ``paper`` only.
     cache : StructureCache or None, default=STRUCTURES
         Where the structure (matrices, factorizations) is looked up and kept; None: built afresh.
 
@@ -326,9 +334,11 @@ def build_problem(layout: Layout, *, alpha: float = 10.0, eps: float = 0.1, grou
     Examples
     --------
     >>> from sdm_core.datasets import make_table_layout
-    >>> problem = build_problem(make_table_layout(0, base="legs", stretchers="none"))
+    >>> problem = build_problem(make_table_layout(0, base="legs", stretchers="none"), formulation="paper")
     >>> problem.kind.value, problem.n_continuous, problem.n_binary
     ('MIQP', 30, 8)
+    >>> build_problem(make_table_layout(0, base="legs", stretchers="none")).kind.value
+    'QP'
 
     Notes
     -----
@@ -344,6 +354,7 @@ def build_problem(layout: Layout, *, alpha: float = 10.0, eps: float = 0.1, grou
                                 "`fixed` for that)")
     eps = check_open_interval(eps, "eps", 0.0, 0.5)
     bound_pad = check_nonnegative(bound_pad, "bound_pad")
+    formulation = check_formulation(formulation)
     centers, halves = layout.centers, layout.half_sizes
     flat = np.argwhere(halves <= 0)
     if len(flat):
@@ -369,13 +380,13 @@ def build_problem(layout: Layout, *, alpha: float = 10.0, eps: float = 0.1, grou
     ub = np.tile(np.concatenate([extent + bound_pad, np.ones(3)]), n)
 
     ground_rhs = (ground_y - origin[1]) / scale
-    key, stable_choices = _structure_key(layout, centers, halves, eps)
+    key, stable_choices = _structure_key(layout, centers, halves, eps, formulation)
     if cache is not None and not isinstance(cache, StructureCache):
         raise InvalidInputError(f"`cache` must be a StructureCache or None; got {type(cache).__name__}")
     cached = cache.get(key) if cache is not None else None
     if cached is not None:
         return _from_structure(cached, layout, alpha, eps, ground_y, bound_pad, origin, scale, x0, weights, lb, ub,
-                               ground_rhs)
+                               ground_rhs, formulation)
     index = {name: k for k, name in enumerate(layout.names)}
     relations: list[Relation] = []
     eq, ub_rows, cont = _Rows(), _Rows(), _Rows()
@@ -407,6 +418,7 @@ def build_problem(layout: Layout, *, alpha: float = 10.0, eps: float = 0.1, grou
     edges: list[ContainmentEdge] = []
     cont_relation: list[int] = []
     below: dict[int, list[int]] = {}
+    nests = nesting(layout) if formulation == "contact" else ()
     for k, edge in enumerate(layout.support):
         j = index[edge.supported]
         if edge.supporter == GROUND:
@@ -416,6 +428,26 @@ def build_problem(layout: Layout, *, alpha: float = 10.0, eps: float = 0.1, grou
         i = index[edge.supporter]
         t, s = layout.support_direction(edge)
         r = relation("support", k, (edge.supporter, edge.supported))
+        if edge.kind is SupportKind.BELOW:
+            below.setdefault(j, []).append(i)
+        if formulation == "contact":
+            # in u = s x[t]: lo_j <= hi_i <= hi_j (they meet, touching admitted; j ends beyond i)
+            ub_rows.add([(_p(j, t), s), (_q(j, t), -1.0), (_p(i, t), -s), (_q(i, t), -1.0)], 0.0, r)
+            ub_rows.add([(_p(i, t), s), (_q(i, t), 1.0), (_p(j, t), -s), (_q(j, t), -1.0)], 0.0, r)
+            rc = relation("containment", k, (edge.supporter, edge.supported))
+            for a, mode in nests[k]:
+                if mode == "overlap":  # lo_i <= hi_j and lo_j <= hi_i
+                    for first, second in ((i, j), (j, i)):
+                        ub_rows.add([(_p(first, a), 1.0), (_q(first, a), -1.0), (_p(second, a), -1.0),
+                                     (_q(second, a), -1.0)], 0.0, rc)
+                    continue
+                outer, inner = (i, j) if mode == "supported_inside" else (j, i)
+                # lo_outer <= lo_inner and hi_inner <= hi_outer
+                ub_rows.add([(_p(outer, a), 1.0), (_q(outer, a), -1.0), (_p(inner, a), -1.0), (_q(inner, a), 1.0)],
+                            0.0, rc)
+                ub_rows.add([(_p(inner, a), 1.0), (_q(inner, a), 1.0), (_p(outer, a), -1.0), (_q(outer, a), -1.0)],
+                            0.0, rc)
+            continue
         band = [(_p(i, t), s), (_q(i, t), 1.0), (_p(j, t), -s), (_q(j, t), 1.0)]
         # eps q_j <= s (f_i - g_j) <= 2 eps q_j
         ub_rows.add([(c, -v) for c, v in band] + [(_q(j, t), eps)], 0.0, r)
@@ -431,11 +463,9 @@ def build_problem(layout: Layout, *, alpha: float = 10.0, eps: float = 0.1, grou
                          0.0, cont_relation[-1])
                 cont.add([(_p(inner, a), 1.0), (_q(inner, a), 1.0), (_p(outer, a), -1.0), (_q(outer, a), -1.0)],
                          0.0, cont_relation[-1])
-        if edge.kind is SupportKind.BELOW:
-            below.setdefault(j, []).append(i)
-    for j, supporters in below.items():
-        r = relation("stable", j, (layout.names[j], *(layout.names[i] for i in supporters)))
-        for axis, (a, b) in zip((0, 2), stable_choices[j]):
+    for j, rows in stable_choices.items():
+        r = relation("stable", j, (layout.names[j], *(layout.names[i] for i in below[j])))
+        for axis, a, b in rows:
             ub_rows.add([(_p(a, axis), 1.0), (_q(a, axis), -1.0), (_p(j, axis), -1.0)], 0.0, r)
             ub_rows.add([(_p(j, axis), 1.0), (_p(b, axis), -1.0), (_q(b, axis), -1.0)], 0.0, r)
     # fixed
@@ -463,10 +493,10 @@ def build_problem(layout: Layout, *, alpha: float = 10.0, eps: float = 0.1, grou
     if cache is not None:
         cache.put(key, structure)
     return _from_structure(structure, layout, alpha, eps, ground_y, bound_pad, origin, scale, x0, weights, lb, ub,
-                           ground_rhs)
+                           ground_rhs, formulation)
 
 
-def _structure_key(layout: Layout, centers, halves, eps: float):
+def _structure_key(layout: Layout, centers, halves, eps: float, formulation: str):
     """What the problem's matrices depend on: names, relations, side signs, stable bounds, eps.
 
     Two layouts with the same key differ only in data (boxes, plane offsets, the floor), so their
@@ -474,32 +504,23 @@ def _structure_key(layout: Layout, centers, halves, eps: float):
     """
     index = layout._index
     edges = []
-    below: dict[int, list[int]] = {}
     for edge in layout.support:
         s = 0
         if edge.kind is SupportKind.SIDE:
             t = "xyz".index(edge.axis)
             s = 1 if centers[index[edge.supporter], t] < centers[index[edge.supported], t] else -1
         edges.append((edge.supporter, edge.supported, edge.kind.value, edge.axis, s))
-        if edge.kind is SupportKind.BELOW and edge.supporter != GROUND:
-            below.setdefault(index[edge.supported], []).append(index[edge.supporter])
-    stable = {}
-    for j, supporters in below.items():
-        choice = []
-        for axis in (0, 2):
-            a = min(supporters, key=lambda i: (centers[i, axis] - halves[i, axis], supporters.index(i)))
-            b = max(supporters, key=lambda i: (centers[i, axis] + halves[i, axis], -supporters.index(i)))
-            choice.append((a, b))
-        stable[j] = tuple(choice)
+    stable = stable_bounds(layout, formulation)
     key = (layout.names, tuple(edges), tuple(sorted(stable.items())),
            tuple((sym.parts, tuple(sym.normal.tolist())) for sym in layout.symmetry),
            tuple((g.parts, g.axis) for g in layout.equal_length_groups()),
-           tuple((name, attrs) for name, attrs in layout.fixed.items()), eps)
+           tuple((name, attrs) for name, attrs in layout.fixed.items()), formulation,
+           nesting(layout) if formulation == "contact" else eps)
     return key, stable
 
 
 def _from_structure(st: dict, layout, alpha, eps, ground_y, bound_pad, origin, scale, x0, weights, lb, ub,
-                    ground_rhs) -> RefinementProblem:
+                    ground_rhs, formulation) -> RefinementProblem:
     """A problem from a (possibly shared) structure and this layout's data."""
     code, param = st["recipe"][:, 0], st["recipe"][:, 1]
     b_eq = np.zeros(len(code))
@@ -516,7 +537,8 @@ def _from_structure(st: dict, layout, alpha, eps, ground_y, bound_pad, origin, s
         layout=layout, alpha=alpha, eps=eps, ground_y=ground_y, bound_pad=bound_pad, origin=origin, scale=scale,
         x0=x0, weights=weights, lb=lb, ub=ub, A_eq=st["A_eq"], b_eq=b_eq, eq_relation=st["eq_relation"],
         A_ub=st["A_ub"], b_ub=st["b_ub"], ub_relation=st["ub_relation"], A_cont=st["A_cont"], big_m=big_m,
-        edges=st["edges"], relations=st["relations"], cont_relation=st["cont_relation"], structure=st)
+        edges=st["edges"], relations=st["relations"], cont_relation=st["cont_relation"], formulation=formulation,
+        structure=st)
 
 
 def _cross(a, b) -> list[float]:

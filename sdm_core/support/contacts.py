@@ -12,7 +12,9 @@ support direction is read from them.
 Tolerance: ``tolerance * D`` with D the shape's bounding-box diagonal (default 0.005, half a percent:
 real joints have gaps of a fraction of a percent of the height). Distance alone cannot tell a joint from
 a part that merely passes close by, so a contact must also have an extent of at least
-``min_extent * D`` (default 0.01) and samples on both sides.
+``min_extent * D`` (default 0.01) and samples on both sides, where the sampling can show them: a
+region smaller than twice one side's sample spacing may have samples of the other side only (a small
+bracket under a large, coarsely sampled top).
 """
 
 from __future__ import annotations
@@ -130,8 +132,14 @@ def detect_contacts(shape: Shape, *, tolerance: float = 0.005, min_extent: float
                 continue
             near_i, dist_i = _near(samples[i][0], trees[j], samples[j][1], shape.parts[j].mesh, tol, spacing[j])
             near_j, dist_j = _near(samples[j][0], trees[i], samples[i][1], shape.parts[i].mesh, tol, spacing[i])
-            if not near_i.any() or not near_j.any():
+            if not near_i.any() and not near_j.any():
                 continue
+            if not (near_i.any() and near_j.any()):
+                # one side only: a contact if the region is too small for the other side's samples to land
+                # in it (a bracket under a large top sampled coarsely), else a part passing close by
+                seen, other = (samples[i][0][near_i], spacing[j]) if near_i.any() else (samples[j][0][near_j], spacing[i])
+                if np.linalg.norm(seen.max(axis=0) - seen.min(axis=0)) > 2.0 * other:
+                    continue
             points = np.vstack([samples[i][0][near_i], samples[j][0][near_j]])
             extent = float(np.linalg.norm(points.max(axis=0) - points.min(axis=0)))
             if extent < min_extent * D:

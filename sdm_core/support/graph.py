@@ -7,16 +7,19 @@ Rules (documented and tested):
    (``ground="auto"``), a given height, or absent (``ground=None``). With ``ceiling="auto"`` (or a
    height) parts touching the top are anchored too: they hang from something outside the shape, like a
    lamp's ceiling mount (no node stands for the ceiling; they are simply roots).
-2. **Orientation.** Support flows away from the anchors: of two parts in contact, the one fewer contacts
-   away from an anchor supports the other; ties go to the lower part (then the earlier one). This order
-   is total, so the geometric graph is acyclic by construction.
-3. **Kind.** A contact whose surfaces face up/down (its mean absolute normal is largest along y) is
-   vertical: ``below`` when the supporter is the lower part, ``above`` when it hangs the other part.
-   Otherwise it is ``side`` along the horizontal axis its surfaces face (x or z).
-4. **Look-up table.** When the category's table has a rule for the label pair, its kind (and axis, if
-   fixed) wins; a rule for the reversed pair reverses the edge. Reversals can close a cycle: each cycle
-   is broken by dropping its edge with the smallest contact extent (the weakest joint), and reported in
-   ``SupportAnalysis.broken``.
+2. **Axis** (:mod:`sdm_core.support.kinds`): the axis along which the two boxes come one after the
+   other and interpenetrate least. Only relations the shape itself satisfies under the refinement's
+   contact formulation are emitted; a contact with no such axis (one box inside the other along every
+   axis) is listed in ``SupportAnalysis.unexpressed`` with the reason.
+3. **Kind and orientation.** Along y the lower part supports the upper one (``below``) unless the lower
+   part reaches no anchor except through the upper one: then it hangs from it (``above``). Along x or z
+   the contact is ``side`` along that axis, and support flows away from the anchors: the part fewer
+   contacts away from an anchor supports the other; ties go to the lower part (then the earlier one).
+4. **Look-up table.** When the category's table has a rule for the label pair (either order) that the
+   boxes satisfy along one of the contact's equally plausible axes, the rule decides kind, axis and
+   orientation; a rule the geometry contradicts (a "below" supporter that is the upper part) is not
+   applied. Cycles are broken by dropping the edge with the smallest contact extent (the weakest
+   joint), and reported in ``SupportAnalysis.broken``.
 """
 
 from __future__ import annotations
@@ -29,6 +32,7 @@ from ..exceptions import MeshError
 from ..structures import GROUND, CategorySpec, Shape, Support
 from ..structures._hops import hops_from
 from .contacts import Contact, detect_contacts
+from .kinds import read_contact
 
 __all__ = ["SupportAnalysis", "analyze_support"]
 
@@ -49,6 +53,11 @@ class SupportAnalysis:
         Parts on the floor (and at the ceiling, when asked for).
     broken : tuple of str
         One line per cycle broken (which edge was dropped and why).
+    unexpressed : tuple of str
+        One line per contact no support relation can express (and why).
+    readings : tuple of (str, str, ContactReading)
+        Supporter, supported and the evidence for each emitted contact edge (its overlap ratios per axis,
+        and what decided an ambiguous one).
     """
 
     support: tuple[Support, ...]
@@ -56,6 +65,8 @@ class SupportAnalysis:
     contacts: tuple[Contact, ...]
     anchors: tuple[str, ...]
     broken: tuple[str, ...] = field(default_factory=tuple)
+    unexpressed: tuple[str, ...] = field(default_factory=tuple)
+    readings: tuple = field(default_factory=tuple)
 
 
 def _level(value, name: str, default: float):
@@ -92,6 +103,7 @@ def analyze_support(shape: Shape, *, contacts=None, category: CategorySpec | Non
 
     if not isinstance(shape, Shape):
         raise MeshError(f"`shape` must be a Shape; got {type(shape).__name__}")
+    contact_tolerance = contact_options.get("tolerance", 0.005)
     if contacts is None:
         contacts = detect_contacts(shape, **contact_options)
     names = shape.names
@@ -100,37 +112,50 @@ def analyze_support(shape: Shape, *, contacts=None, category: CategorySpec | Non
     high = np.array([float(np.max(p.mesh.vertices[:, 1])) for p in shape.parts])
     centers = np.array([p.center for p in shape.parts])
     height = max(float(high.max() - low.min()), 1e-12)
-    tol = ground_tolerance * height
+    ground_tol = ground_tolerance * height
     floor = _level(ground, "ground", float(low.min()))
     top = _level(ceiling, "ceiling", float(high.max()))
-    on_floor = np.zeros(len(names), bool) if floor is None else np.abs(low - floor) <= tol
-    at_top = np.zeros(len(names), bool) if top is None else np.abs(high - top) <= tol
+    on_floor = np.zeros(len(names), bool) if floor is None else np.abs(low - floor) <= ground_tol
+    at_top = np.zeros(len(names), bool) if top is None else np.abs(high - top) <= ground_tol
     anchored = on_floor | at_top
 
     hops = hops_from(anchored, ((index[c.a], index[c.b]) for c in contacts), len(names))
+    neighbours: list[set[int]] = [set() for _ in names]
+    for c in contacts:
+        neighbours[index[c.a]].add(index[c.b])
+        neighbours[index[c.b]].add(index[c.a])
+    tol = contact_tolerance * shape.diagonal
+    boxes = [(p.center, p.half_size) for p in shape.parts]
 
     def rank(k):
         return (hops[k], centers[k, 1], k)
 
     edges = []  # (supporter, supported, kind, axis, extent)
+    readings, unexpressed = [], []
     for c in contacts:
         a, b = index[c.a], index[c.b]
-        i, j = (a, b) if rank(a) < rank(b) else (b, a)
-        weights = c.axis_weights
-        axis = int(np.argmax(weights))
-        kind, side_axis = _kind(axis, centers[i], centers[j], weights)
+        reading = read_contact(boxes[a], boxes[b], c.axis_weights, tol)
+        if reading.axis is None:
+            unexpressed.append(f"{c.a} - {c.b}: {reading.why}")
+            continue
+        choice = None
         if category is not None:
-            li, lj = shape.parts[i].label, shape.parts[j].label
-            rule = category.support_rule(li, lj)
-            if rule is None and category.support_rule(lj, li) is not None:
-                i, j = j, i
-                rule = category.support_rule(lj, li)
-            if rule is not None:
-                kind = rule.kind.value
-                if kind == "side":
-                    side_axis = rule.axis or _side_axis(centers[i], centers[j], weights)
-                else:
-                    side_axis = None
+            choice = _table_choice(category, shape.parts[a].label, shape.parts[b].label, reading, a, b, centers)
+        if choice is not None:
+            i, j, kind, side_axis = choice
+            reading = reading.decided(f"the support table of {category.name!r}: {shape.parts[i].label} -> "
+                                      f"{shape.parts[j].label} {kind}")
+        elif reading.axis == 1:
+            lower, upper = (a, b) if centers[a, 1] <= centers[b, 1] else (b, a)
+            if _hangs(lower, upper, anchored, neighbours):
+                i, j, kind = upper, lower, "above"
+            else:
+                i, j, kind = lower, upper, "below"
+            side_axis = None
+        else:
+            i, j = (a, b) if rank(a) < rank(b) else (b, a)
+            kind, side_axis = "side", "xyz"[reading.axis]
+        readings.append((names[i], names[j], reading))
         edges.append([names[i], names[j], kind, side_axis, c.extent])
 
     broken = []
@@ -156,19 +181,42 @@ def analyze_support(shape: Shape, *, contacts=None, category: CategorySpec | Non
         if graph.has_edge(supporter, supported):
             support.append(Support(supporter, supported, kind, axis))
     return SupportAnalysis(tuple(support), graph, tuple(contacts), tuple(names[k] for k in np.flatnonzero(anchored)),
-                           tuple(broken))
+                           tuple(broken), tuple(unexpressed), tuple(readings))
 
 
-def _side_axis(ci, cj, weights) -> str:
-    """The horizontal axis of a side contact: the one its surfaces face, if the centers differ there."""
-    order = sorted((0, 2), key=lambda a: -weights[a])
-    for a in order:
-        if ci[a] != cj[a]:
-            return "xyz"[a]
-    return "xyz"[order[0]]
+def _hangs(lower: int, upper: int, anchored, neighbours) -> bool:
+    """True when `lower` reaches no anchor except through `upper` (it hangs from it)."""
+    seen, stack = {upper, lower}, [lower]
+    while stack:
+        k = stack.pop()
+        if anchored[k]:
+            return False
+        for m in neighbours[k] - seen:
+            seen.add(m)
+            stack.append(m)
+    return True
 
 
-def _kind(axis: int, ci, cj, weights) -> tuple[str, str | None]:
-    if axis == 1 or (ci[0] == cj[0] and ci[2] == cj[2]):
-        return ("below" if ci[1] <= cj[1] else "above"), None
-    return "side", _side_axis(ci, cj, weights)
+def _table_choice(category, label_a, label_b, reading, a, b, centers):
+    """The table's (supporter, supported, kind, side axis) for a contact, where the table has a rule for
+    the label pair that the geometry allows; else None.
+
+    A vertical rule applies to a vertical contact when it agrees with which part is lower (``below``:
+    the supporter underneath; ``above``: the supported part hangs under it). A side rule applies to a
+    horizontal contact and orients it (which part holds which; not for two parts of one label); its axis
+    is taken when it is one of the contact's equally plausible axes.
+    """
+    for i, j, li, lj in ((a, b, label_a, label_b), (b, a, label_b, label_a)):
+        rule = category.support_rule(li, lj)
+        if rule is None:
+            continue
+        if rule.kind.value in ("below", "above"):
+            lower = centers[i, 1] <= centers[j, 1]
+            if reading.axis == 1 and (rule.kind.value == "below") == lower:
+                return i, j, rule.kind.value, None
+            continue
+        if reading.axis == 1 or li == lj:
+            continue
+        axis = rule.axis if rule.axis is not None and "xyz".index(rule.axis) in reading.ambiguous else "xyz"[reading.axis]
+        return i, j, "side", axis
+    return None

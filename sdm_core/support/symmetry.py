@@ -1,16 +1,21 @@
 """Reflection symmetry: the global plane of the shape and mirrored pairs of parts.
 
-Global: candidate planes are the bounding box's three mid-planes and the planes through the centroid
-normal to the principal axes of the surface samples; each is verified by reflecting every sample and
-measuring the distance to the nearest original sample (90th percentile, in units of the diagonal). The
-best candidate within `tolerance` is the shape's plane.
+Global: the frame's left-right plane (normal x through the bounding box's centre: the category
+convention puts ``_left`` parts on -x) is tried first and kept when the shape is symmetric across it;
+otherwise the candidates are the other two mid-planes and the planes through the centroid normal to the
+principal axes of the surface samples. A plane is verified by reflecting the samples and measuring the
+distance to the nearest original sample (90th percentile, in units of the diagonal): the best
+candidate within `tolerance` is the shape's plane. A shape mirrored both left-right and front-back is
+thereby read across x, as its frame says.
 
 Pairs: part ``i`` mirrors part ``j`` across a plane when the reflected samples of ``i`` and the samples
-of ``j`` are close both ways (mean nearest-neighbour distance, in units of the diagonal). The global
-plane is tried first; otherwise the bisector plane of the two parts' centers (local symmetry). Only parts
-with equal box sizes axis by axis are compared (what the refinement's symmetry rows require). Each part
-gets at most one partner: pairs whose labels are partners in the category come first, then by distance.
-A part that maps onto itself is self-symmetric, never a pair.
+of ``j`` are close both ways (mean nearest-neighbour distance, in units of the diagonal) and their box
+sizes agree axis by axis (the refinement makes them equal: within ``size_tolerance`` relative, or the
+contact tolerance of half a percent of the diagonal). The global plane explains first: pairs across it,
+and parts that map onto themselves across it (self-symmetric, never a pair). Only parts it leaves
+unexplained are paired across local planes (the bisector of the two centers). Each part gets at most
+one partner: pairs whose labels are partners in the category (``_left`` / ``_right``) come first, then
+by distance.
 """
 
 from __future__ import annotations
@@ -26,6 +31,7 @@ __all__ = ["detect_global_symmetry", "detect_symmetric_pairs"]
 
 _MAX_POINTS = 1500  # samples used to verify a global plane (queried against all samples)
 _PAIR_POINTS = 400  # samples per part used to compare a pair
+_SIZE_FLOOR = 0.005  # x diagonal: half sizes this close always agree (the contact tolerance)
 
 
 def _canonical(normal: np.ndarray, point: np.ndarray) -> np.ndarray:
@@ -42,8 +48,14 @@ def _reflect(points: np.ndarray, plane: np.ndarray) -> np.ndarray:
     return points - 2.0 * (points @ plane[:3] + plane[3])[:, None] * plane[:3]
 
 
+def _plane_score(tree, queries, plane, diagonal) -> float:
+    d, _ = tree.query(_reflect(queries, plane))
+    return float(np.percentile(d, 90)) / diagonal
+
+
 def detect_global_symmetry(shape: Shape, *, tolerance: float = 0.01, samples=None, seed: int = 0):
-    """The shape's reflection plane ``[a, b, c, d]`` (unit normal, largest component positive) or None."""
+    """The shape's reflection plane ``[a, b, c, d]`` (unit normal, largest component positive) or None:
+    the frame's left-right plane when it verifies, else the best of the other candidates."""
     from scipy.spatial import cKDTree
 
     if not isinstance(shape, Shape):
@@ -57,20 +69,22 @@ def detect_global_symmetry(shape: Shape, *, tolerance: float = 0.01, samples=Non
         queries = points[np.random.default_rng(seed).choice(len(points), _MAX_POINTS, replace=False)]
     lo, hi = shape.bounds
     mid = (lo + hi) / 2.0
+    frame = _canonical(np.eye(3)[0], mid)
+    if _plane_score(tree, queries, frame, shape.diagonal) <= tolerance:
+        return frame
     centroid = points.mean(axis=0)
     _, _, axes = np.linalg.svd(points - centroid, full_matrices=False)
-    candidates = [_canonical(np.eye(3)[a], mid) for a in range(3)] + [_canonical(v, centroid) for v in axes]
+    candidates = [_canonical(np.eye(3)[a], mid) for a in (1, 2)] + [_canonical(v, centroid) for v in axes]
     best, best_score = None, np.inf
     for plane in candidates:
-        d, _ = tree.query(_reflect(queries, plane))
-        score = float(np.percentile(d, 90)) / shape.diagonal
+        score = _plane_score(tree, queries, plane, shape.diagonal)
         if score < best_score:
             best, best_score = plane, score
     return best if best_score <= tolerance else None
 
 
-def detect_symmetric_pairs(shape: Shape, *, plane=None, tolerance: float = 0.02, category: CategorySpec | None = None,
-                           seed: int = 0, samples=None) -> list[Symmetry]:
+def detect_symmetric_pairs(shape: Shape, *, plane=None, tolerance: float = 0.02, size_tolerance: float = 0.05,
+                           category: CategorySpec | None = None, seed: int = 0, samples=None) -> list[Symmetry]:
     """Mirrored part pairs (see the module docstring); the global plane is detected unless given.
 
     `samples` are per-part ``(points, normals)`` from ``sample_parts`` (default: drawn here, 20000 in all:
@@ -81,6 +95,7 @@ def detect_symmetric_pairs(shape: Shape, *, plane=None, tolerance: float = 0.02,
     if not isinstance(shape, Shape):
         raise MeshError(f"`shape` must be a Shape; got {type(shape).__name__}")
     tolerance = check_open_interval(tolerance, "tolerance", 0.0, 1.0)
+    size_tolerance = check_open_interval(size_tolerance, "size_tolerance", 0.0, 1.0)
     samples = samples or sample_parts(shape, seed=seed)
     if plane is None:
         plane = detect_global_symmetry(shape, samples=samples, seed=seed)
@@ -89,36 +104,61 @@ def detect_symmetric_pairs(shape: Shape, *, plane=None, tolerance: float = 0.02,
     queries = [p[rng.choice(len(p), _PAIR_POINTS, replace=False)] if len(p) > _PAIR_POINTS else p
                for p, _ in samples]
     D = shape.diagonal
-    candidates = []
-    for i in range(shape.n_parts):
-        for j in range(i + 1, shape.n_parts):
-            pi, pj = shape.parts[i], shape.parts[j]
-            if np.any(np.abs(pi.half_size - pj.half_size) > 2 * tolerance * D):
-                # sizes too different to mirror as boxes: a reflection that maps one axis-aligned box
-                # onto another keeps its sizes axis by axis (the refinement requires q_i = q_j); a seat
-                # and a back of the same dimensions mirror across a tilted plane but are no pair
-                continue
-            planes = [plane] if plane is not None else []
-            if np.linalg.norm(pi.center - pj.center) > 1e-9 * D:
-                planes.append(_canonical(pj.center - pi.center, (pi.center + pj.center) / 2.0))
-            for candidate in planes:
-                # reflection is an involution: j's samples reflected onto i measure the way back
-                there = trees[j].query(_reflect(queries[i], candidate))[0].mean()
-                back = trees[i].query(_reflect(queries[j], candidate))[0].mean()
-                score = max(there, back) / D
-                if score <= tolerance:
-                    candidates.append((score, i, j, candidate))
-                    break
+    n = shape.n_parts
+    halves = np.array([p.half_size for p in shape.parts])
+    centers = np.array([p.center for p in shape.parts])
+
+    def mirror_score(i, j, candidate) -> float:
+        # reflection is an involution: j's samples reflected onto i measure the way back
+        there = trees[j].query(_reflect(queries[i], candidate))[0].mean()
+        back = trees[i].query(_reflect(queries[j], candidate))[0].mean()
+        return max(there, back) / D
+
+    def same_size(i, j) -> bool:
+        # a reflection that maps one axis-aligned box onto another keeps its sizes axis by axis (the
+        # refinement requires q_i = q_j); a seat and a back of the same dimensions mirror across a
+        # tilted plane but are no pair
+        limit = np.maximum(size_tolerance * np.maximum(halves[i], halves[j]), _SIZE_FLOOR * D)
+        return bool(np.all(np.abs(halves[i] - halves[j]) <= limit))
+
     def prior(item):
         score, i, j, _ = item
         is_partner = category is not None and category.partner(shape.parts[i].label) == shape.parts[j].label
         return (not is_partner, score)
 
+    def assign(candidates, taken, pairs):
+        for _score, i, j, candidate in sorted(candidates, key=prior):
+            if i in taken or j in taken:
+                continue
+            taken |= {i, j}
+            pairs.append(Symmetry((shape.parts[i].name, shape.parts[j].name), candidate))
+
     taken: set[int] = set()
-    pairs = []
-    for _score, i, j, candidate in sorted(candidates, key=prior):
-        if i in taken or j in taken:
-            continue
-        taken |= {i, j}
-        pairs.append(Symmetry((shape.parts[i].name, shape.parts[j].name), candidate))
+    pairs: list[Symmetry] = []
+    if plane is not None:
+        found = []
+        for i in range(n):
+            for j in range(i + 1, n):
+                if same_size(i, j):
+                    score = mirror_score(i, j, plane)
+                    if score <= tolerance:
+                        found.append((score, i, j, plane))
+        assign(found, taken, pairs)
+        # parts that map onto themselves across the global plane are explained by it
+        taken |= {i for i in range(n) if i not in taken and mirror_score(i, i, plane) <= tolerance}
+    found = []
+    for i in range(n):
+        for j in range(i + 1, n):
+            if i in taken or j in taken or not same_size(i, j):
+                continue
+            # offsets below the contact tolerance are no offset: a bisector tilted by them would ask the
+            # refinement to keep a difference that the floor and equal-length rows forbid
+            delta = np.where(np.abs(centers[j] - centers[i]) <= _SIZE_FLOOR * D, 0.0, centers[j] - centers[i])
+            if not delta.any():
+                continue
+            local = _canonical(delta, (centers[i] + centers[j]) / 2.0)
+            score = mirror_score(i, j, local)
+            if score <= tolerance:
+                found.append((score, i, j, local))
+    assign(found, taken, pairs)
     return sorted(pairs, key=lambda s: (shape.names.index(s.parts[0])))

@@ -34,7 +34,8 @@ def test_map_between_boxes_is_the_axis_aligned_box_map():
 
 def test_refine_meshes_moves_every_part_with_its_refined_box(tmp_path, capsys):
     noisy, parts = _noisy_shape_folder(tmp_path / "in")
-    assert main(["refine", str(tmp_path / "in"), "-o", str(tmp_path / "out"), "--meshes"]) == 0
+    # the paper's band: the perturbation breaks it (it keeps every contact, which the default formulation admits)
+    assert main(["refine", str(tmp_path / "in"), "-o", str(tmp_path / "out"), "--meshes", "--formulation", "paper"]) == 0
     layout, moved = read_shape_folder(tmp_path / "out")
     assert layout.extra["refinement"]["status"] == "optimal"
     assert layout.extra["refinement"]["max_violation_after"] < 1e-9 < layout.extra["refinement"]["max_violation_before"]

@@ -22,11 +22,12 @@ def _chair():
     return StructuredShape(s.layout, tuple((p.name, p.label, p.mesh) for p in s.shape.parts))
 
 
-def _touch(layout, below, above, eps=0.1):
-    """The support band of docs/refinement.md: the supported bottom within [eps, 2 eps] q_y below the top."""
+def _touch(layout, below, above):
+    """The contact formulation's support (docs/refinement.md): the supported part meets its supporter and
+    ends above it."""
     lo, hi = layout.part(below), layout.part(above)
-    gap = (lo.center[1] + lo.half_size[1]) - (hi.center[1] - hi.half_size[1])
-    return eps * hi.half_size[1] - 1e-9 <= gap <= 2 * eps * hi.half_size[1] + 1e-9
+    top = lo.center[1] + lo.half_size[1]
+    return hi.center[1] - hi.half_size[1] - 1e-9 <= top <= hi.center[1] + hi.half_size[1] + 1e-9
 
 
 def test_the_papers_editing_sequence_on_a_procedural_chair():
@@ -53,7 +54,9 @@ def test_the_papers_editing_sequence_on_a_procedural_chair():
         assert _touch(layout, leg, "seat")
         mesh = editor.shape.mesh(leg)  # the leg's mesh fills its new box
         assert np.allclose(mesh.bounds, [part.center - part.half_size, part.center + part.half_size], atol=1e-9)
-    assert layout.part("seat").center[1] > seat_before + 0.5 * old
+    # contact formulation: the legs' tops may rise into the seat up to its top face, no further
+    seat = layout.part("seat")
+    assert seat.center[1] > seat_before + 0.6 * old - 2 * seat.half_size[1] - 1e-9
     assert result.refinement.max_violation_after < 1e-9
     # (e) deform the back as rigidly as possible: the rest is unchanged and the contacts hold
     others = {n: editor.shape.mesh(n).vertices.copy() for n in layout.names if n != "back"}

@@ -33,10 +33,13 @@ def test_top_level_refine_is_callable_and_a_package():
 
 
 def test_result_reports_bound_and_gap_and_branches():
-    result = refine(perturb(make_table_layout(1, base="legs", stretchers="none"), 1))
+    layout = perturb(make_table_layout(1, base="legs", stretchers="none"), 1)
+    result = refine(layout, formulation="paper")
     assert result.gap == 0.0 and result.bound == pytest.approx(result.objective, rel=1e-9)
     assert result.max_violation_before > 1e-3 > 1e-9 > result.max_violation_after
     assert len(result.branch) == 4 and result.nodes >= 1
+    contact = refine(layout)  # no disjunctions: nothing to branch on
+    assert contact.status is Status.OPTIMAL and contact.branch == {} and contact.gap == 0.0
 
 
 def test_strict_raises_the_matching_errors():
@@ -53,6 +56,11 @@ def test_refine_boxes_array_interface():
                           supports=[("ground", 0, "below"), (0, 1, "below")], labels=["leg", "top"])
     assert result.status is Status.OPTIMAL and result.layout.names == ("p0", "p1")
     c, h = result.layout.centers, result.layout.half_sizes
+    depth = (c[0, 1] + h[0, 1]) - (c[1, 1] - h[1, 1])
+    assert depth == pytest.approx(0.0, abs=1e-9)  # contact: the gap of 0.1 closes to touching
+    paper = refine_boxes([[0, 0.5, 0], [0.02, 1.2, 0.01]], [[0.1, 0.5, 0.1], [0.4, 0.1, 0.4]],
+                         supports=[("ground", 0, "below"), (0, 1, "below")], formulation="paper")
+    c, h = paper.layout.centers, paper.layout.half_sizes
     depth = (c[0, 1] + h[0, 1]) - (c[1, 1] - h[1, 1])
     assert 0.1 * h[1, 1] - 1e-9 <= depth <= 0.2 * h[1, 1] + 1e-9
     mirrored = refine_boxes([[-0.4, 0, 0], [0.5, 0, 0]], [[0.1] * 3] * 2, symmetries=[(0, 1, [1, 0, 0, 0])],
@@ -122,7 +130,11 @@ def test_apply_refinement_scales_then_moves_meshes():
 
 
 def test_export_lp_and_mps(tmp_path):
-    problem = build_problem(perturb(make_table_layout(0, base="legs", stretchers="none"), 0))
+    layout = perturb(make_table_layout(0, base="legs", stretchers="none"), 0)
+    contact = export_problem(build_problem(layout), tmp_path / "qp.lp").read_text()
+    assert [line for line in contact.splitlines() if line and not line.startswith((" ", "\\"))] == \
+        ["Minimize", "Subject to", "Bounds", "End"]  # the contact formulation is a QP
+    problem = build_problem(layout, formulation="paper")
     lp = export_problem(problem, tmp_path / "model.lp").read_text()
     sections = [line for line in lp.splitlines() if line and not line.startswith((" ", "\\"))]
     assert sections == ["Minimize", "Subject to", "Bounds", "Binaries", "End"]

@@ -1,17 +1,24 @@
 """Every backend against the conformance check and against enumeration on random small layouts."""
 
+from functools import partial
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 
+import sdm_core.refine
 from sdm_core.datasets import make_chair_layout, make_stack_layout, make_table_layout, perturb
 from sdm_core.exceptions import BackendCapabilityError, BackendUnavailableError
-from sdm_core.refine import ProblemKind, Status, build_problem, get_backend, refine, registered_backends
+from sdm_core.refine import ProblemKind, Status, get_backend, registered_backends
 from sdm_core.refine.backends.base import _REGISTRY, PREFERENCE, SolverBackend, backend_table
 from sdm_core.refine.backends.testing import check_backend
 from sdm_core.refine.conflict import is_feasible
 from tests.datasets.constraint_oracle import violations as oracle
 from tests.refine.conftest import backend_or_skip, small_layouts
+
+# these tests are about the paper's MIQP (formulation="paper"); the contact formulation is tested in test_contact.py
+refine = partial(sdm_core.refine.refine, formulation="paper")
+build_problem = partial(sdm_core.refine.build_problem, formulation="paper")
 
 FAST = {"disjunctive", "enumerate", "milp"}
 

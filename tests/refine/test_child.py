@@ -3,13 +3,18 @@
 import os
 import re
 import time
+from functools import partial
 
 import numpy as np
 
+import sdm_core.refine
 from sdm_core.datasets import make_chair_layout, perturb
-from sdm_core.refine import Status, refine
+from sdm_core.refine import Status
 from sdm_core.refine._child import ChildOutcome, run_in_child
 from tests.deps import need
+
+# these tests are about the paper's MIQP (formulation="paper"); the contact formulation is tested in test_contact.py
+refine = partial(sdm_core.refine.refine, formulation="paper")
 
 
 def _arrays(send, n=5):

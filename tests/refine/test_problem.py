@@ -1,14 +1,19 @@
 import subprocess
 import sys
+from functools import partial
 
 import numpy as np
 import pytest
 
+import sdm_core.refine
 from sdm_core.datasets import make_chair_layout, make_table_layout, perturb
 from sdm_core.exceptions import InvalidInputError, LayoutError
-from sdm_core.refine import ProblemKind, build_problem
+from sdm_core.refine import ProblemKind
 from sdm_core.refine.qp import reduce_equalities
 from sdm_core.structures import Box, Layout, Part, Support
+
+# the paper's MIQP (formulation="paper"); the contact formulation is tested in test_contact.py
+build_problem = partial(sdm_core.refine.build_problem, formulation="paper")
 
 
 def test_building_a_problem_imports_no_solver():

@@ -1,14 +1,18 @@
 """The exact QP layer against an independent solver (HiGHS's QP through highspy) on fixed branches."""
 
 import dataclasses
+from functools import partial
 
 import numpy as np
 import pytest
 
+import sdm_core.refine
 from sdm_core.datasets import make_chair_layout, make_stack_layout, make_table_layout, perturb
-from sdm_core.refine import build_problem
 from sdm_core.refine.formulation import node_qp as exact_qp
 from tests.deps import need
+
+# these tests are about the paper's MIQP (formulation="paper"); the contact formulation is tested in test_contact.py
+build_problem = partial(sdm_core.refine.build_problem, formulation="paper")
 
 
 def highs_qp(problem, branches):
@@ -182,9 +186,9 @@ def test_large_layouts_use_the_sparse_node_solver():
 def test_a_node_no_solver_resolves_is_never_pruned_as_infeasible(monkeypatch):
     """A node QP that an LP calls feasible but no QP solver solves keeps its parent's bound: the branch and
     bound then reports an uncertified result instead of a wrong optimum or a wrong 'infeasible'."""
-    from sdm_core.refine import refine
     from sdm_core.refine.qp import ExactQP
 
+    refine = partial(sdm_core.refine.refine, formulation="paper")
     layout = perturb(make_table_layout(0, base="legs", stretchers="none"), 0)
     honest = refine(layout, backend="disjunctive")
     assert honest.status.value == "optimal"

@@ -2,13 +2,17 @@
 (tests/refine/data/real, written 2026-12-17), refined by the default backend. Every one must certify
 optimal and agree with the outer-approximation backend (an independent method)."""
 
+from functools import partial
 from pathlib import Path
 
 import pytest
 
+import sdm_core.refine
 from sdm_core import read_layout
-from sdm_core.refine import refine
 from sdm_core.refine.result import Status
+
+# these tests are about the paper's MIQP (formulation="paper"); the contact formulation is tested in test_contact.py
+refine = partial(sdm_core.refine.refine, formulation="paper")
 
 REAL = sorted((Path(__file__).parent / "data" / "real").glob("*.json"))
 # Table13 (24 parts, 46 containment edges): milp takes ~13 s; its optimum, certified by milp and scip

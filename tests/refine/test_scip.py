@@ -5,18 +5,24 @@ import re
 import signal
 import sys
 import time
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+import sdm_core.refine
 from sdm_core import read_layout
 from sdm_core.bench.refine import make_instances
 from sdm_core.exceptions import InvalidInputError
-from sdm_core.refine import Status, build_problem, refine
+from sdm_core.refine import Status
 from sdm_core.refine.backends import scip
 from sdm_core.structures import Box, Layout, Part, Support
 from tests.deps import need
+
+# these tests are about the paper's MIQP (formulation="paper"); the contact formulation is tested in test_contact.py
+refine = partial(sdm_core.refine.refine, formulation="paper")
+build_problem = partial(sdm_core.refine.build_problem, formulation="paper")
 
 need("pyscipopt")
 

@@ -7,11 +7,12 @@ from tests.datasets.constraint_oracle import violations as oracle
 from tests.refine.conftest import small_layouts
 
 
+@pytest.mark.parametrize("formulation", ["paper", "contact"])
 @pytest.mark.parametrize("seed", range(10))
-def test_agrees_with_the_test_oracle_on_perturbed_layouts(seed):
+def test_agrees_with_the_test_oracle_on_perturbed_layouts(seed, formulation):
     for layout in (perturb(make_chair_layout(seed), seed), perturb(make_table_layout(seed), seed, strength=2.0)):
-        ours = compute_violations(layout)
-        theirs = oracle(layout)
+        ours = compute_violations(layout, formulation=formulation)
+        theirs = oracle(layout, formulation=formulation)
         for family, value in theirs.items():
             assert ours[family] == pytest.approx(value, abs=1e-12), family
         assert ours["fixed"] == 0.0
@@ -20,9 +21,11 @@ def test_agrees_with_the_test_oracle_on_perturbed_layouts(seed):
 @settings(max_examples=100, deadline=None, derandomize=True)
 @given(small_layouts())
 def test_agrees_with_the_oracle_on_random_layouts(layout):
-    ours, theirs = compute_violations(layout, eps=0.15), oracle(layout, eps=0.15)
-    for family, value in theirs.items():
-        assert ours[family] == pytest.approx(value, abs=1e-12), family
+    for formulation in ("paper", "contact"):
+        ours = compute_violations(layout, eps=0.15, formulation=formulation)
+        theirs = oracle(layout, eps=0.15, formulation=formulation)
+        for family, value in theirs.items():
+            assert ours[family] == pytest.approx(value, abs=1e-12), (formulation, family)
 
 
 def test_fixed_is_measured_against_the_reference():

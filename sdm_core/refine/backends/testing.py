@@ -14,7 +14,8 @@ __all__ = ["check_backend", "analytic_cases"]
 
 
 def analytic_cases():
-    """(name, layout, kwargs, expected objective) with optima derived by hand."""
+    """(name, layout, kwargs, expected objective) with optima derived by hand (the same under both
+    formulations: the clean stack's supported part reaches 15 % of its half size into its base)."""
     alpha = 10.0
     # a box floating 0.1 above the floor: min dp^2 + alpha dq^2 s.t. dp - dq = -0.1
     floating = Layout([Part("a", "a", Box([0, 0.6, 0], [0.2, 0.5, 0.2]))], [Support("ground", "a")])
@@ -41,7 +42,9 @@ def check_backend(backend) -> None:
     from ..api import refine
     from ..result import Status
 
-    for name, layout, kwargs, expected in analytic_cases():
+    cases = [(f"{name} ({formulation})", layout, {**kwargs, "formulation": formulation}, expected)
+             for name, layout, kwargs, expected in analytic_cases() for formulation in ("contact", "paper")]
+    for name, layout, kwargs, expected in cases:
         result = refine(layout, backend=backend, **kwargs)
         assert result.status is Status.OPTIMAL, f"{name}: status {result.status.value} ({result.message})"
         assert abs(result.objective - expected) <= 1e-7 * max(expected, 1e-9) + 1e-12, \

@@ -1,0 +1,136 @@
+"""The analysis on constructed shapes built the way real furniture is (touching parts, side-held aprons,
+shelves cut into legs, brackets, shapes mirrored both ways): each test shows one cause of a miss on real
+meshes removed, with the exact expected relations, and refine(analyze(shape)) leaves the shape as it is."""
+
+import numpy as np
+import pytest
+
+from sdm_core.categories import get_category
+from sdm_core.refine import refine
+from sdm_core.structures import Shape
+from sdm_core.support import analyze_layout, analyze_support, detect_symmetric_pairs
+from sdm_core.support.kinds import read_contact
+from tests.support.test_contacts import box
+
+CORNERS = {"leg_front_left": (-0.5, 0.3), "leg_front_right": (0.5, 0.3), "leg_back_left": (-0.5, -0.3),
+           "leg_back_right": (0.5, -0.3)}
+
+
+def edges(analysis):
+    return {(e.supporter, e.supported, e.kind.value, e.axis) for e in analysis.support}
+
+
+def _table(*extra, legs_to=0.75):
+    parts = [("top", "top", box([0, legs_to + 0.02, 0], [1.2, 0.04, 0.8]))]
+    parts += [(n, n, box([x, legs_to / 2, z], [0.06, legs_to, 0.06])) for n, (x, z) in CORNERS.items()]
+    return parts + list(extra)
+
+
+def _fixed_point(shape, category="table"):
+    layout = analyze_layout(shape, category=category)
+    result = refine(layout)
+    assert result.status.value == "optimal", result.message
+    diagonal = np.linalg.norm(np.ptp(np.vstack([layout.centers - layout.half_sizes,
+                                                layout.centers + layout.half_sizes]), axis=0))
+    move = np.abs(result.layout.centers - layout.centers).max() + np.abs(result.layout.half_sizes - layout.half_sizes).max()
+    return move / diagonal
+
+
+def test_an_apron_flush_with_the_legs_tops_is_held_from_the_side():
+    # the apron's top is flush with the legs' tops (both touch the table top): along y it lies within
+    # the legs' height, along x it butts against them. Normals alone read the big flush face.
+    apron = ("stretcher_0", "stretcher", box([0, 0.7, 0.3], [0.94, 0.1, 0.02]))
+    shape = Shape.from_meshes(_table(apron), category="table")
+    result = analyze_support(shape, category=get_category("table"))
+    assert {("leg_front_left", "stretcher_0", "side", "x"), ("leg_front_right", "stretcher_0", "side", "x")} <= edges(result)
+    assert _fixed_point(shape) < 1e-9
+
+
+def test_a_stretcher_whose_end_is_inserted_into_a_leg_runs_along_its_length():
+    # inserted 0.02 deep: the stretcher's sides inside the leg face x and y, its end faces z
+    stretcher = ("stretcher_0", "stretcher", box([-0.5, 0.3, 0.0], [0.03, 0.05, 0.58]))
+    shape = Shape.from_meshes(_table(stretcher), category="table")
+    result = analyze_support(shape, category=get_category("table"))
+    assert ("leg_front_left", "stretcher_0", "side", "z") in edges(result)
+    assert ("leg_back_left", "stretcher_0", "side", "z") in edges(result)
+    reading = next(r for i, j, r in result.readings if {i, j} == {"leg_front_left", "stretcher_0"})
+    assert np.isnan(reading.ratios[:2]).all() and reading.ratios[2] == pytest.approx(0.02 / 0.06)  # nested in x, y
+
+
+def test_a_shelf_cut_into_four_legs_is_held_from_the_side_and_is_no_support_of_them():
+    shelf = ("shelf_0", "shelf", box([0, 0.2, 0], [1.04, 0.04, 0.64]))  # overlaps each leg by 0.02 in x and z
+    shape = Shape.from_meshes(_table(shelf), category="table")
+    result = analyze_support(shape, category=get_category("table"))
+    held = {(s, t, k) for s, t, k, _ in edges(result) if t == "shelf_0"}
+    assert held == {(leg, "shelf_0", "side") for leg in CORNERS}
+    assert _fixed_point(shape) < 1e-9
+
+
+def test_a_small_bracket_under_a_large_top_is_found_and_supports_it():
+    # a corner bracket glued to a leg's side and under the top: it stands on nothing, but it reaches the
+    # floor through the leg, so it holds the top from below (alone under the top it would hang from it)
+    bracket = ("stretcher_0", "stretcher", box([-0.43, 0.7, -0.3], [0.08, 0.1, 0.03]))
+    shape = Shape.from_meshes(_table(bracket), category="table")
+    got = edges(analyze_support(shape, category=get_category("table")))
+    assert {("stretcher_0", "top", "below", None), ("leg_back_left", "stretcher_0", "side", "x")} <= got
+    alone = Shape.from_meshes(_table(("stretcher_0", "stretcher", box([-0.3, 0.7, -0.2], [0.08, 0.1, 0.03]))))
+    assert ("top", "stretcher_0", "above", None) in edges(analyze_support(alone))
+
+
+def test_a_spindle_standing_on_a_shelf_is_held_from_below_although_the_table_says_stretchers_hold_shelves():
+    shelf = ("shelf_0", "shelf", box([0, 0.2, 0], [1.04, 0.04, 0.64]))
+    apron = ("stretcher_0", "stretcher", box([0, 0.7, 0.3], [0.94, 0.1, 0.02]))
+    spindle = ("stretcher_1", "stretcher", box([0, 0.435, 0.3], [0.02, 0.43, 0.02]))  # shelf top to apron bottom
+    shape = Shape.from_meshes(_table(shelf, apron, spindle), category="table")
+    got = edges(analyze_support(shape, category=get_category("table")))
+    assert ("shelf_0", "stretcher_1", "below", None) in got  # the rule stretcher -> shelf is contradicted
+    assert ("stretcher_1", "stretcher_0", "below", None) in got
+
+
+def test_a_part_inside_another_is_reported_not_expressed():
+    inside = ("knob", "knob", box([0, 0.77, 0], [0.02, 0.02, 0.02]))  # strictly within the top on every axis
+    shape = Shape.from_meshes(_table(inside))
+    result = analyze_support(shape)
+    assert all("knob" not in (e.supporter, e.supported) for e in result.support)
+    assert result.unexpressed == ("top - knob: the boxes nest along every axis (one part inside the other): "
+                                  "no direction in which one follows the other",)
+
+
+def test_a_table_mirrored_both_ways_pairs_its_legs_left_to_right():
+    shape = Shape.from_meshes(_table(), category="table")
+    pairs = {frozenset(s.parts): tuple(np.round(s.plane, 9)) for s in detect_symmetric_pairs(shape)}
+    assert pairs == {frozenset(("leg_front_left", "leg_front_right")): (1, 0, 0, 0),
+                     frozenset(("leg_back_left", "leg_back_right")): (1, 0, 0, 0)}
+
+
+def test_local_pairs_only_for_what_the_global_plane_leaves_unexplained():
+    # a front and a back apron mirror each other front to back, but each maps onto itself left to right
+    aprons = [("stretcher_0", "stretcher", box([0, 0.7, 0.3], [0.94, 0.1, 0.02])),
+              ("stretcher_1", "stretcher", box([0, 0.7, -0.3], [0.94, 0.1, 0.02]))]
+    # two knobs on the left only: unexplained by x = 0, paired across their own bisector (no y tilt: the
+    # centres' 0.001 offset in y is below the contact tolerance)
+    knobs = [("knob_0", "knob", box([-0.3, 0.8, 0.1], [0.05, 0.02, 0.05])),
+             ("knob_1", "knob", box([-0.3, 0.801, -0.1], [0.05, 0.02, 0.05]))]
+    shape = Shape.from_meshes(_table(*aprons, *knobs))
+    pairs = {frozenset(s.parts): s for s in detect_symmetric_pairs(shape, plane=[1, 0, 0, 0])}
+    assert frozenset(("stretcher_0", "stretcher_1")) not in pairs
+    assert np.allclose(pairs[frozenset(("knob_0", "knob_1"))].plane, [0, 0, 1, 0])
+
+
+def test_mirror_images_of_different_lengths_are_no_pair():
+    # 0.54 against 0.43: a 20 % size change the refinement would have to make
+    sides = [("stretcher_0", "stretcher", box([-0.5, 0.7, 0], [0.02, 0.1, 0.54])),
+             ("stretcher_1", "stretcher", box([0.5, 0.7, 0], [0.02, 0.1, 0.43]))]
+    pairs = {frozenset(s.parts) for s in detect_symmetric_pairs(Shape.from_meshes(_table(*sides)), plane=[1, 0, 0, 0])}
+    assert frozenset(("stretcher_0", "stretcher_1")) not in pairs
+
+
+def test_read_contact_on_exact_boxes():
+    seat = (np.array([0.0, 0.5, 0.0]), np.array([0.4, 0.05, 0.4]))
+    leg = (np.array([0.3, 0.225, 0.3]), np.array([0.05, 0.225, 0.05]))
+    reading = read_contact(leg, seat, np.array([0.0, 1.0, 0.0]), 1e-6)
+    assert reading.axis == 1 and reading.ambiguous == (1,) and reading.ratios[1] == 0.0
+    assert np.isnan(reading.ratios[0]) and np.isnan(reading.ratios[2])
+    tie = read_contact((np.zeros(3), np.ones(3)), (np.array([1.5, 1.5, 0.0]), np.ones(3)), np.array([0.2, 0.7, 0.1]), 1e-6)
+    assert tie.ambiguous == (0, 1) and tie.axis == 1 and "normals face y" in tie.why
+    assert tie.ratios[:2] == pytest.approx([0.25, 0.25])
