@@ -2,10 +2,11 @@
 
 Global: the frame's left-right plane (normal x through the bounding box's centre: the category
 convention puts ``_left`` parts on -x) is tried first and kept when the shape is symmetric across it;
-otherwise the candidates are the other two mid-planes and the planes through the centroid normal to the
-principal axes of the surface samples. A plane is verified by reflecting the samples and measuring the
-distance to the nearest original sample (90th percentile, in units of the diagonal): the best
-candidate within `tolerance` is the shape's plane. A shape mirrored both left-right and front-back is
+then the axis-aligned candidates (the other two mid-planes, and the planes through the centroid normal
+to the axis nearest each principal axis of the surface samples), then the principal planes themselves.
+A plane is verified by reflecting the samples and measuring the distance to the nearest original
+sample (90th percentile, in units of the diagonal): the best candidate of the first group with one
+within `tolerance` is the shape's plane. A shape mirrored both left-right and front-back is
 thereby read across x, as its frame says.
 
 Pairs: part ``i`` mirrors part ``j`` across a plane when the reflected samples of ``i`` and the samples
@@ -74,13 +75,16 @@ def detect_global_symmetry(shape: Shape, *, tolerance: float = 0.01, samples=Non
         return frame
     centroid = points.mean(axis=0)
     _, _, axes = np.linalg.svd(points - centroid, full_matrices=False)
-    candidates = [_canonical(np.eye(3)[a], mid) for a in (1, 2)] + [_canonical(v, centroid) for v in axes]
-    best, best_score = None, np.inf
-    for plane in candidates:
-        score = _plane_score(tree, queries, plane, shape.diagonal)
-        if score < best_score:
-            best, best_score = plane, score
-    return best if best_score <= tolerance else None
+    # axis-aligned planes first (the other mid-planes, the principal planes turned to their nearest axis):
+    # a plane tilted by less than the sampling resolves is one the refinement cannot hold beside the floor
+    aligned = [_canonical(np.eye(3)[a], mid) for a in (1, 2)]
+    aligned += [_canonical(np.eye(3)[int(np.argmax(np.abs(v)))], centroid) for v in axes]
+    for candidates in (aligned, [_canonical(v, centroid) for v in axes]):
+        scores = [_plane_score(tree, queries, plane, shape.diagonal) for plane in candidates]
+        best = int(np.argmin(scores))
+        if scores[best] <= tolerance:
+            return candidates[best]
+    return None
 
 
 def detect_symmetric_pairs(shape: Shape, *, plane=None, tolerance: float = 0.02, size_tolerance: float = 0.05,
