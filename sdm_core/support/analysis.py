@@ -27,15 +27,19 @@ def analyze_layout(shape: Shape, *, category=None, tolerance: float = 0.005,
     """
     from .._validation import check_open_interval
     from ..categories import as_category
+    from .contacts import sample_counts, sample_parts, subsample
     from .equal_length import equal_length_groups
     from .graph import analyze_support
     from .symmetry import detect_symmetric_pairs
 
     category = as_category(category)
     length_tolerance = check_open_interval(length_tolerance, "length_tolerance", 0.0, 1.0)
-    analysis = analyze_support(shape, category=category, tolerance=tolerance)
+    # one sampling: the symmetry scores need it dense, the contacts take the first 8000 of it
+    samples = sample_parts(shape, budget=20000)
+    analysis = analyze_support(shape, category=category, tolerance=tolerance,
+                               samples=subsample(samples, sample_counts(shape, 8000)))
     parts = [Part(p.name, p.label, Box(p.center, p.half_size)) for p in shape.parts]
-    layout = Layout(parts, analysis.support, detect_symmetric_pairs(shape, category=category),
+    layout = Layout(parts, analysis.support, detect_symmetric_pairs(shape, category=category, samples=samples),
                     category=category.name if category is not None else None)
     layout = layout.replace(equal_length=equal_length_groups(layout, tolerance=length_tolerance))
     return (layout, analysis) if return_analysis else layout

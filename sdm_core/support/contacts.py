@@ -28,7 +28,7 @@ from .._validation import check_open_interval
 from ..exceptions import MeshError
 from ..structures import Shape
 
-__all__ = ["Contact", "detect_contacts", "sample_parts"]
+__all__ = ["Contact", "detect_contacts", "sample_parts", "sample_counts", "subsample"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -73,12 +73,22 @@ class Contact:
                 f"distance={self.distance:.3g}, extent={self.extent:.3g})")
 
 
+def sample_counts(shape: Shape, budget: int, minimum: int = 300) -> np.ndarray:
+    """(n,) int: samples per part for a total `budget`, by area, at least `minimum` each."""
+    areas = np.array([max(float(p.mesh.area), 1e-18) for p in shape.parts])
+    return np.clip((budget * areas / areas.sum()).astype(int), minimum, 4 * budget // max(shape.n_parts, 1))
+
+
+def subsample(samples, counts):
+    """The first ``counts[k]`` samples of each part: a smaller seeded sampling (samples are i.i.d.)."""
+    return [(points[:count], normals[:count]) for (points, normals), count in zip(samples, counts)]
+
+
 def sample_parts(shape: Shape, *, budget: int = 20000, minimum: int = 300, seed: int = 0):
     """Area-weighted surface samples per part: list of ((m, 3) points, (m, 3) normals)."""
     trimesh = require("trimesh")
 
-    areas = np.array([max(float(p.mesh.area), 1e-18) for p in shape.parts])
-    counts = np.clip((budget * areas / areas.sum()).astype(int), minimum, 4 * budget // max(shape.n_parts, 1))
+    counts = sample_counts(shape, budget, minimum)
     out = []
     for k, (part, count) in enumerate(zip(shape.parts, counts)):
         points, faces = trimesh.sample.sample_surface(part.mesh, int(count), seed=seed + k)
@@ -123,6 +133,7 @@ def detect_contacts(shape: Shape, *, tolerance: float = 0.005, min_extent: float
     samples = samples or sample_parts(shape, budget=budget, seed=seed)
     trees = [cKDTree(points) for points, _ in samples]
     spacing = [np.sqrt(max(float(p.mesh.area), 1e-18) / len(s[0])) for p, s in zip(shape.parts, samples)]
+    solids = [_Solid(p.mesh) for p in shape.parts]
     contacts = []
     for i in range(shape.n_parts):
         for j in range(i + 1, shape.n_parts):
@@ -130,8 +141,8 @@ def detect_contacts(shape: Shape, *, tolerance: float = 0.005, min_extent: float
             gap = np.maximum(np.abs(bi.center - bj.center) - (bi.half_size + bj.half_size), 0.0)
             if np.linalg.norm(gap) > tol:
                 continue
-            near_i, dist_i = _near(samples[i][0], trees[j], samples[j][1], shape.parts[j].mesh, tol, spacing[j])
-            near_j, dist_j = _near(samples[j][0], trees[i], samples[i][1], shape.parts[i].mesh, tol, spacing[i])
+            near_i, dist_i = _near(samples[i][0], trees[j], samples[j][1], solids[j], tol, spacing[j])
+            near_j, dist_j = _near(samples[j][0], trees[i], samples[i][1], solids[i], tol, spacing[i])
             if not near_i.any() and not near_j.any():
                 continue
             if not (near_i.any() and near_j.any()):
@@ -152,7 +163,30 @@ def detect_contacts(shape: Shape, *, tolerance: float = 0.005, min_extent: float
     return contacts
 
 
-def _near(points: np.ndarray, tree, normals: np.ndarray, mesh, tol: float, spacing: float):
+class _Solid:
+    """Point containment of a part mesh, built on first use: the facet planes when the mesh is convex
+    (its volume is its hull's: a box, a plank), ray tests otherwise; None when it is not watertight."""
+
+    def __init__(self, mesh):
+        self.mesh = mesh
+        self.is_watertight = mesh.is_watertight
+        self.bounds = mesh.bounds
+        self._planes = None
+
+    def contains(self, points: np.ndarray) -> np.ndarray:
+        if self._planes is None:
+            hull = self.mesh.convex_hull
+            volume = abs(float(self.mesh.volume))
+            convex = volume > 0 and abs(float(hull.volume) - volume) <= 1e-6 * volume
+            self._planes = (hull.face_normals, np.einsum("ij,ij->i", hull.face_normals, hull.triangles[:, 0])) \
+                if convex else False
+        if self._planes is False:
+            return self.mesh.contains(points)
+        normals, offsets = self._planes
+        return np.all(points @ normals.T <= offsets, axis=1)
+
+
+def _near(points: np.ndarray, tree, normals: np.ndarray, mesh: _Solid, tol: float, spacing: float):
     """Mask of `points` within `tol` of `mesh`'s surface (or inside it, when watertight), and distances.
 
     The surface is represented by the partner's samples `tree` and their face `normals`: a point is near
@@ -167,7 +201,13 @@ def _near(points: np.ndarray, tree, normals: np.ndarray, mesh, tol: float, spaci
     if mesh.is_watertight:
         lo, hi = mesh.bounds
         box = np.flatnonzero(np.all((points >= lo - tol) & (points <= hi + tol), axis=1))
-        if len(box):  # ray tests only for points inside the partner's bounding box
+        if len(box):
+            # ray tests only where the nearest partner sample's outward normal faces away from the point
+            # (the point is behind that surface): the others are outside, and ray tests cost most here
+            _, nearest = tree.query(points[box])
+            behind = np.einsum("ij,ij->i", points[box] - tree.data[nearest], normals[nearest]) < 0.0
+            box = box[behind]
+        if len(box):
             inside[box] = mesh.contains(points[box])
         mask |= inside
     distances = np.zeros(0)
