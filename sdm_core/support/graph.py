@@ -147,14 +147,18 @@ def analyze_support(shape: Shape, *, contacts=None, category: CategorySpec | Non
                                       f"{shape.parts[j].label} {kind}")
         elif reading.axis == 1:
             lower, upper = (a, b) if centers[a, 1] <= centers[b, 1] else (b, a)
-            if _hangs(lower, upper, anchored, neighbours):
-                i, j, kind = upper, lower, "above"
-            else:
-                i, j, kind = lower, upper, "below"
+            hangs = _hangs(lower, upper, anchored, neighbours)
+            if not (reading.allows(1, centers[upper, 1], centers[lower, 1]) if hangs
+                    else reading.allows(1, centers[lower, 1], centers[upper, 1])):
+                hangs = not hangs  # only the other orientation holds on these boxes
+            i, j, kind = (upper, lower, "above") if hangs else (lower, upper, "below")
             side_axis = None
         else:
+            t = reading.axis
             i, j = (a, b) if rank(a) < rank(b) else (b, a)
-            kind, side_axis = "side", "xyz"[reading.axis]
+            if not reading.allows(t, centers[i, t], centers[j, t]):
+                i, j = j, i  # only the other orientation holds on these boxes (a stretcher through a leg)
+            kind, side_axis = "side", "xyz"[t]
         readings.append((names[i], names[j], reading))
         edges.append([names[i], names[j], kind, side_axis, c.extent])
 
@@ -204,7 +208,8 @@ def _table_choice(category, label_a, label_b, reading, a, b, centers):
     A vertical rule applies to a vertical contact when it agrees with which part is lower (``below``:
     the supporter underneath; ``above``: the supported part hangs under it). A side rule applies to a
     horizontal contact and orients it (which part holds which; not for two parts of one label); its axis
-    is taken when it is one of the contact's equally plausible axes.
+    is taken when it is one of the contact's equally plausible axes. Either only where the boxes allow
+    that orientation (``ContactReading.allows``).
     """
     for i, j, li, lj in ((a, b, label_a, label_b), (b, a, label_b, label_a)):
         rule = category.support_rule(li, lj)
@@ -212,11 +217,15 @@ def _table_choice(category, label_a, label_b, reading, a, b, centers):
             continue
         if rule.kind.value in ("below", "above"):
             lower = centers[i, 1] <= centers[j, 1]
-            if reading.axis == 1 and (rule.kind.value == "below") == lower:
+            # below: the supporter underneath; above: the supported part hangs under it
+            if reading.axis == 1 and (rule.kind.value == "below") == lower and \
+                    reading.allows(1, centers[i, 1], centers[j, 1]):
                 return i, j, rule.kind.value, None
             continue
         if reading.axis == 1 or li == lj:
             continue
         axis = rule.axis if rule.axis is not None and "xyz".index(rule.axis) in reading.ambiguous else "xyz"[reading.axis]
-        return i, j, "side", axis
+        t = "xyz".index(axis)
+        if reading.allows(t, centers[i, t], centers[j, t]):
+            return i, j, "side", axis
     return None

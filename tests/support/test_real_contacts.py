@@ -54,7 +54,33 @@ def test_a_stretcher_whose_end_is_inserted_into_a_leg_runs_along_its_length():
     assert ("leg_front_left", "stretcher_0", "side", "z") in edges(result)
     assert ("leg_back_left", "stretcher_0", "side", "z") in edges(result)
     reading = next(r for i, j, r in result.readings if {i, j} == {"leg_front_left", "stretcher_0"})
-    assert np.isnan(reading.ratios[:2]).all() and reading.ratios[2] == pytest.approx(0.02 / 0.06)  # nested in x, y
+    # along x and y the stretcher lies within the leg (nested), along z its end is 0.02 into the leg's 0.06
+    assert reading.ratios[1] == pytest.approx(1.0) and reading.ratios[2] == pytest.approx(0.02 / 0.06)
+    assert reading.ambiguous == (2,)
+
+
+def test_a_through_tenon_is_held_along_the_stretchers_length():
+    # the stretcher passes through both back legs (it sticks out 0.01 beyond each): along x the legs lie
+    # within it, along y and z it lies within them, so every axis overlaps fully; the parts lie furthest
+    # apart along x (the leg at the stretcher's end), though its sides inside the leg face y and z
+    stretcher = ("stretcher_0", "stretcher", box([0, 0.3, -0.3], [1.08, 0.04, 0.04]))
+    shape = Shape.from_meshes(_table(stretcher), category="table")
+    result = analyze_support(shape, category=get_category("table"))
+    assert {("leg_back_left", "stretcher_0", "side", "x"), ("leg_back_right", "stretcher_0", "side", "x")} <= edges(result)
+    reading = next(r for i, j, r in result.readings if {i, j} == {"leg_back_left", "stretcher_0"})
+    assert reading.ambiguous == (0, 1) and reading.offsets[0] > reading.offsets[1]  # z: centred on each other
+    assert reading.weights[0] < max(reading.weights[1], reading.weights[2])  # the normals would say otherwise
+    assert _fixed_point(shape) < 1e-9
+
+
+def test_an_arm_set_into_the_seats_side_is_held_from_the_side():
+    # the arm's lower end is sunk into the seat's left edge: it overlaps the seat along every axis
+    seat = ("seat", "seat", box([0, 0.45, 0], [1.0, 0.1, 0.9]))
+    legs = [(n, n, box([x * 0.8, 0.2, z * 1.2], [0.06, 0.4, 0.06])) for n, (x, z) in CORNERS.items()]
+    arm = ("arm_left", "arm_left", box([-0.48, 0.65, 0.05], [0.08, 0.5, 0.7]))
+    shape = Shape.from_meshes([seat, *legs, arm], category="chair")
+    got = edges(analyze_support(shape, category=get_category("chair")))
+    assert ("seat", "arm_left", "side", "x") in got
 
 
 def test_a_shelf_cut_into_four_legs_is_held_from_the_side_and_is_no_support_of_them():
@@ -130,7 +156,8 @@ def test_read_contact_on_exact_boxes():
     leg = (np.array([0.3, 0.225, 0.3]), np.array([0.05, 0.225, 0.05]))
     reading = read_contact(leg, seat, np.array([0.0, 1.0, 0.0]), 1e-6)
     assert reading.axis == 1 and reading.ambiguous == (1,) and reading.ratios[1] == 0.0
-    assert np.isnan(reading.ratios[0]) and np.isnan(reading.ratios[2])
-    tie = read_contact((np.zeros(3), np.ones(3)), (np.array([1.5, 1.5, 0.0]), np.ones(3)), np.array([0.2, 0.7, 0.1]), 1e-6)
-    assert tie.ambiguous == (0, 1) and tie.axis == 1 and "normals face y" in tie.why
-    assert tie.ratios[:2] == pytest.approx([0.25, 0.25])
+    assert reading.ratios[0] == reading.ratios[2] == pytest.approx(1.0)  # the leg within the seat's footprint
+    assert reading.orders[0].tolist() == [False, True]  # across x only the seat could hold the leg (inside it)
+    tie = read_contact((np.zeros(3), np.ones(3)), (np.array([1.5, 1.4, 0.0]), np.ones(3)), np.array([0.2, 0.7, 0.1]), 1e-6)
+    assert tie.ambiguous == (0, 1) and tie.axis == 0 and "furthest apart along x" in tie.why
+    assert tie.ratios[:2] == pytest.approx([0.25, 0.3]) and tie.offsets == pytest.approx([0.75, 0.7, 0.0])
