@@ -74,6 +74,34 @@ REAL_MEASURES = (("support", "kind-aware support"), ("support+axis", "... and si
                  ("equal_length", "equal-length groups"))
 
 
+def real_misses(truth: dict, layout) -> list[str]:
+    """Support edges missed, extra, of another kind or axis, and symmetric pairs / groups that differ."""
+    optional = {frozenset(q["parts"]) for q in truth.get("support_optional", [])}
+    alternatives = {(q["supporter"], q["supported"]): set(q["kinds"]) for q in truth.get("support_kind_alternatives", [])}
+    want = {(e["supporter"], e["supported"]): (e["kind"], e.get("axis")) for e in truth["support"]
+            if frozenset((e["supporter"], e["supported"])) not in optional}
+    got = {(e.supporter, e.supported): (e.kind.value, e.axis) for e in layout.support
+           if frozenset((e.supporter, e.supported)) not in optional}
+    out = []
+    for key, (kind, axis) in want.items():
+        if key not in got:
+            out.append(f"missed {key[0]} -> {key[1]} {kind}" + (" (found reversed)" if key[::-1] in got else ""))
+        elif got[key][0] not in {kind} | alternatives.get(key, set()):
+            out.append(f"{key[0]} -> {key[1]}: {got[key][0]} where the truth has {kind}")
+        elif kind == "side" and got[key][0] == "side" and got[key][1] != axis:
+            out.append(f"{key[0]} -> {key[1]}: side {got[key][1]} where the truth has side {axis}")
+    out += [f"extra {a} -> {b} {k}" for (a, b), (k, _) in got.items() if (a, b) not in want and (b, a) not in want]
+    pairs = {frozenset(s["parts"]) for s in truth["symmetry"]}
+    found = {frozenset(s.parts) for s in layout.symmetry}
+    out += [f"missed pair {' / '.join(sorted(p))}" for p in pairs - found]
+    out += [f"extra pair {' / '.join(sorted(p))}" for p in found - pairs]
+    groups = {(frozenset(g["parts"]), g["axis"]) for g in truth["equal_length"]}
+    derived = {(frozenset(g.parts), g.axis) for g in layout.equal_length_groups()}
+    out += [f"missed group {', '.join(sorted(g))} ({a})" for g, a in groups - derived]
+    out += [f"extra group {', '.join(sorted(g))} ({a})" for g, a in derived - groups]
+    return out
+
+
 def measure_real(root: Path) -> str:
     """Analyse every shape of `root` with its category and score it with the set's own scorer."""
     from sdm_core.io import write_layout
@@ -82,7 +110,7 @@ def measure_real(root: Path) -> str:
 
     scorer = root.parent / "tools" / "score_analysis.py"
     truths = sorted(root.glob("*/*/truth.json"))
-    times = []
+    times, misses = [], []
     with tempfile.TemporaryDirectory() as tmp:
         for truth in truths:
             category, sid = truth.parent.parent.name, truth.parent.name
@@ -92,6 +120,7 @@ def measure_real(root: Path) -> str:
             times.append(time.perf_counter() - t)
             (Path(tmp) / category).mkdir(exist_ok=True)
             write_layout(layout, Path(tmp) / category / f"{sid}.json")
+            misses += [f"- {category}/{sid}: {m}" for m in real_misses(json.loads(truth.read_text()), layout)]
         out = Path(tmp) / "scores.json"
         printed = subprocess.run([sys.executable, str(scorer), tmp, "--truth", str(root), "--per-shape", "--json", str(out)],
                                  capture_output=True, text=True, check=True).stdout
@@ -105,7 +134,9 @@ def measure_real(root: Path) -> str:
     return (f"{len(truths)} shapes of `{root.name}`, analysed with their category (`analyze_layout`, "
             f"{1e3 * sorted(times)[len(times) // 2]:.0f} ms median per shape), scored by `{scorer.name}` of the set "
             "(micro-averaged per category):\n\n" + "\n".join(lines) +
-            "\n\nPer shape (F1 of support / symmetry / equal-length):\n\n```\nper shape" + per_shape.rstrip() + "\n```\n")
+            "\n\nPer shape (F1 of support / symmetry / equal-length):\n\n```\nper shape" + per_shape.rstrip() + "\n```\n"
+            "\nEvery difference from the truth (kinds the truth lists as alternatives count as matches):\n\n"
+            + ("\n".join(misses) or "- none") + "\n")
 
 
 def main(argv=None) -> None:
