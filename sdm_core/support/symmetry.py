@@ -3,10 +3,11 @@
 Global: the frame's left-right plane (normal x through the bounding box's centre: the category
 convention puts ``_left`` parts on -x) is tried first and kept when the shape is symmetric across it;
 then the axis-aligned candidates (the other two mid-planes, and the planes through the centroid normal
-to the axis nearest each principal axis of the surface samples), then the principal planes themselves.
-A plane is verified by reflecting the samples and measuring the distance to the nearest original
-sample (90th percentile, in units of the diagonal): the best candidate of the first group with one
-within `tolerance` is the shape's plane. A shape mirrored both left-right and front-back is
+to the axis nearest each principal axis of the surface samples), then the principal planes themselves,
+made vertical (a mirror of a shape standing on the floor maps the floor onto itself), those nearer to
+x first. A plane is verified by reflecting the samples and measuring the distance to the nearest
+original sample (90th percentile, in units of the diagonal): the best candidate of the first group with
+one within `tolerance` is the shape's plane. A shape mirrored both left-right and front-back is
 thereby read across x, as its frame says.
 
 Pairs: part ``i`` mirrors part ``j`` across a plane when the reflected samples of ``i`` and the samples
@@ -79,11 +80,17 @@ def detect_global_symmetry(shape: Shape, *, tolerance: float = 0.01, samples=Non
     # a plane tilted by less than the sampling resolves is one the refinement cannot hold beside the floor
     aligned = [_canonical(np.eye(3)[a], mid) for a in (1, 2)]
     aligned += [_canonical(np.eye(3)[int(np.argmax(np.abs(v)))], centroid) for v in axes]
-    for candidates in (aligned, [_canonical(v, centroid) for v in axes]):
-        scores = [_plane_score(tree, queries, plane, shape.diagonal) for plane in candidates]
+    # then the principal planes, made vertical (a mirror of a shape on the floor maps the floor onto
+    # itself; a tilt in y would ask partners standing on it to differ in height), nearest to x first
+    vertical = [v * [1.0, 0.0, 1.0] for v in axes if np.hypot(v[0], v[2]) > 0.5]
+    tilted = sorted((_canonical(v, centroid) for v in vertical), key=lambda plane: -abs(plane[0]))
+    for group in (aligned, [p for p in tilted if abs(p[0]) >= abs(p[2])], [p for p in tilted if abs(p[0]) < abs(p[2])]):
+        if not group:
+            continue
+        scores = [_plane_score(tree, queries, plane, shape.diagonal) for plane in group]
         best = int(np.argmin(scores))
         if scores[best] <= tolerance:
-            return candidates[best]
+            return group[best]
     return None
 
 

@@ -161,3 +161,24 @@ def test_read_contact_on_exact_boxes():
     tie = read_contact((np.zeros(3), np.ones(3)), (np.array([1.5, 1.4, 0.0]), np.ones(3)), np.array([0.2, 0.7, 0.1]), 1e-6)
     assert tie.ambiguous == (0, 1) and tie.axis == 0 and "furthest apart along x" in tie.why
     assert tie.ratios[:2] == pytest.approx([0.25, 0.3]) and tie.offsets == pytest.approx([0.75, 0.7, 0.0])
+
+
+def test_a_slightly_turned_table_is_mirrored_across_a_vertical_plane_nearest_left_right():
+    # turned by 1.5 degrees about y: no axis-aligned plane verifies; the principal planes do, made
+    # vertical (a tilt in y would ask the legs on the floor to differ in height), the left-right one first
+    import trimesh
+
+    from sdm_core.support import detect_global_symmetry
+
+    turn = trimesh.transformations.rotation_matrix(np.radians(1.5), [0, 1, 0])
+    parts = []
+    for name, label, mesh in _table():
+        mesh = mesh.copy()
+        mesh.apply_transform(turn)
+        parts.append((name, label, mesh))
+    shape = Shape.from_meshes(parts, category="table")
+    plane = detect_global_symmetry(shape)
+    assert plane is not None and plane[1] == 0.0 and abs(plane[0]) > abs(plane[2])
+    pairs = {frozenset(s.parts) for s in detect_symmetric_pairs(shape, category=get_category("table"))}
+    assert pairs == {frozenset(("leg_front_left", "leg_front_right")), frozenset(("leg_back_left", "leg_back_right"))}
+    assert _fixed_point(shape) < 0.005
