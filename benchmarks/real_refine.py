@@ -45,7 +45,7 @@ def main(argv=None) -> int:
             times, result = [], None
             for _ in range(args.repeats):
                 started = time.perf_counter()
-                result = refine(layout, backend=backend, time_limit=args.time_limit)
+                result = refine(layout, backend=backend, time_limit=args.time_limit, formulation="paper")
                 times.append(time.perf_counter() - started)
             medians[backend] = statistics.median(times)
             cells.append(f"{result.status.value} | {medians[backend]:.3f} | {result.nodes}")

@@ -24,7 +24,7 @@ def main() -> None:
     layouts, titles = [], []
     for k, (name, clean) in enumerate(cases):
         noisy = perturb(clean, k, strength=3.0)
-        result = refine(noisy)
+        result = refine(noisy, formulation="paper")
         layouts += [noisy, result.layout]
         titles += [f"{name}: input (max violation {result.max_violation_before:.3f})",
                    f"refined: {result.status.value}, {result.total_time * 1e3:.1f} ms"]

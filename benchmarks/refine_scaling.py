@@ -29,7 +29,7 @@ from sdm_core.refine import build_problem, refine
 backend, n, limit = sys.argv[1], int(sys.argv[2]), float(sys.argv[3])
 layout = perturb(make_stack_layout(n, 0), 0)
 start = time.perf_counter()
-result = refine(layout, backend=backend, time_limit=limit)
+result = refine(layout, backend=backend, time_limit=limit, formulation="paper")
 elapsed = time.perf_counter() - start
 problem = build_problem(layout)
 print(json.dumps({"status": result.status.value, "time": elapsed, "nodes": result.nodes,

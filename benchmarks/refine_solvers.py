@@ -35,33 +35,35 @@ def targets(seeds: int, many: int) -> str:
     stacks = [perturb(make_stack_layout(30, s), s) for s in range(seeds)]
     refine(chairs[0])  # imports and first-call costs out of the way
     lines = ["| target | measured (median) | goal |", "|---|---:|---:|"]
-    for name, layouts, goals in (("perturbed 10-part chair", chairs, (2.0, 1.0)),
-                                 ("perturbed 30-part stack", stacks, (20.0, 20.0))):
-        cold, cached, statuses = [], [], []
-        for layout in layouts:
-            for _ in range(5):
-                STRUCTURES.clear()
-                start = time.perf_counter()
-                result = refine(layout)
-                cold.append(1e3 * (time.perf_counter() - start))
-            for _ in range(5):
-                start = time.perf_counter()
-                result = refine(layout)
-                cached.append(1e3 * (time.perf_counter() - start))
-            statuses.append(result.status.value)
-        ok = "all optimal" if all(s == "optimal" for s in statuses) else str(statuses)
-        lines.append(f"| auto, {name}, total ms, cold | {statistics.median(cold):.2f} ms ({ok}) | <= {goals[0]:g} ms |")
-        lines.append(f"| auto, {name}, total ms, cached structure | {statistics.median(cached):.2f} ms | "
-                     f"<= {goals[1]:g} ms |")
+    for formulation in ("paper", "contact"):
+        for name, layouts, goals in (("perturbed 10-part chair", chairs, (2.0, 1.0)),
+                                     ("perturbed 30-part stack", stacks, (20.0, 20.0))):
+            cold, cached, statuses = [], [], []
+            for layout in layouts:
+                for _ in range(5):
+                    STRUCTURES.clear()
+                    start = time.perf_counter()
+                    result = refine(layout, formulation=formulation)
+                    cold.append(1e3 * (time.perf_counter() - start))
+                for _ in range(5):
+                    start = time.perf_counter()
+                    result = refine(layout, formulation=formulation)
+                    cached.append(1e3 * (time.perf_counter() - start))
+                statuses.append(result.status.value)
+            ok = "all optimal" if all(s == "optimal" for s in statuses) else str(statuses)
+            lines.append(f"| auto, {formulation}, {name}, total ms, cold | {statistics.median(cold):.2f} ms ({ok}) | "
+                         f"<= {goals[0]:g} ms |")
+            lines.append(f"| auto, {formulation}, {name}, total ms, cached structure | {statistics.median(cached):.2f} ms"
+                         f" | <= {goals[1]:g} ms |")
     batch = [perturb(make_chair_layout(s), s) for s in range(many)]
     refine_many(batch[:50], workers=2)  # warm the pool path once
     rates = {}
     for workers in (1, 2):
         start = time.perf_counter()
-        results = refine_many(batch, workers=workers)
+        results = refine_many(batch, workers=workers, formulation="paper")
         rates[workers] = len(batch) / (time.perf_counter() - start)
         n_opt = sum(r.status.value == "optimal" for r in results)
-        lines.append(f"| refine_many, {many} perturbed chairs, {workers} worker{'s' if workers > 1 else ''} | "
+        lines.append(f"| refine_many (paper), {many} perturbed chairs, {workers} worker{'s' if workers > 1 else ''} | "
                      f"{rates[workers]:.0f} layouts/s ({n_opt} optimal) | "
                      f"{'>= 500 layouts/s' if workers == 2 else '-'} |")
     lines.append(f"| refine_many speed-up, 2 workers over 1 | {rates[2] / rates[1]:.2f}x | - |")

@@ -84,7 +84,7 @@ def relaxation_baseline(layout) -> tuple[float, dict]:
     from ..refine.formulation import bounds_all, mixed_integer_rows
     from ..refine.qp import highs_qp
 
-    problem = build_problem(layout)
+    problem = build_problem(layout, formulation="paper")
     A_eq, b_eq, A_ub, b_ub = mixed_integer_rows(problem)
     n_all, n = problem.n_variables, problem.n_continuous
     lb, ub = bounds_all(problem)
@@ -103,14 +103,18 @@ def relaxation_baseline(layout) -> tuple[float, dict]:
     x = solution[:n]
     centers, halves = problem.to_boxes(np.clip(x, problem.lb, problem.ub))
     refined = layout.with_boxes(centers, np.maximum(halves, 0.0), allow_degenerate=True)
-    return problem.objective(x), compute_violations(refined, reference=layout, ground_y=problem.ground_y)
+    return problem.objective(x), compute_violations(refined, reference=layout, ground_y=problem.ground_y,
+                                                    formulation="paper")
 
 
 def run_benchmark(*, backends: Sequence[str] | None = None, families: Sequence[str] | None = None,
                   sizes: Sequence[int] | None = None, seeds: int = 7, repeats: int = 3, time_limit: float = 60.0,
                   export_dir: str | Path | None = None, progress=None,
-                  real: str | Path | None = None) -> list[BenchRow]:
+                  real: str | Path | None = None, formulation: str = "paper") -> list[BenchRow]:
     """Run every backend on every instance; rows per (family, size, clean/perturbed, backend).
+
+    `formulation` is the refinement's (default ``"paper"``: the MIQP the backends are benchmarked on;
+    ``"contact"`` is a convex QP). The relaxation baseline is always of the paper's MIQP.
 
     The first available backend in `backends` order that solves all instances exactly is the reference
     for `max_rel_diff` (``enumerate`` where it applies, else ``disjunctive``). `real`, a folder of
@@ -142,8 +146,8 @@ def run_benchmark(*, backends: Sequence[str] | None = None, families: Sequence[s
 
             for k, layout in enumerate(layouts):
                 stem = f"{family}{size}_{'perturbed' if perturbed else 'clean'}_{k}"
-                export_problem(build_problem(layout), Path(export_dir) / f"{stem}.lp")
-                export_problem(build_problem(layout), Path(export_dir) / f"{stem}.mps")
+                export_problem(build_problem(layout, formulation=formulation), Path(export_dir) / f"{stem}.lp")
+                export_problem(build_problem(layout, formulation=formulation), Path(export_dir) / f"{stem}.mps")
         objectives: dict[str, list[float]] = {}
         for name, solver in solvers.items():
             if progress:
@@ -154,7 +158,7 @@ def run_benchmark(*, backends: Sequence[str] | None = None, families: Sequence[s
                     times = []
                     for _ in range(repeats):
                         start = time.perf_counter()
-                        result = refine(layout, backend=solver, time_limit=time_limit)
+                        result = refine(layout, backend=solver, time_limit=time_limit, formulation=formulation)
                         times.append((time.perf_counter() - start, result.solve_time))
                         if times[0][0] > 0.5:  # slow solves are timed once: the run stays bounded
                             break
@@ -164,7 +168,7 @@ def run_benchmark(*, backends: Sequence[str] | None = None, families: Sequence[s
                     objs.append(result.objective if result.status.has_solution else np.nan)
                     optimal += result.status is Status.OPTIMAL
                 tracemalloc.start()
-                refine(layouts[0], backend=solver, time_limit=time_limit)
+                refine(layouts[0], backend=solver, time_limit=time_limit, formulation=formulation)
                 peak = tracemalloc.get_traced_memory()[1] / 1024
                 tracemalloc.stop()
             except BackendCapabilityError:

@@ -17,6 +17,8 @@ def add_parser(sub) -> None:
     p.add_argument("--repeats", type=int, default=3, help="timed repeats per layout (default 3)")
     p.add_argument("--time-limit", type=float, default=60.0, help="seconds per solve (default 60)")
     p.add_argument("--export-dir", help="also write every problem as .lp and .mps here")
+    p.add_argument("--formulation", choices=("paper", "contact"), default="paper",
+                   help="the refinement problem benchmarked (default paper: the MIQP; contact is a QP)")
     p.set_defaults(run=run)
 
 
@@ -25,7 +27,7 @@ def run(args) -> int:
 
     rows = run_benchmark(backends=args.backends, families=args.families, sizes=args.sizes, seeds=args.seeds,
                          repeats=args.repeats, time_limit=args.time_limit, export_dir=args.export_dir,
-                         real=args.real, progress=lambda text: print(f"... {text}", file=sys.stderr))
+                         real=args.real, formulation=args.formulation, progress=lambda text: print(f"... {text}", file=sys.stderr))
     print(format_table(rows))
     if args.export_dir:
         print(f"\nproblems written to {args.export_dir}/ (.lp and .mps)")
