@@ -25,7 +25,9 @@ from refine_solvers import write_section
 
 from sdm_core.io import read_layout
 from sdm_core.io.meshes import load_shape
+from sdm_core.io.preview import render_meshes_png
 from sdm_core.refine import refine
+from sdm_core.refine.apply import apply_refinement
 from sdm_core.support import analyze_layout
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -50,13 +52,17 @@ def main(argv=None) -> int:
     rows = ["| shape | relations | " + " | ".join(f"{f}: change | {f}: collapsed" for f in FORMULATIONS) + " |",
             "|---|---|" + "---:|---:|" * len(FORMULATIONS)]
     summary: dict = {}
+    pictures = []  # (paper change, title, [input, paper, contact] meshes) of the analyzed structures
     for truth_path in shapes:
         category, sid = truth_path.parent.parent.name, truth_path.parent.name
         shape = load_shape(truth_path.parent / "parts", category=category)
+        meshes = {p.name: p.mesh for p in shape.parts}
         for tag, layout in (("analyzed", analyze_layout(shape, category=category)), ("truth", read_layout(truth_path))):
-            cells = []
+            cells, panels = [], [list(meshes.values())]
             for formulation in FORMULATIONS:
                 result = refine(layout, formulation=formulation, time_limit=args.time_limit)
+                if tag == "analyzed" and result.layout is not None:
+                    panels.append(list(apply_refinement(meshes, result).values()))
                 if result.layout is None:
                     cells += [f"{result.status.value}", "-"]
                     summary.setdefault((tag, formulation), []).append((np.nan, ["(no result)"]))
@@ -64,6 +70,8 @@ def main(argv=None) -> int:
                 moved, collapsed = change(layout, result.layout)
                 summary.setdefault((tag, formulation), []).append((moved, collapsed))
                 cells += [f"{100 * moved:.2f} %", ", ".join(collapsed) or "-"]
+            if tag == "analyzed" and len(panels) == 3:
+                pictures.append((summary[(tag, "paper")][-1][0], f"{category}/{sid}", panels))
             rows.append(f"| {category}/{sid} | {tag} | " + " | ".join(cells) + " |")
             print(rows[-1], flush=True)
     lines = ["| relations | formulation | median change | max change | shapes > 2 % | shapes with a collapsed part |",
@@ -72,11 +80,18 @@ def main(argv=None) -> int:
         moves = [m for m, _ in values]
         lines.append(f"| {tag} | {formulation} | {100 * statistics.median(moves):.2f} % | {100 * max(moves):.2f} % | "
                      f"{sum(m > 0.02 for m in moves)} of {len(moves)} | {sum(bool(c) for _, c in values)} |")
+    panels, titles = [], []
+    for _, name, sheet in sorted(pictures, key=lambda p: -p[0])[:4]:  # where the paper's formulation moves most
+        panels += sheet
+        titles += [f"{name}: input", f"{name}: refined, paper", f"{name}: refined, contact"]
+    png = render_meshes_png(panels, Path(__file__).with_name("real_fixed_point.png"), titles=titles, columns=3, dpi=70)
     body = (f"`benchmarks/real_fixed_point.py`, {time.strftime('%Y-%m-%d')}, the {len(shapes)} real development "
             f"shapes of {Path(args.root).name}: the relations the analysis reads and the hand-checked truth, "
             "each refined under both formulations (default backend); change = largest centre shift plus size "
             "change of a part over the diagonal; collapsed = a half size below a tenth of its input.\n\n"
-            + "\n".join(lines) + "\n\n" + "\n".join(rows) +
+            + "\n".join(lines) + "\n\n" + "\n".join(rows) + f"\n\nThe four shapes the paper's formulation moves most, "
+            f"as input, refined under `paper` and under `contact` (analyzed relations; looked at): `benchmarks/{png.name}`."
+            "\n\n![real shapes refined](real_fixed_point.png)" +
             f"\n\nPeak memory {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB. "
             f"Total {time.time() - started:.0f} s.\n")
     write_section("Real shapes as fixed points", body)
