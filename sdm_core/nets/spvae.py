@@ -35,6 +35,10 @@ class SPVAEConfig:
     recon_reduction: str = "sum"  # squared error summed per sample ("sum") or averaged per number ("mean")
 
 
+LOGVAR_BOUND = 8.0
+"""Posterior log-variances are bounded smoothly to (-8, 8): standard deviations from 0.018 to 55."""
+
+
 def kl_divergence(mu: torch.Tensor, logvar: torch.Tensor) -> torch.Tensor:
     """KL(N(mu, exp(logvar)) || N(0, I)), summed over the latent and averaged over the batch."""
     return (-0.5 * (1.0 + logvar - mu.pow(2) - logvar.exp()).sum(dim=1)).mean()
@@ -66,6 +70,10 @@ class VAEBase(nn.Module):
 
     def forward(self, x: torch.Tensor, *, sample: bool = True, generator: torch.Generator | None = None):
         mu, logvar = self.encode(x)
+        # a smooth bound on the log-variance: unbounded, one large step can make exp(logvar) overflow the
+        # reparametrized sample and the KL (a chair SP-VAE of the demo schedule went from a loss of 86 to
+        # 4e13 within 50 steps); the bound keeps gradients (tanh, not a clamp)
+        logvar = LOGVAR_BOUND * torch.tanh(logvar / LOGVAR_BOUND)
         if not sample:
             return self.decode(mu), mu, logvar
         if generator is None:

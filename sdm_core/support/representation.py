@@ -122,18 +122,35 @@ def decode_layout(array, spec: CategorySpec, *, half_sizes, names=None, threshol
         raise LayoutError("no slot exists (every existence flag is <= threshold); nothing to decode")
     centers = array[:, 2 * n + 1:2 * n + 4]
     parts = [Part(names[s], spec.slots[s][0], Box(centers[s], half_sizes[s])) for s in present]
-    supports_whom = array[:, 1:n + 1] > threshold
-    supported_by = array[:, n + 1:2 * n + 1] > threshold
-    support = []
-    for j in present:
-        if supported_by[j, j]:
-            support.append(Support(GROUND, names[j]))
-    for i in present:
-        for j in present:
-            if i != j and (supports_whom[i, j] or supported_by[j, i]):
-                support.append(_edge(spec, i, j, centers, names))
+    support = [Support(GROUND, names[j]) for j in present if array[j, n + 1 + j] > threshold]
+    support += [_edge(spec, i, j, centers, names) for i, j in _acyclic_edges(array, present, threshold)]
     symmetry = _pairs(array, spec, present, centers, names, threshold)
     return Layout(parts, support, symmetry, category=spec.name)
+
+
+def _acyclic_edges(array, present, threshold: float) -> list[tuple[int, int]]:
+    """Part-to-part support edges (i, j) whose score, the larger of "i supports j" and "j is supported by
+    i", exceeds `threshold`; of two opposite edges the stronger is kept, and every cycle left is broken
+    by dropping its weakest edge (support flows from the ground up: a layout has no cycle). Slot order."""
+    import networkx as nx
+
+    n = len(array)  # slots: column 1 + j is "supports slot j", column n + 1 + i "supported by slot i"
+    score = {}
+    for i in present:
+        for j in present:
+            if i != j:
+                value = max(float(array[i, 1 + j]), float(array[j, n + 1 + i]))
+                if value > threshold:
+                    score[(int(i), int(j))] = value
+    kept = {e: v for e, v in score.items() if not (e[::-1] in score and (score[e[::-1]], -e[1]) > (v, -e[0]))}
+    graph = nx.DiGraph(list(kept))
+    while True:
+        try:
+            cycle = nx.find_cycle(graph)
+        except nx.NetworkXNoCycle:
+            break
+        graph.remove_edge(*min(cycle, key=lambda e: (kept[(e[0], e[1])], e)))
+    return [e for e in sorted(kept) if graph.has_edge(*e)]
 
 
 def _edge(spec, i, j, centers, names) -> Support:

@@ -68,6 +68,26 @@ def test_decoding_thresholds_and_makes_supports_mutual():
     assert {p.label for p in decoded.parts} == {p.label for p in layout.parts}
 
 
+def test_decoded_opposite_edges_and_cycles_keep_the_stronger_edges():
+    # a decoder's soft output that says seat -> back, back -> arm_left and arm_left -> seat (a cycle, as
+    # relations learned from shapes of different structures can combine), and both leg <-> seat
+    spec = get_category("chair")
+    layout = make_chair_layout(0, base="legs", arms=True, stretchers="none")
+    array, _ = round_trip(layout, spec)
+    n = spec.n_slots
+    seat, back, arm, leg = (spec.slots.index((label, 0)) for label in ("seat", "back", "arm_left", "leg_front_left"))
+    soft = array * 0.8 + 0.1
+    soft[seat, 1 + back] = 0.95  # seat supports back: the strongest
+    soft[back, 1 + arm], soft[arm, n + 1 + back] = 0.7, 0.1  # back supports arm_left
+    soft[arm, 1 + seat] = 0.6  # arm_left supports seat: the weakest edge of the cycle
+    soft[seat, 1 + arm], soft[arm, n + 1 + seat] = 0.1, 0.1
+    soft[seat, 1 + leg] = 0.55  # seat supports leg, weaker than leg supports seat (0.9)
+    decoded = decode_layout(soft, spec, half_sizes=np.ones((n, 3)) * 0.1)
+    edges = {(e.supporter, e.supported) for e in decoded.support}
+    assert {("seat", "back"), ("back", "arm_left"), ("leg_front_left", "seat")} <= edges
+    assert ("arm_left", "seat") not in edges and ("seat", "leg_front_left") not in edges
+
+
 def test_decode_kinds_come_from_the_look_up_table():
     spec = get_category("chair")
     layout = make_chair_layout(0, base="legs", arms=False, stretchers="h")
