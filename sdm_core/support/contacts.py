@@ -175,11 +175,16 @@ class _Solid:
 
     def contains(self, points: np.ndarray) -> np.ndarray:
         if self._planes is None:
-            hull = self.mesh.convex_hull
-            volume = abs(float(self.mesh.volume))
-            convex = volume > 0 and abs(float(hull.volume) - volume) <= 1e-6 * volume
-            self._planes = (hull.face_normals, np.einsum("ij,ij->i", hull.face_normals, hull.triangles[:, 0])) \
-                if convex else False
+            self._planes = False
+            try:  # a flat or degenerate part has no hull (or a zero volume): ray tests then
+                with np.errstate(invalid="ignore", divide="ignore"):
+                    volume = abs(float(self.mesh.volume))
+                    hull = self.mesh.convex_hull
+                    if volume > 0 and abs(float(hull.volume) - volume) <= 1e-6 * volume:
+                        self._planes = (hull.face_normals,
+                                        np.einsum("ij,ij->i", hull.face_normals, hull.triangles[:, 0]))
+            except Exception:  # noqa: BLE001 (qhull refuses coplanar points with its own error types)
+                self._planes = False
         if self._planes is False:
             return self.mesh.contains(points)
         normals, offsets = self._planes

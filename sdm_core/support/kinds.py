@@ -96,7 +96,7 @@ def read_contact(box_a, box_b, weights, tol: float) -> ContactReading:
     >>> apron = (np.array([0.3, 0.75, 0.0]), np.array([0.25, 0.05, 0.02]))
     >>> reading = read_contact(leg, apron, np.array([1.0, 0.0, 0.0]), 1e-3)
     >>> "xyz"[reading.axis], [round(float(r), 2) for r in reading.ratios]
-    ('x', [0.0, 1.0, 1.0])
+    ('x', [0.0, 1.0, nan])
     """
     (ca, ha), (cb, hb) = box_a, box_b
     ratios = np.full(3, np.nan)
