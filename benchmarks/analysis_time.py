@@ -15,7 +15,7 @@ from refine_solvers import write_section
 
 from sdm_core.categories import get_category
 from sdm_core.structures import Shape
-from sdm_core.support import analyze_support, detect_contacts, detect_symmetric_pairs
+from sdm_core.support import analyze_layout, analyze_support, detect_contacts, detect_symmetric_pairs
 
 
 def chair(subdivisions: int = 4, *, coarse_after: int | None = None) -> Shape:
@@ -43,38 +43,52 @@ def chair(subdivisions: int = 4, *, coarse_after: int | None = None) -> Shape:
     return Shape.from_meshes(parts, category="chair")
 
 
-def measure(shape: Shape) -> list[str]:
+def steps(shape: Shape) -> dict:
     spec = get_category("chair")
-    steps = {"contacts": lambda: detect_contacts(shape),
-             "contacts + support graph": lambda: analyze_support(shape, category=spec),
-             "symmetric pairs (incl. global plane)": lambda: detect_symmetric_pairs(shape, category=spec)}
-    triangles = sum(len(p.mesh.faces) for p in shape.parts)
-    rows, total = [], 0.0
-    for name, step in steps.items():
+    return {"**analysis** (`analyze_layout`: one sampling shared, support graph, symmetry, layout)":
+            lambda: analyze_layout(shape, category="chair"),
+            "contacts (8000 samples of their own)": lambda: detect_contacts(shape),
+            "contacts + support graph (their own sampling)": lambda: analyze_support(shape, category=spec),
+            "symmetric pairs incl. global plane (their own 20000 samples)":
+            lambda: detect_symmetric_pairs(shape, category=spec)}
+
+
+def timings(shape: Shape) -> dict:
+    """Median ms of each step, 15 repeats after a warm-up."""
+    medians = {}
+    for name, step in steps(shape).items():
         step()
         times = []
         for _ in range(15):
             start = time.perf_counter()
             step()
             times.append(1e3 * (time.perf_counter() - start))
+        medians[name] = statistics.median(times)
+    return medians
+
+
+def peaks(shape: Shape) -> dict:
+    """Peak traced KiB of each step (run after every timing: tracemalloc slows what follows it)."""
+    out = {}
+    for name, step in steps(shape).items():
         tracemalloc.start()
         step()
-        peak = tracemalloc.get_traced_memory()[1] / 1024
+        out[name] = tracemalloc.get_traced_memory()[1] / 1024
         tracemalloc.stop()
-        median = statistics.median(times)
-        if name != "contacts":
-            total += median
-        rows.append(f"| {triangles} | {name} | {median:.1f} | {peak:.0f} |")
-    rows.append(f"| {triangles} | **analysis total** (support graph + symmetry) | {total:.1f} | - |")
-    return rows
+    return out
 
 
 def main() -> None:
     rows = ["| triangles | step | median ms | peak KiB |", "|---:|---|---:|---:|"]
-    rows += measure(chair(4, coarse_after=6))  # the issue's size: about 20K triangles
-    rows += measure(chair(4))
+    shapes = [chair(4, coarse_after=6), chair(4)]  # the issue's size (about 20K triangles), and 30K
+    medians = [timings(shape) for shape in shapes]
+    memory = [peaks(shape) for shape in shapes]
+    for shape, times, peak in zip(shapes, medians, memory):
+        triangles = sum(len(p.mesh.faces) for p in shape.parts)
+        rows += [f"| {triangles} | {name} | {times[name]:.1f} | {peak[name]:.0f} |" for name in times]
     body = ("A 10-part chair of subdivided boxes at two sizes (the issue's ~20K triangles, and 30K), 15 repeats "
-            "after a warm-up, one run (aim: under 100 ms). Contacts are measured against the partner's samples "
+            "after a warm-up, one run (aim: at most 50 ms for `analyze_layout` at about 20K triangles). The step "
+            "rows each draw their own samples, so they do not add up to the first. Contacts are measured against the partner's samples "
             "and their tangent planes (exact closest points on the triangles before: 206 ms at 30K).\n\n"
             + "\n".join(rows))
     write_section("Structure analysis time", body)

@@ -199,17 +199,22 @@ def _near(points: np.ndarray, tree, normals: np.ndarray, mesh: _Solid, tol: floa
     and within one sample spacing of the sample sideways (the plane stands in for the surface between
     samples).
     """
-    d, idx = tree.query(points, distance_upper_bound=tol + 2.0 * spacing)
-    candidates = np.flatnonzero(np.isfinite(d))
+    reach = tol + 2.0 * spacing
+    lo, hi = mesh.bounds
+    # a point further than `reach` from the partner's bounding box is further from all its samples: one
+    # unbounded query for the rest serves both the distance and the inside tests
+    close = np.flatnonzero(np.all((points >= lo - reach) & (points <= hi + reach), axis=1))
+    d, idx = tree.query(points[close])
+    within = d <= reach
+    candidates, d, near_idx = close[within], d[within], idx[within]
     mask = np.zeros(len(points), bool)
     inside = np.zeros(len(points), bool)
     if mesh.is_watertight:
-        lo, hi = mesh.bounds
-        box = np.flatnonzero(np.all((points >= lo - tol) & (points <= hi + tol), axis=1))
+        in_box = np.all((points[close] >= lo - tol) & (points[close] <= hi + tol), axis=1)
+        box, nearest = close[in_box], idx[in_box]
         if len(box):
             # ray tests only where the nearest partner sample's outward normal faces away from the point
             # (the point is behind that surface): the others are outside, and ray tests cost most here
-            _, nearest = tree.query(points[box])
             behind = np.einsum("ij,ij->i", points[box] - tree.data[nearest], normals[nearest]) < 0.0
             box = box[behind]
         if len(box):
@@ -217,13 +222,13 @@ def _near(points: np.ndarray, tree, normals: np.ndarray, mesh: _Solid, tol: floa
         mask |= inside
     distances = np.zeros(0)
     if len(candidates):
-        offset = points[candidates] - tree.data[idx[candidates]]
-        n = normals[idx[candidates]]
+        offset = points[candidates] - tree.data[near_idx]
+        n = normals[near_idx]
         along = np.einsum("ij,ij->i", offset, n)
         lateral = np.linalg.norm(offset - along[:, None] * n, axis=1)
         # the tangent plane stands in for the surface only next to its sample
         plane = np.where(lateral <= spacing, np.abs(along), np.inf)
-        dist = np.minimum(d[candidates], plane)
+        dist = np.minimum(d, plane)
         ok = dist <= tol
         mask[candidates[ok]] = True
         distances = dist[ok]

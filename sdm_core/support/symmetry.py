@@ -1,23 +1,27 @@
 """Reflection symmetry: the global plane of the shape and mirrored pairs of parts.
 
-Global: the frame's left-right plane (normal x through the bounding box's centre: the category
-convention puts ``_left`` parts on -x) is tried first and kept when the shape is symmetric across it;
-then the axis-aligned candidates (the other two mid-planes, and the planes through the centroid normal
-to the axis nearest each principal axis of the surface samples), then the principal planes themselves,
-made vertical (a mirror of a shape standing on the floor maps the floor onto itself), those nearer to
-x first. A plane is verified by reflecting the samples and measuring the distance to the nearest
+Global: the shape's left-right plane. The frame's (normal x through the bounding box's centre: the
+category convention puts ``_left`` parts on -x) is tried first and kept when the shape is symmetric
+across it; then the plane normal to x through the centroid, then the principal planes, made vertical (a
+mirror of a shape standing on the floor maps the floor onto itself) and facing left-right (a slightly
+turned shape). A plane is verified by reflecting the samples and measuring the distance to the nearest
 original sample (90th percentile, in units of the diagonal): the best candidate of the first group with
-one within `tolerance` is the shape's plane. A shape mirrored both left-right and front-back is
-thereby read across x, as its frame says.
+one within `tolerance` is the shape's plane. Front-back and horizontal planes are never the shape's
+plane: a table mirrored both ways is read across x, as its frame says, and one whose top sits off its
+base's centre has no global plane (its legs pair left to right across their own planes, below), where a
+front-back plane would pair each left leg with the one behind it.
 
 Pairs: part ``i`` mirrors part ``j`` across a plane when the reflected samples of ``i`` and the samples
 of ``j`` are close both ways (mean nearest-neighbour distance, in units of the diagonal) and their box
 sizes agree axis by axis (the refinement makes them equal: within ``size_tolerance`` relative, or the
 contact tolerance of half a percent of the diagonal). The global plane explains first: pairs across it,
 and parts that map onto themselves across it (self-symmetric, never a pair). Only parts it leaves
-unexplained are paired across local planes (the bisector of the two centers). Each part gets at most
-one partner: pairs whose labels are partners in the category (``_left`` / ``_right``) come first, then
-by distance.
+unexplained are paired across local planes (the bisector of the two centers): first those facing the
+shape's left-right direction (its plane's normal, else the frame's x); a part one of those planes maps
+onto itself is then explained as by a global plane (a table whose base sits off its top's centre has no
+plane for the whole shape, yet its front apron is no partner of the back one); planes facing elsewhere
+only for what is still unexplained. Each part gets at most one partner: pairs whose labels are
+partners in the category (``_left`` / ``_right``) come first, then by distance.
 """
 
 from __future__ import annotations
@@ -34,6 +38,7 @@ __all__ = ["detect_global_symmetry", "detect_symmetric_pairs"]
 _MAX_POINTS = 1500  # samples used to verify a global plane (queried against all samples)
 _PAIR_POINTS = 400  # samples per part used to compare a pair
 _SIZE_FLOOR = 0.005  # x diagonal: half sizes this close always agree (the contact tolerance)
+_LATERAL_COS = np.cos(np.radians(45.0))  # a local plane faces left-right: nearer to it than to front-back
 
 
 def _canonical(normal: np.ndarray, point: np.ndarray) -> np.ndarray:
@@ -76,15 +81,15 @@ def detect_global_symmetry(shape: Shape, *, tolerance: float = 0.01, samples=Non
         return frame
     centroid = points.mean(axis=0)
     _, _, axes = np.linalg.svd(points - centroid, full_matrices=False)
-    # axis-aligned planes first (the other mid-planes, the principal planes turned to their nearest axis):
-    # a plane tilted by less than the sampling resolves is one the refinement cannot hold beside the floor
-    aligned = [_canonical(np.eye(3)[a], mid) for a in (1, 2)]
-    aligned += [_canonical(np.eye(3)[int(np.argmax(np.abs(v)))], centroid) for v in axes]
-    # then the principal planes, made vertical (a mirror of a shape on the floor maps the floor onto
-    # itself; a tilt in y would ask partners standing on it to differ in height), nearest to x first
+    # the plane through the centroid normal to x (a shape whose bounding box a part widens on one side),
+    # then the principal planes made vertical (a mirror of a shape on the floor maps the floor onto
+    # itself; a tilt in y would ask partners standing on it to differ in height) that face left-right:
+    # a slightly turned shape. Front-back and horizontal planes are never the shape's plane (the frame
+    # puts left and right on x; what mirrors front to back is paired locally, where nothing else explains it)
+    aligned = [_canonical(np.eye(3)[0], centroid)]
     vertical = [v * [1.0, 0.0, 1.0] for v in axes if np.hypot(v[0], v[2]) > 0.5]
     tilted = sorted((_canonical(v, centroid) for v in vertical), key=lambda plane: -abs(plane[0]))
-    for group in (aligned, [p for p in tilted if abs(p[0]) >= abs(p[2])], [p for p in tilted if abs(p[0]) < abs(p[2])]):
+    for group in (aligned, [p for p in tilted if abs(p[0]) >= abs(p[2])]):
         if not group:
             continue
         scores = [_plane_score(tree, queries, plane, shape.diagonal) for plane in group]
@@ -157,19 +162,35 @@ def detect_symmetric_pairs(shape: Shape, *, plane=None, tolerance: float = 0.02,
         assign(found, taken, pairs)
         # parts that map onto themselves across the global plane are explained by it
         taken |= {i for i in range(n) if i not in taken and mirror_score(i, i, plane) <= tolerance}
-    found = []
-    for i in range(n):
-        for j in range(i + 1, n):
-            if i in taken or j in taken or not same_size(i, j):
-                continue
-            # offsets below the contact tolerance are no offset: a bisector tilted by them would ask the
-            # refinement to keep a difference that the floor and equal-length rows forbid
-            delta = np.where(np.abs(centers[j] - centers[i]) <= _SIZE_FLOOR * D, 0.0, centers[j] - centers[i])
-            if not delta.any():
-                continue
-            local = _canonical(delta, (centers[i] + centers[j]) / 2.0)
-            score = mirror_score(i, j, local)
-            if score <= tolerance:
-                found.append((score, i, j, local))
-    assign(found, taken, pairs)
+    # the shape's left-right direction: its plane's normal, else the frame's x (left = -x)
+    lateral = np.eye(3)[0] if plane is None else np.asarray(plane[:3], dtype=float)
+
+    def local_pairs(facing_lateral: bool) -> list:
+        found = []
+        for i in range(n):
+            for j in range(i + 1, n):
+                if i in taken or j in taken or not same_size(i, j):
+                    continue
+                # offsets below the contact tolerance are no offset: a bisector tilted by them would ask
+                # the refinement to keep a difference that the floor and equal-length rows forbid
+                delta = np.where(np.abs(centers[j] - centers[i]) <= _SIZE_FLOOR * D, 0.0, centers[j] - centers[i])
+                if not delta.any():
+                    continue
+                local = _canonical(delta, (centers[i] + centers[j]) / 2.0)
+                if (abs(local[:3] @ lateral) >= _LATERAL_COS) != facing_lateral:
+                    continue
+                score = mirror_score(i, j, local)
+                if score <= tolerance:
+                    found.append((score, i, j, local))
+        return found
+
+    # left-right pairs across their own planes first (a base set off its top's centre: no plane verifies
+    # for the whole shape, each pair of legs mirrors across its own); a part one of those planes maps onto
+    # itself is explained by the left-right mirror as it would be by a global plane (a front apron is
+    # never paired with the back one for looking alike); local planes facing elsewhere only for the rest
+    known = len(pairs)
+    assign(local_pairs(True), taken, pairs)
+    for found in pairs[known:]:
+        taken |= {i for i in range(n) if i not in taken and mirror_score(i, i, found.plane) <= tolerance}
+    assign(local_pairs(False), taken, pairs)
     return sorted(pairs, key=lambda s: (shape.names.index(s.parts[0])))

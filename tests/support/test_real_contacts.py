@@ -143,6 +143,22 @@ def test_local_pairs_only_for_what_the_global_plane_leaves_unexplained():
     assert np.allclose(pairs[frozenset(("knob_0", "knob_1"))].plane, [0, 0, 1, 0])
 
 
+def test_a_base_off_its_tops_centre_pairs_left_to_right_and_no_apron_front_to_back():
+    # the top sits 0.08 off the base's centre in x: no plane verifies for the whole shape; each pair of
+    # legs mirrors across its own plane, and that plane maps the front and the back apron onto themselves
+    # (alike as they are, they mirror each other only front to back: no pair)
+    aprons = [("stretcher_0", "stretcher", box([0, 0.7, 0.3], [0.94, 0.1, 0.02])),
+              ("stretcher_1", "stretcher", box([0, 0.7, -0.3], [0.94, 0.1, 0.02]))]
+    parts = [("top", "top", box([0.08, 0.77, 0], [1.2, 0.04, 0.8])), *_table(*aprons)[1:]]
+    shape = Shape.from_meshes(parts, category="table")
+    from sdm_core.support import detect_global_symmetry
+
+    assert detect_global_symmetry(shape) is None
+    pairs = {frozenset(s.parts): s for s in detect_symmetric_pairs(shape, category=get_category("table"))}
+    assert set(pairs) == {frozenset(("leg_front_left", "leg_front_right")), frozenset(("leg_back_left", "leg_back_right"))}
+    assert all(np.allclose(s.plane, [1, 0, 0, 0]) for s in pairs.values())
+
+
 def test_mirror_images_of_different_lengths_are_no_pair():
     # 0.54 against 0.43: a 20 % size change the refinement would have to make
     sides = [("stretcher_0", "stretcher", box([-0.5, 0.7, 0], [0.02, 0.1, 0.54])),
