@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import argparse
 
-__all__ = ["count", "device", "seed"]
+__all__ = ["add_category", "category_of", "count", "device", "seed"]
+
+CATEGORY_FILE = "category.json"  # a category document inside a data folder is used without a flag
 
 
 def seed(text: str) -> int:
@@ -32,6 +34,30 @@ def count(low: int, high: int):
         return value
 
     return parse
+
+
+def add_category(parser, what: str) -> None:
+    """``--category NAME`` and ``--category-file FILE`` (a user category; exclusive)."""
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("--category", help=f"built-in category name of {what}")
+    group.add_argument("--category-file", metavar="FILE",
+                       help=f"your own category of {what}: an sdm-category JSON file (see sdm_core.categories)")
+
+
+def category_of(args, folder=None):
+    """The CategorySpec the flags name; without a flag, ``category.json`` inside `folder` (a data
+    folder may carry its own category); else None."""
+    from pathlib import Path
+
+    from ..categories import get_category, load_category
+
+    if getattr(args, "category_file", None):
+        return load_category(args.category_file)
+    if getattr(args, "category", None):
+        return get_category(args.category)
+    if folder is not None and (Path(folder) / CATEGORY_FILE).is_file():
+        return load_category(Path(folder) / CATEGORY_FILE)
+    return None
 
 
 def device(text: str) -> str:

@@ -8,13 +8,15 @@ prints a summary.
 
 from __future__ import annotations
 
+from . import _args
+
 
 def add_parser(sub) -> None:
     p = sub.add_parser("analyze", help="analyze labeled part meshes into an sdm-layout document",
                        description=__doc__.split("\n\n")[0])
     p.add_argument("input", help="part folder or labeled mesh file")
     p.add_argument("-o", "--output", required=True, help="sdm-layout JSON file to write")
-    p.add_argument("--category", help="category name (checks labels, uses its support look-up table)")
+    _args.add_category(p, "the shape (checks labels, uses its support look-up table)")
     p.add_argument("--tolerance", type=float, default=0.005,
                    help="contact gap, in units of the shape's diagonal (default 0.005)")
     p.add_argument("--length-tolerance", type=float, default=0.05,
@@ -25,7 +27,6 @@ def add_parser(sub) -> None:
 
 def run(args) -> int:
     from .._validation import check_open_interval
-    from ..categories import get_category
     from ..io import write_layout
     from ..io.meshes import load_shape
     from ..support import analyze_layout
@@ -33,7 +34,7 @@ def run(args) -> int:
 
     check_open_interval(args.tolerance, "--tolerance", 0.0, 1.0)
     check_open_interval(args.length_tolerance, "--length-tolerance", 0.0, 1.0)
-    spec = get_category(args.category) if args.category else None
+    spec = _args.category_of(args, args.input)
     shape = load_shape(args.input, category=spec)
     layout, analysis = analyze_layout(shape, category=spec, tolerance=args.tolerance,
                                       length_tolerance=args.length_tolerance, return_analysis=True)

@@ -16,6 +16,8 @@ from __future__ import annotations
 import argparse
 import json
 
+from . import _args
+
 
 class _Ordered(argparse.Action):
     """Collects --remove/--resize/--move in command-line order."""
@@ -37,7 +39,7 @@ def add_parser(sub) -> None:
     p.add_argument("--move", action=_Ordered, nargs=2, metavar=("PART", "AXIS=VALUE[,AXIS=VALUE]"),
                    help="set center coordinates")
     p.add_argument("--script", help="JSON file: a list of operations applied first")
-    p.add_argument("--category", help="category of a part folder that has no layout.json")
+    _args.add_category(p, "a part folder that has no layout.json")
     p.add_argument("--backend", default="auto", help="refinement backend (default auto)")
     p.add_argument("--watertight", action="store_true", help="also write watertight.obj (the union of the parts)")
     p.add_argument("--no-png", action="store_true", help="skip edits.png")
@@ -88,7 +90,7 @@ def run(args) -> int:
             operations.append({"op": "move", "part": values[0], "center": _axes(values[1], "--move")})
     if not operations:
         raise InvalidInputError("no edit given: use --remove, --resize, --move or --script")
-    shape = StructuredShape.read(args.shape, category=args.category)
+    shape = StructuredShape.read(args.shape, category=_args.category_of(args, args.shape))
     editor = ShapeEditor(shape, backend=args.backend)
     states, titles = [shape], ["input"]
     for op in operations:

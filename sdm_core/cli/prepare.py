@@ -4,6 +4,12 @@ INPUT is a category name with ``--procedural N [--seed S]``, or a folder with on
 meshes (or one labeled mesh file) per shape. Every shape is normalized (floor at y = 0, centred on
 x = z = 0, unit bounding-box diagonal), analyzed, and each part registered and turned into features. The
 run is cached and resumable; failed shapes are listed at the end and in ``manifest.json``.
+
+The category is a built-in (``--category``), your own (``--category-file``, or a ``category.json`` in the
+input folder), or the procedural one. A shape with more parts of a label than the category has slots is
+handled by ``--slots``: ``widen`` (default: this dataset gets the slots its shapes need, recorded in the
+manifest and carried by every model trained on it), ``merge`` (the nearest parts of the label merged until
+they fit) or ``refuse`` (the shape fails with the reason).
 """
 
 from __future__ import annotations
@@ -16,7 +22,10 @@ def add_parser(sub) -> None:
                        description=__doc__.split("\n\n")[0])
     p.add_argument("input", help="category name (with --procedural) or a folder of shapes")
     p.add_argument("-o", "--output", required=True, help="dataset directory to write (created; re-runs resume)")
-    p.add_argument("--category", help="category of the shapes in a folder (checks labels, orders slots)")
+    _args.add_category(p, "the shapes in a folder (checks labels, orders slots)")
+    p.add_argument("--slots", choices=("widen", "merge", "refuse"), default="widen",
+                   help="more parts of a label than its slots: widen the dataset's slots (default), merge the "
+                        "nearest parts, or refuse the shape")
     p.add_argument("--procedural", type=_args.count(1, 1_000_000), metavar="N", help="generate N procedural shapes of the category")
     p.add_argument("--seed", type=_args.seed, default=0, help="first procedural seed (default 0)")
     p.add_argument("--resolution", default="19.2k", help="template resolution: 4.8k, 19.2k (default), 76.8k")
@@ -32,18 +41,45 @@ def run(args) -> int:
     from ..geometry import parse_resolution
 
     parse_resolution(args.resolution)
+    from ..categories import category_to_dict, get_category
+
     if args.procedural is not None:
-        if args.category and args.category != args.input:
-            raise InvalidInputError(f"--category {args.category!r} contradicts the procedural category "
-                                    f"{args.input!r}; leave --category out")
+        if args.category_file or (args.category and args.category != args.input):
+            given = args.category_file or args.category
+            raise InvalidInputError(f"--category {given!r} contradicts the procedural category "
+                                    f"{args.input!r}; leave it out")
         sources = procedural_sources(args.input, args.procedural, args.seed)
-        category = args.input
+        spec = get_category(args.input)
     else:
         sources = folder_sources(args.input)
-        category = args.category
-    config = PrepareConfig(category=category, resolution=args.resolution)
+        spec = _args.category_of(args, args.input)
+    builtin = spec is not None and spec is _builtin_or_none(spec.name)  # get_category caches: the same object
+    config = PrepareConfig(category=spec.name if spec else None,
+                           category_doc=None if spec is None or builtin else category_to_dict(spec),
+                           slots=args.slots, resolution=args.resolution)
     report = prepare(sources, args.output, config=config, workers=args.workers, progress=not args.quiet,
                      preview=args.preview)
     print(report.summary())
+    _print_slots(args.output)
     print(f"shapes/s: {len(report.done) / report.seconds:.3f}" if report.done else "nothing to prepare")
     return 0 if report.n_ok else 1
+
+
+def _builtin_or_none(name: str):
+    """The built-in category `name`, or None (a user category of the same name is not the built-in)."""
+    from ..categories import builtin_categories, get_category
+
+    return get_category(name) if name in builtin_categories() else None
+
+
+def _print_slots(out) -> None:
+    """What the slot policy did: labels widened for this dataset, shapes whose parts were merged."""
+    import json
+    from pathlib import Path
+
+    manifest = json.loads((Path(out) / "manifest.json").read_text())
+    for label, (was, now) in (manifest.get("slots_widened") or {}).items():
+        print(f"slots: {label!r} widened from {was} to {now} for this dataset (recorded in manifest.json)")
+    for entry in manifest["shapes"]:
+        if entry.get("merged"):
+            print(f"slots: {entry['id']}: merged {', '.join(entry['merged'])}")

@@ -77,14 +77,36 @@ class Dataset:
     def slots(self) -> list:
         return list(self.manifest["slots"])
 
+    @property
+    def spec(self):
+        """The dataset's category (:class:`~sdm_core.structures.CategorySpec`): the document in its
+        manifest (a user category, slots widened to the data), else the built-in of that name."""
+        return spec_of(self.manifest, str(self.path / "manifest.json"))
+
     def arrays(self, shape_id: str) -> dict:
-        """The prepared arrays of one shape (``shapes/<id>.npz``: features, vertices, boxes, slots,
-        structure, part_names, part_labels), features in their own units."""
+        """The prepared arrays of one shape (``shapes/<id>.npz``: features, vertices, boxes, part_names,
+        part_labels; and from ``structure.npz`` its ``structure`` and ``slots`` under the dataset's
+        slots), features in their own units."""
         path = self.path / "shapes" / f"{shape_id}.npz"
         if not path.is_file():
             raise InvalidInputError(f"shape {shape_id!r} is not prepared in {str(self.path)!r} (no {path.name})")
         with np.load(path) as data:
-            return {k: data[k] for k in data.files}
+            out = {k: data[k] for k in data.files}
+        return {**out, **self._structure(shape_id)}
+
+    def _structure(self, shape_id: str) -> dict:
+        if not hasattr(self, "_structures"):
+            path = self.path / "structure.npz"
+            if not path.is_file():
+                raise InvalidInputError(f"{str(self.path)!r} has no structure.npz (prepared by an older version, "
+                                        "or interrupted): run `sdm prepare` on it again")
+            with np.load(path) as data:
+                self._structures = {k: data[k] for k in data.files}
+        try:
+            return {key: self._structures[f"{shape_id}.{key}"] for key in ("structure", "slots")}
+        except KeyError:
+            raise InvalidInputError(f"shape {shape_id!r} is not in {str(self.path / 'structure.npz')!r}; "
+                                    "run `sdm prepare` on the dataset again") from None
 
     def record(self, shape_id: str) -> dict:
         """The JSON record of one shape (source, normalization, analyzed layout, registration quality)."""
@@ -106,7 +128,11 @@ class Dataset:
         if source["kind"] == "procedural":
             shape = make_shape(source["category"], source["seed"]).shape
         else:
-            shape = load_shape(source["path"], category=self.manifest["category"])
+            from .slots import merge_extra_parts, unbounded
+
+            shape = load_shape(source["path"], category=unbounded(self.spec))
+            if self.manifest.get("slots_policy") == "merge":  # the parts as they were registered
+                shape, _ = merge_extra_parts(shape, self.spec)
         norm = record["normalization"]
         offset, scale = np.asarray(norm["offset"], dtype=float), float(norm["scale"])
         parts = []
@@ -133,6 +159,16 @@ def denormalize_features(features, minimum, maximum) -> np.ndarray:
     """The inverse of :func:`normalize_features` (float64, in the units of ``extract_features``)."""
     return (np.asarray(features, dtype=np.float64) / 0.95 + 1.0) / 2.0 * np.maximum(maximum - minimum,
                                                                                    _RANGE_FLOOR) + minimum
+
+
+def spec_of(doc: dict, where: str):
+    """The category a manifest or model document carries: its ``category_spec`` document, else the
+    built-in named by ``category``."""
+    from ..categories import category_from_dict, get_category
+
+    if doc.get("category_spec"):
+        return category_from_dict(doc["category_spec"], source=f"{where}: `category_spec`")
+    return get_category(doc["category"])
 
 
 def load(path: str | PathLike) -> Dataset:
@@ -168,9 +204,10 @@ def _split(ds: Dataset, ids: list) -> Split:
     n_slots = len(ds.slots)
     structures, feats, owners = [], {}, {}
     for index, sid in enumerate(ids):
+        slot_arrays = ds._structure(sid)
+        structures.append(slot_arrays["structure"])
         with np.load(ds.path / "shapes" / f"{sid}.npz") as data:
-            structures.append(data["structure"])
-            for f, label, slot in zip(data["features"], data["part_labels"], data["slots"]):
+            for f, label, slot in zip(data["features"], data["part_labels"], slot_arrays["slots"]):
                 label = str(label)
                 if label not in ds.minimum:  # a label seen only in the test split: train statistics missing
                     continue

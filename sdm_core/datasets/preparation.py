@@ -2,18 +2,26 @@
 
 A dataset directory holds::
 
-    manifest.json         {"format": "sdm-dataset", "version": 1, "category", "resolution", "config",
-                           "labels", "slots", "shapes": [{"id", "status": "ok" | "failed", "reason", ...}],
-                           "split": {"seed", "train": [ids], "test": [ids]}}
+    manifest.json         {"format": "sdm-dataset", "version": 1, "category", "category_spec" (the
+                           dataset's category document, slots included), "slots_policy",
+                           "slots_widened" ({label: [category's, dataset's]}), "resolution", "config",
+                           "labels", "slots", "shapes": [{"id", "status": "ok" | "failed", "reason",
+                           "merged", ...}], "split": {"seed", "train": [ids], "test": [ids]}}
     shapes/<id>.npz       features (P, V, 9) float32, vertices (P, V, 3) float32 (registered, normalized
-                          frame), boxes (P, 6) float32 (center, half size), slots (P,) int,
-                          structure (n_slots, 2 n_slots + 9) float32 (the representation vector without
-                          the latent part), part_names, part_labels
+                          frame), boxes (P, 6) float32 (center, half size), part_names, part_labels
+    structure.npz         per ok shape, under the dataset's slots: ``<id>.structure`` (n_slots,
+                          2 n_slots + 9) float32 (the representation vector without the latent part)
+                          and ``<id>.slots`` (P,) int (the slot of each part)
     shapes/<id>.json      the shape's record: its cache key, normalization, analyzed layout (sdm-layout),
                           the generator's truth layout for procedural shapes, registration quality
     normalization.npz     per part type (label): feature minimum and maximum (V, 9) over the training
                           shapes; features are mapped to [-0.95, 0.95] by ``load``
     preview.png           with ``preview=True``: a sample of shapes, input parts beside registered boxes
+
+**Slots** come from the data (:mod:`sdm_core.datasets.slots`): by default a label gets as many slots
+as the dataset's fullest shape needs, and the widened category is written into the manifest;
+``slots="merge"`` merges the extra parts by a stated rule, ``slots="refuse"`` fails such shapes with the
+reason. The slot-dependent arrays are therefore written once all shapes are known (``structure.npz``).
 
 **Canonical frame** (documented normalization): y up as given, the shape's lowest point on the floor
 y = 0, its bounding box centred on x = z = 0, and scaled so that the bounding-box diagonal is 1.
@@ -57,7 +65,7 @@ FORMAT_VERSION = 1
 _GENERATOR_VERSION = 1  # bump when the procedural shapes change
 #: bump when the analysis, registration or features change what a prepared shape holds (enters the
 #: cache key, so older records are prepared again)
-PIPELINE_VERSION = 2  # 2: symmetric pairs need equal (not permuted) box sizes
+PIPELINE_VERSION = 3  # 2: symmetric pairs need equal (not permuted) box sizes; 3: slots from the data
 
 
 @dataclass(frozen=True)
@@ -79,7 +87,12 @@ class PrepareConfig:
     Attributes
     ----------
     category : str, optional
-        Category of user shapes (checks labels, orders slots); procedural sources carry their own.
+        Built-in category of user shapes (checks labels, orders slots); procedural sources carry their own.
+    category_doc : dict, optional
+        A user category (an sdm-category document, as ``load_category`` reads); overrides `category`.
+    slots : str
+        What to do with more parts of a label than the category has slots: ``widen`` (default),
+        ``merge`` or ``refuse`` (:mod:`sdm_core.datasets.slots`).
     resolution : str
         Template resolution.
     tolerance : float
@@ -93,6 +106,8 @@ class PrepareConfig:
     """
 
     category: str | None = None
+    category_doc: dict | None = None
+    slots: str = "widen"
     resolution: str = "19.2k"
     tolerance: float = 0.005
     stiffness: tuple = (30.0, 10.0, 3.0, 1.0, 0.3, 0.1)
@@ -102,6 +117,15 @@ class PrepareConfig:
     quality_points: int = 4000
     split_seed: int = 0
     test_fraction: float = 0.25
+
+    def spec(self, category: str | None = None):
+        """The category of the shapes (`category`: a procedural source's own), or None."""
+        from ..categories import category_from_dict, get_category
+
+        if self.category_doc is not None:
+            return category_from_dict(self.category_doc, source="the dataset's category")
+        name = category or self.category
+        return get_category(name) if name else None
 
     def registration(self):
         from ..geometry import RegistrationConfig
@@ -240,27 +264,34 @@ def _arrays_intact(path: Path, expected) -> bool:
 
 def _entry(record: dict) -> dict:
     return {"id": record["id"], "status": "ok", "reason": None, "parts": record["parts"],
-            "labels": record["labels"], "source": record["source"]}
+            "labels": record["labels"], "source": record["source"], "merged": record.get("merged", [])}
 
 
 def _prepare(source: ShapeSource, config: PrepareConfig):
-    from ..categories import get_category
     from ..geometry import extract_features, get_template, register_part
     from ..io import layout_to_dict
     from ..io.meshes import load_shape
-    from ..support import analyze_layout, encode_layout
+    from ..support import analyze_layout
     from .procedural_shapes import make_shape
+    from .slots import check_policy, merge_extra_parts, refuse_extra_parts, unbounded
 
+    check_policy(config.slots)
     truth = None
     if source.kind == "procedural":
         generated = make_shape(source.category, source.seed)
-        shape, truth, category = generated.shape, generated.layout, source.category
+        shape, truth = generated.shape, generated.layout
+        spec = config.spec(source.category)
     else:
-        category = config.category
-        shape = load_shape(source.path, category=category)
-    spec = get_category(category) if category else None
+        spec = config.spec()
+        shape = load_shape(source.path, category=unbounded(spec) if spec else None)
+    category = spec.name if spec else None
+    merged = []
+    if spec is not None and config.slots == "merge":
+        shape, merged = merge_extra_parts(shape, spec)
+    elif spec is not None and config.slots == "refuse":
+        refuse_extra_parts(shape, spec)
     shape, scale, offset = _canonical(shape)
-    layout = analyze_layout(shape, category=spec, tolerance=config.tolerance)
+    layout = analyze_layout(shape, category=unbounded(spec) if spec else None, tolerance=config.tolerance)
     tpl = get_template(config.resolution)
     reg_config = config.registration()
     regs = [register_part(p.mesh, resolution=tpl, config=reg_config, name=p.name, min_extent=0.01)
@@ -270,17 +301,11 @@ def _prepare(source: ShapeSource, config: PrepareConfig):
     arrays = {"features": features.astype(np.float32), "vertices": vertices.astype(np.float32),
               "boxes": np.array([np.r_[p.center, p.half_size] for p in layout.parts], dtype=np.float32),
               "part_names": np.array(layout.names), "part_labels": np.array([p.label for p in layout.parts])}
-    if spec is not None:
-        from ..support.representation import slot_names
-
-        arrays["structure"] = encode_layout(layout, spec)[:, : 2 * spec.n_slots + 9].astype(np.float32)
-        slot_of = {name: k for k, name in enumerate(slot_names(spec))}
-        arrays["slots"] = np.array([slot_of.get(n, -1) for n in layout.names])
     record = {
         "id": source.id, "status": "ok", "source": asdict(source), "category": category,
         "normalization": {"scale": scale, "offset": offset.tolist(),
                           "rule": "normalized = (original - offset) * scale"},
-        "parts": list(layout.names), "labels": [p.label for p in layout.parts],
+        "parts": list(layout.names), "labels": [p.label for p in layout.parts], "merged": merged,
         "layout": layout_to_dict(layout),
         "registration": {p.name: {"chamfer_relative": r.chamfer_relative, "flipped_share": r.flipped_share}
                          for p, r in zip(shape.parts, regs)},
@@ -289,6 +314,18 @@ def _prepare(source: ShapeSource, config: PrepareConfig):
         truth = truth.with_boxes((truth.centers - offset) * scale, truth.half_sizes * scale)
         record["truth"] = layout_to_dict(truth)
     return record, arrays
+
+
+def shape_structure(record: dict, spec) -> dict:
+    """The slot-dependent arrays of a prepared shape under `spec`'s slots: ``structure`` (n_slots,
+    2 n_slots + 9) float32 and ``slots`` (P,) int, from the analyzed layout of its record."""
+    from ..io import layout_from_dict
+    from ..support import encode_layout
+    from ..support.representation import slot_of_parts
+
+    layout = layout_from_dict(record["layout"])
+    return {"structure": encode_layout(layout, spec)[:, : 2 * spec.n_slots + 9].astype(np.float32),
+            "slots": np.array(slot_of_parts(layout, spec))}
 
 
 def _executor_of(executor, workers: int):
@@ -330,6 +367,10 @@ def prepare(sources, out_dir: str | PathLike, *, config: PrepareConfig | None = 
         raise InvalidInputError("`sources` must hold at least one shape; got none")
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise InvalidInputError(f"`workers` must be an integer >= 1; got {workers!r}")
+    from .slots import check_policy
+
+    check_policy(cfg.slots)
+    cfg.spec()  # a bad category document fails here, before any shape is read
     if not 0.0 <= cfg.test_fraction < 1.0:
         raise InvalidInputError(f"test_fraction must be in [0, 1); got {cfg.test_fraction}")
     ids = [s.id for s in sources]
@@ -385,24 +426,38 @@ def _prepare_locked(sources, out: Path, cfg: PrepareConfig, executor, workers: i
 
 
 def _write_manifest(out: Path, entries: list, cfg: PrepareConfig, sources) -> None:
+    from ..categories import category_to_dict
+    from ..support.representation import slot_names
+    from .slots import label_counts, widened
+
     ok = [e["id"] for e in entries if e["status"] == "ok"]
     rng = np.random.default_rng(cfg.split_seed)
     order = [ok[k] for k in rng.permutation(len(ok))]
     n_test = int(round(cfg.test_fraction * len(ok))) if len(ok) > 1 else 0
     test, train = sorted(order[:n_test]), sorted(order[n_test:])
-    categories = sorted({s.category for s in sources if s.category} | ({cfg.category} if cfg.category else set()))
-    category = categories[0] if len(categories) == 1 else None
-    labels, slots = [], []
-    if category:
-        from ..categories import get_category
-        from ..support.representation import slot_names
-
-        spec = get_category(category)
-        labels, slots = list(spec.labels), list(slot_names(spec))
+    names = {s.category for s in sources if s.category}  # procedural sources carry their category
+    spec = None
+    if len(names) <= 1 and (names or cfg.category or cfg.category_doc):
+        spec = cfg.spec(next(iter(names), None))
+        if names and names != {spec.name}:
+            spec = None  # procedural sources of another category than the configured one
+    labels, slots, doc, changed = [], [], None, {}
+    if spec is not None:
+        if cfg.slots == "widen":
+            spec, changed = widened(spec, [label_counts(e["labels"]) for e in entries if e["status"] == "ok"])
+        labels, slots, doc = list(spec.labels), list(slot_names(spec)), category_to_dict(spec)
+        structure = {}
+        for sid in ok:
+            record = json.loads((out / "shapes" / f"{sid}.json").read_text())
+            for key, value in shape_structure(record, spec).items():
+                structure[f"{sid}.{key}"] = value
+        atomic_write_bytes(out / "structure.npz", _npz_bytes(**structure))
     _write_normalization(out, train, labels)
-    manifest = {"format": "sdm-dataset", "version": FORMAT_VERSION, "category": category,
+    manifest = {"format": "sdm-dataset", "version": FORMAT_VERSION, "category": spec.name if spec else None,
+                "category_spec": doc, "slots_policy": cfg.slots, "slots_widened": changed,
                 "resolution": cfg.resolution, "config": asdict(cfg), "labels": labels, "slots": slots,
-                "shapes": [{k: e.get(k) for k in ("id", "status", "reason", "parts", "labels")} for e in entries],
+                "shapes": [{k: e.get(k) for k in ("id", "status", "reason", "parts", "labels", "merged")}
+                           for e in entries],
                 "split": {"seed": cfg.split_seed, "test_fraction": cfg.test_fraction, "train": train, "test": test}}
     atomic_write_text(out / "manifest.json", json.dumps(manifest, indent=1, default=list))
 

@@ -123,7 +123,6 @@ class JointSDMNet(nn.Module):
 def train_end_to_end(dataset, out_dir: str | PathLike, config: TrainConfig, *, joint: EndToEndConfig | None = None,
                      resume: bool = False, progress: bool = False) -> Path:
     """Train the PartVAEs and the SP-VAE of `dataset` jointly from scratch; returns the model directory."""
-    from ..categories import get_category
     from ..geometry import get_template
     from .separate import write_model
 
@@ -134,7 +133,7 @@ def train_end_to_end(dataset, out_dir: str | PathLike, config: TrainConfig, *, j
         raise InvalidInputError(f"dataset {str(dataset.path)!r} has no training shapes; prepare more shapes")
     out.mkdir(parents=True, exist_ok=True)
     tpl = get_template(dataset.manifest["resolution"])
-    slot_labels = [label for label, _ in get_category(dataset.manifest["category"]).slots]
+    slot_labels = [label for label, _ in dataset.spec.slots]
     torch.manual_seed(config.seed)
     part_cfg = PartVAEConfig(n_vertices=tpl.n_vertices)
     partvaes = {label: PartVAE(part_cfg, tpl.neighbors) for label in sorted(train.features)}

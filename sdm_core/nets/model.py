@@ -46,13 +46,13 @@ class SDMNet:
     """A trained SDM-NET (separate training) loaded from its model directory."""
 
     def __init__(self, path: Path, doc: dict, partvaes: dict, spvae: SPVAE, minimum: dict, maximum: dict):
-        from ..categories import get_category
+        from ..datasets.dataset import spec_of
         from ..geometry import get_template
 
         self.path, self.doc = path, doc
         self.partvaes, self.spvae = partvaes, spvae
         self.minimum, self.maximum = minimum, maximum
-        self.spec = get_category(doc["category"])
+        self.spec = spec_of(doc, str(path / "model.json"))  # the dataset's category, slots included
         self._steps = {}
         self.template = get_template(doc["resolution"])
 
@@ -138,16 +138,19 @@ class SDMNet:
         """The SP-VAE latent mean ``(128,)`` of a shape: a part folder, a shape folder (its ``parts/``) or a
         labeled mesh file, prepared exactly as the training data was (canonical frame, analysis,
         registration with the training set's parameters, features, normalization)."""
-        from ..datasets.preparation import PrepareConfig, ShapeSource, _prepare
+        from ..categories import category_to_dict
+        from ..datasets.preparation import PrepareConfig, ShapeSource, _prepare, shape_structure
 
         path = Path(source)  # load_shape reads part folders, shape folders and labeled mesh files
         known = {f.name for f in fields(PrepareConfig)}
         stored = {k: tuple(v) if isinstance(v, list) else v
                   for k, v in (self.doc.get("prepare_config") or {}).items() if k in known}
         # the registration the training data had (older model directories: the defaults)
-        cfg = PrepareConfig(**{**stored, "category": self.spec.name, "resolution": self.doc["resolution"]})
-        _, arrays = _prepare(ShapeSource(path.stem, "path", path=str(path)), cfg)
-        return self.encode_arrays([arrays])[0]
+        # the model's category and slots; parts beyond its slots are merged by the stated rule
+        cfg = PrepareConfig(**{**stored, "category": self.spec.name, "category_doc": category_to_dict(self.spec),
+                               "slots": "merge", "resolution": self.doc["resolution"]})
+        record, arrays = _prepare(ShapeSource(path.stem, "path", path=str(path)), cfg)
+        return self.encode_arrays([{**arrays, **shape_structure(record, self.spec)}])[0]
 
     def encode_arrays(self, shapes) -> torch.Tensor:
         """SP-VAE latent means ``(N, 128)`` of prepared shapes: mappings with ``features`` (P, V, 9) in their

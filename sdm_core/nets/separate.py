@@ -109,7 +109,8 @@ def write_model(out: Path, dataset, config: TrainConfig, mode: str, part_configs
     """Write ``normalization.npz`` and ``model.json`` (last, so a model directory with it is complete)."""
     shutil.copyfile(dataset.path / "normalization.npz", out / "normalization.npz")
     doc = {"format": "sdm-model", "version": MODEL_FORMAT_VERSION, "mode": mode,
-           "category": dataset.manifest["category"], "labels": dataset.labels, "slots": dataset.slots,
+           "category": dataset.manifest["category"], "category_spec": dataset.manifest.get("category_spec"),
+           "labels": dataset.labels, "slots": dataset.slots,
            "resolution": dataset.manifest["resolution"], "dataset": str(dataset.path),
            "train_config": asdict(config), "partvae_configs": part_configs, "spvae_config": asdict(sp_cfg),
            "prepare_config": dataset.manifest.get("config"), "train_shapes": list(dataset.train.ids),

@@ -29,7 +29,7 @@ import numpy as np
 from ..exceptions import InvalidInputError, LayoutError
 from ..structures import GROUND, Box, CategorySpec, Layout, Part, Support, Symmetry
 
-__all__ = ["LATENT_DIM", "vector_length", "encode_layout", "decode_layout", "slot_names"]
+__all__ = ["LATENT_DIM", "vector_length", "encode_layout", "decode_layout", "slot_names", "slot_of_parts"]
 
 LATENT_DIM = 64
 
@@ -44,6 +44,11 @@ def slot_names(spec: CategorySpec) -> tuple[str, ...]:
     return tuple(label if spec.max_count[label] == 1 else f"{label}_{k}" for label, k in spec.slots)
 
 
+def slot_of_parts(layout: Layout, spec: CategorySpec) -> list[int]:
+    """The slot of each part of `layout` (parts fill their label's slots in part order)."""
+    return _slots_of(layout, spec)
+
+
 def _slots_of(layout: Layout, spec: CategorySpec) -> list[int]:
     index = {slot: s for s, slot in enumerate(spec.slots)}
     used: dict[str, int] = {}
@@ -54,7 +59,8 @@ def _slots_of(layout: Layout, spec: CategorySpec) -> list[int]:
         count = used.get(part.label, 0)
         if count >= spec.max_count[part.label]:
             raise LayoutError(f"`parts[{k}].label` {part.label!r} has more parts than its {spec.max_count[part.label]} "
-                              "slot(s)")
+                              f"slot(s) in category {spec.name!r}; prepare the data with --slots widen (the "
+                              "dataset's slots follow its shapes) or --slots merge")
         used[part.label] = count + 1
         out.append(index[(part.label, count)])
     return out

@@ -55,7 +55,12 @@ def test_procedural_dataset_format_and_load(tmp_path):
     assert record["truth"]["support"][0]["supporter"] == "ground" and lo[1] == pytest.approx(0.0, abs=1e-9)
     with np.load(out / "shapes" / "mug_00000.npz") as data:
         assert data["features"].shape == (len(record["parts"]), 2402, 9) and data["features"].dtype == np.float32
-        assert data["structure"].shape == (2, 2 * 2 + 9)
+        assert "structure" not in data.files  # slot-dependent arrays are the dataset's (structure.npz)
+    with np.load(out / "structure.npz") as data:
+        assert data["mug_00000.structure"].shape == (2, 2 * 2 + 9)
+        assert data["mug_00000.slots"].tolist() == [0, 1][: len(record["parts"])]
+    assert manifest["slots_policy"] == "widen" and manifest["slots_widened"] == {}
+    assert manifest["category_spec"]["name"] == "mug" and manifest["category_spec"]["labels"] == ["body", "handle"]
     # canonical frame: unit diagonal, floor at 0, centred on x = z = 0
     boxes = np.array([np.r_[p["center"], p["half_size"]] for p in record["layout"]["parts"]])
     lower, upper = (boxes[:, :3] - boxes[:, 3:]).min(0), (boxes[:, :3] + boxes[:, 3:]).max(0)
