@@ -40,14 +40,16 @@ def mesh_arrays(name: str, mesh) -> tuple[np.ndarray, np.ndarray]:
 
 
 def part_from_mesh(name: str, label: str, mesh) -> Part:
-    """A Part whose box is the axis-aligned bounding box of `mesh` (a ``trimesh.Trimesh``).
+    """A Part whose box is the axis-aligned bounding box of `mesh` (a ``trimesh.Trimesh``): of the
+    vertices its faces use (a stray vertex no face refers to is not geometry).
 
     Raises
     ------
     MeshError
         If the mesh has no vertices or faces, non-finite vertices, or a zero extent on every axis.
     """
-    vertices, _ = mesh_arrays(name, mesh)
+    vertices, faces = mesh_arrays(name, mesh)
+    vertices = vertices[np.unique(faces)]
     lower, upper = vertices.min(axis=0), vertices.max(axis=0)
     extent = upper - lower
     if not np.any(extent > 0):

@@ -33,6 +33,10 @@ def analyze_layout(shape: Shape, *, category=None, tolerance: float = 0.005,
     from .symmetry import detect_symmetric_pairs
 
     category = as_category(category)
+    if category is not None:  # labels only: how many parts a label may have is the dataset's (slots)
+        from ..structures import check_layout_labels
+
+        check_layout_labels(Layout([Part(p.name, p.label, p.box) for p in shape.parts]), category, counts=False)
     length_tolerance = check_open_interval(length_tolerance, "length_tolerance", 0.0, 1.0)
     # one sampling: the symmetry scores need it dense, the contacts take the first 8000 of it
     samples = sample_parts(shape, budget=20000)

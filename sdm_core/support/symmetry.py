@@ -20,8 +20,11 @@ unexplained are paired across local planes (the bisector of the two centers): fi
 shape's left-right direction (its plane's normal, else the frame's x); a part one of those planes maps
 onto itself is then explained as by a global plane (a table whose base sits off its top's centre has no
 plane for the whole shape, yet its front apron is no partner of the back one); planes facing elsewhere
-only for what is still unexplained. Each part gets at most one partner: pairs whose labels are
-partners in the category (``_left`` / ``_right``) come first, then by distance.
+only for what is still unexplained. Only parts whose labels may be partners pair (the same label, the
+category's partner, or the same label with left and right swapped: the paper fixes a part's partner
+label for a collection). Each part gets at most one partner: pairs whose labels are partners in the
+category (``_left`` / ``_right``) come first, then by distance. A given `plane` must be 4 finite
+numbers with a non-zero normal; it is scaled to a unit normal.
 """
 
 from __future__ import annotations
@@ -58,6 +61,27 @@ def _reflect(points: np.ndarray, plane: np.ndarray) -> np.ndarray:
 def _plane_score(tree, queries, plane, diagonal) -> float:
     d, _ = tree.query(_reflect(queries, plane))
     return float(np.percentile(d, 90)) / diagonal
+
+
+def _check_plane(plane) -> np.ndarray:
+    """A given plane ``[a, b, c, d]`` as a unit-normal plane, or an InvalidInputError naming it."""
+    from ..exceptions import InvalidInputError
+
+    try:
+        array = np.asarray(plane, dtype=float)
+    except (TypeError, ValueError):
+        array = None
+    if array is None or array.shape != (4,) or not np.all(np.isfinite(array)):
+        raise InvalidInputError(f"`plane` must be 4 finite numbers [a, b, c, d] (a x + b y + c z + d = 0); "
+                                f"got {plane!r}"[:300])
+    norm = float(np.linalg.norm(array[:3]))
+    if norm <= 1e-12:
+        raise InvalidInputError(f"`plane` must have a non-zero normal (a, b, c); got {array.tolist()}")
+    return array / norm
+
+
+def _swap_sides(label: str) -> str:
+    return "_".join({"left": "right", "right": "left"}.get(t, t) for t in label.split("_"))
 
 
 def detect_global_symmetry(shape: Shape, *, tolerance: float = 0.01, samples=None, seed: int = 0):
@@ -112,6 +136,8 @@ def detect_symmetric_pairs(shape: Shape, *, plane=None, tolerance: float = 0.02,
         raise MeshError(f"`shape` must be a Shape; got {type(shape).__name__}")
     tolerance = check_open_interval(tolerance, "tolerance", 0.0, 1.0)
     size_tolerance = check_open_interval(size_tolerance, "size_tolerance", 0.0, 1.0)
+    if plane is not None:
+        plane = _check_plane(plane)
     samples = samples or sample_parts(shape, seed=seed)
     if plane is None:
         plane = detect_global_symmetry(shape, samples=samples, seed=seed)
@@ -137,6 +163,14 @@ def detect_symmetric_pairs(shape: Shape, *, plane=None, tolerance: float = 0.02,
         limit = np.maximum(size_tolerance * np.maximum(halves[i], halves[j]), _SIZE_FLOOR * D)
         return bool(np.all(np.abs(halves[i] - halves[j]) <= limit))
 
+    labels = [p.label for p in shape.parts]
+
+    def may_pair(i, j) -> bool:
+        # the partner of a label is fixed for a collection: the same label, the category's partner, or
+        # the same label once left and right are swapped (a top and a shelf of one size are no pair)
+        a, b = labels[i], labels[j]
+        return a == b or _swap_sides(a) == b or (category is not None and category.partner(a) == b)
+
     def prior(item):
         score, i, j, _ = item
         is_partner = category is not None and category.partner(shape.parts[i].label) == shape.parts[j].label
@@ -155,7 +189,7 @@ def detect_symmetric_pairs(shape: Shape, *, plane=None, tolerance: float = 0.02,
         found = []
         for i in range(n):
             for j in range(i + 1, n):
-                if same_size(i, j):
+                if same_size(i, j) and may_pair(i, j):
                     score = mirror_score(i, j, plane)
                     if score <= tolerance:
                         found.append((score, i, j, plane))
@@ -169,7 +203,7 @@ def detect_symmetric_pairs(shape: Shape, *, plane=None, tolerance: float = 0.02,
         found = []
         for i in range(n):
             for j in range(i + 1, n):
-                if i in taken or j in taken or not same_size(i, j):
+                if i in taken or j in taken or not same_size(i, j) or not may_pair(i, j):
                     continue
                 # offsets below the contact tolerance are no offset: a bisector tilted by them would ask
                 # the refinement to keep a difference that the floor and equal-length rows forbid

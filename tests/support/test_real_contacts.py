@@ -198,3 +198,24 @@ def test_a_slightly_turned_table_is_mirrored_across_a_vertical_plane_nearest_lef
     pairs = {frozenset(s.parts) for s in detect_symmetric_pairs(shape, category=get_category("table"))}
     assert pairs == {frozenset(("leg_front_left", "leg_front_right")), frozenset(("leg_back_left", "leg_back_right"))}
     assert _fixed_point(shape) < 0.005
+
+
+def test_analyze_layout_checks_labels_against_its_category():
+    from sdm_core.exceptions import LayoutError
+
+    shape = Shape.from_meshes(_table(("drawer", "drawer", box([0, 0.5, 0], [0.3, 0.1, 0.3]))), category="table")
+    with pytest.raises(LayoutError, match=r"`parts\[5\].label` must be a label of category 'table'; got 'drawer'"):
+        analyze_layout(shape, category="table")
+
+
+def test_a_vertex_no_face_uses_is_not_part_of_the_box():
+    import trimesh
+
+    leg = box([-0.5, 0.375, 0.3], [0.06, 0.75, 0.06])
+    stray = trimesh.Trimesh(np.vstack([leg.vertices, [[-0.5, 5.0, 0.3]]]), leg.faces, process=False)
+    parts = _table()
+    parts[1] = ("leg_front_left", "leg_front_left", stray)
+    shape = Shape.from_meshes(parts, category="table")
+    assert shape.part("leg_front_left").box.half_size[1] == pytest.approx(0.375)
+    layout = analyze_layout(shape, category="table")
+    assert len(layout.symmetry) == 2

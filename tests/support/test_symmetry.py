@@ -57,3 +57,23 @@ def test_symmetry_errors():
         detect_global_symmetry(None)
     with pytest.raises(InvalidInputError, match=r"`tolerance` must be a float in the range \(0.0, 1.0\)"):
         detect_symmetric_pairs(Shape.from_meshes(table_meshes()), tolerance=2)
+
+
+def test_a_given_plane_is_checked_and_scaled_to_a_unit_normal():
+    shape = Shape.from_meshes(table_meshes())
+    for bad in ([1, 0, 0], [np.nan, 0, 0, 0], "x"):
+        with pytest.raises(InvalidInputError, match=r"`plane` must be 4 finite numbers \[a, b, c, d\]"):
+            detect_symmetric_pairs(shape, plane=bad)
+    with pytest.raises(InvalidInputError, match=r"`plane` must have a non-zero normal \(a, b, c\); got \[0.0, 0.0, 0.0, 1.0\]"):
+        detect_symmetric_pairs(shape, plane=[0, 0, 0, 1])
+    assert pairs(detect_symmetric_pairs(shape, plane=[2, 0, 0, 0])) == pairs(detect_symmetric_pairs(shape, plane=[1, 0, 0, 0]))
+
+
+def test_parts_pair_only_when_their_labels_may_be_partners():
+    # a top and a shelf of one size and place mirror each other (and themselves), but a top is no
+    # shelf's partner; two knobs of one label, or a left and a right one, are
+    parts = [("top", "top", box([0, 1.0, 0], [1.0, 0.05, 0.6])), ("shelf", "shelf", box([0, 1.0, 0], [1.0, 0.05, 0.6])),
+             ("knob_left", "knob_left", box([-0.4, 0.5, 0], [0.1, 0.1, 0.1])),
+             ("knob_right", "knob_right", box([0.4, 0.5, 0], [0.1, 0.1, 0.1]))]
+    found = pairs(detect_symmetric_pairs(Shape.from_meshes(parts), plane=[1, 0, 0, 0]))
+    assert found == {frozenset(("knob_left", "knob_right"))}
