@@ -15,6 +15,7 @@ from . import (
     edit,
     evaluate,
     generate,
+    import_,
     interpolate,
     prepare,
     refine,
@@ -25,7 +26,7 @@ from . import (
 
 __all__ = ["main", "build_parser", "describe_os_error"]
 
-_COMMANDS = (validate, convert, analyze, register, prepare, train, generate, interpolate, refine, edit, evaluate, bench, demo)
+_COMMANDS = (validate, convert, import_, analyze, register, prepare, train, generate, interpolate, refine, edit, evaluate, bench, demo)
 
 
 def build_parser() -> argparse.ArgumentParser:

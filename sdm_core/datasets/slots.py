@@ -82,8 +82,8 @@ def refuse_extra_parts(shape: Shape, spec: CategorySpec) -> None:
 def merge_extra_parts(shape: Shape, spec: CategorySpec) -> tuple[Shape, list[str]]:
     """`shape` with the extra parts of every over-full label merged (the module's rule), and one line per
     merge (``stretcher_7 into stretcher_6``)."""
-    from ..structures import part_from_mesh
     from .._extras import require
+    from ..structures import part_from_mesh
 
     trimesh = require("trimesh")
     parts = list(shape.parts)
