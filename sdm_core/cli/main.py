@@ -14,6 +14,7 @@ from . import (
     demo,
     edit,
     evaluate,
+    fit,
     generate,
     import_,
     interpolate,
@@ -26,7 +27,7 @@ from . import (
 
 __all__ = ["main", "build_parser", "describe_os_error"]
 
-_COMMANDS = (validate, convert, import_, analyze, register, prepare, train, generate, interpolate, refine, edit, evaluate, bench, demo)
+_COMMANDS = (validate, convert, import_, analyze, register, prepare, train, fit, generate, interpolate, refine, edit, evaluate, bench, demo)
 
 
 def build_parser() -> argparse.ArgumentParser:

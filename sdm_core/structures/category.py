@@ -42,6 +42,9 @@ class CategorySpec:
     max_count : mapping of str to int
         Most parts a shape may have of a label (default 1); the networks give each (label, index) pair
         its own slot.
+    anchors : sequence of str
+        What holds the shape from outside: ``"ground"`` (the floor: parts at the lowest point stand on
+        it, the default) and/or ``"ceiling"`` (parts at the highest point hang from it, a ceiling lamp).
 
     Examples
     --------
@@ -57,6 +60,7 @@ class CategorySpec:
     support: Mapping[tuple[str, str], SupportRule] = field(default_factory=dict)
     max_count: Mapping[str, int] = field(default_factory=dict)
     description: str = ""
+    anchors: tuple[str, ...] = ("ground",)
 
     def __post_init__(self):
         put = object.__setattr__
@@ -117,6 +121,11 @@ class CategorySpec:
                                     f"got {count!r}")
             counts[label] = count
         put(self, "max_count", FrozenDict(counts))
+        anchors = tuple(self.anchors) if isinstance(self.anchors, (list, tuple)) else None
+        if not anchors or any(a not in ("ground", "ceiling") for a in anchors) or len(set(anchors)) != len(anchors):
+            raise CategoryError(f"category {self.name!r}: `anchors` must list 'ground' and/or 'ceiling' (what holds "
+                                f"the shape from outside); got {self.anchors!r}")
+        put(self, "anchors", anchors)
 
     @property
     def n_labels(self) -> int:

@@ -40,7 +40,10 @@ def analyze_layout(shape: Shape, *, category=None, tolerance: float = 0.005,
     length_tolerance = check_open_interval(length_tolerance, "length_tolerance", 0.0, 1.0)
     # one sampling: the symmetry scores need it dense, the contacts take the first 8000 of it
     samples = sample_parts(shape, budget=20000)
+    anchors = category.anchors if category is not None else ("ground",)
     analysis = analyze_support(shape, category=category, tolerance=tolerance,
+                               ground="auto" if "ground" in anchors else None,
+                               ceiling="auto" if "ceiling" in anchors else None,
                                samples=subsample(samples, sample_counts(shape, 8000)))
     parts = [Part(p.name, p.label, Box(p.center, p.half_size)) for p in shape.parts]
     layout = Layout(parts, analysis.support, detect_symmetric_pairs(shape, category=category, samples=samples),

@@ -60,7 +60,9 @@ def test_users_category_file_round_trip(tmp_path):
     path = tmp_path / "cup.json"
     path.write_text(json.dumps(doc))
     spec = load_category(path)
-    assert spec.name == "cup" and spec.labels == ("body", "handle", "saucer")
+    assert spec.name == "cup" and spec.labels == ("body", "handle", "saucer") and spec.anchors == ("ground",)
+    hanging = category_from_dict({**doc, "anchors": ["ceiling", "ground"]})
+    assert hanging.anchors == ("ceiling", "ground") and category_to_dict(hanging)["anchors"] == ["ceiling", "ground"]
     assert spec.support_rule("body", "handle").kind is SupportKind.SIDE
 
 
@@ -84,6 +86,10 @@ def _doc(**changes):
      r"`support\[0\].axis` must be 'x' or 'z' on a 'side' rule only; got 'x'"),
     (_doc(support=[{"supporter": "a", "supported": "b", "kind": "below"}] * 2), r"`support\[1\]` repeats the rule"),
     (_doc(labels=["a", "a"]), r"<dict>: category 'c': `labels` must be unique"),
+    (_doc(anchors="ceiling"), r"`anchors` must be a JSON list; got 'ceiling'"),
+    (_doc(anchors=["roof"]), r"category 'c': `anchors` must list 'ground' and/or 'ceiling' \(what holds the shape "
+                             r"from outside\); got \('roof',\)"),
+    (_doc(anchors=[]), r"`anchors` must list 'ground' and/or 'ceiling'"),
 ])
 def test_category_document_errors(doc, match):
     with pytest.raises(CategoryError, match=match):
