@@ -106,3 +106,24 @@ def test_fit_errors(tmp_path, capsys):
     assert "give the shapes' category: --category NAME, --category-file FILE" in capsys.readouterr().err
     assert main(["fit", "lamp", "--procedural", "4", "-o", str(tmp_path / "m")]) == 1
     assert "--procedural needs a built-in category as INPUT; got 'lamp'" in capsys.readouterr().err
+
+
+def test_analyze_and_edit_take_a_category_file_or_a_category_json_in_the_folder(tmp_path, capsys):
+    lamps(tmp_path / "shapes")
+    (tmp_path / "lamp.json").write_text(json.dumps(LAMP))
+    folder = tmp_path / "shapes" / "lamp_0"
+    assert main(["analyze", str(folder), "--category-file", str(tmp_path / "lamp.json"), "-o", str(tmp_path / "a.json")]) == 0
+    doc = json.loads((tmp_path / "a.json").read_text())
+    assert doc["category"] == "ceiling_lamp"
+    assert {(e["supporter"], e["supported"], e["kind"]) for e in doc["support"]} == {("canopy", "rod", "above"),
+                                                                                    ("rod", "shade", "above")}
+    (folder / "category.json").write_text(json.dumps(LAMP))  # found without a flag
+    assert main(["analyze", str(folder), "-o", str(tmp_path / "b.json")]) == 0
+    assert json.loads((tmp_path / "b.json").read_text())["support"] == doc["support"]
+    assert main(["edit", str(folder), "-o", str(tmp_path / "edited"), "--move", "shade", "x=0.1", "--no-png"]) == 0
+    layout, _ = read_shape_folder(tmp_path / "edited")
+    assert layout.part("shade").center[0] == pytest.approx(0.1)
+    with pytest.raises(SystemExit) as usage:
+        main(["analyze", str(folder), "--category", "chair", "--category-file", "x.json", "-o", "c.json"])
+    assert usage.value.code == 2
+    assert "not allowed with argument" in capsys.readouterr().err
