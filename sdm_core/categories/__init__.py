@@ -7,6 +7,7 @@ The file format (``"format": "sdm-category", "version": 1``)::
      "partners": {},                                  # label -> symmetric partner label
      "max_count": {},                                 # label -> most parts per shape (default 1)
      "anchors": ["ground"],                           # what holds it: "ground" and/or "ceiling"
+     "rules": {"exclusive": [], "together": [], "required": ["body"]},  # valid structures
      "support": [{"supporter": "ground", "supported": "body", "kind": "below"},
                  {"supporter": "body", "supported": "handle", "kind": "side"}]}
 
@@ -93,7 +94,7 @@ def category_from_dict(doc, *, source: str = "<dict>") -> CategorySpec:
         raise CategoryError(f"{where}`format`/`version` must be {_FORMAT!r}/1; got "
                             f"{doc.get('format')!r}/{doc.get('version')!r}")
     for key, kind in (("name", str), ("labels", list), ("partners", dict), ("max_count", dict),
-                      ("support", list), ("anchors", list)):
+                      ("support", list), ("anchors", list), ("rules", dict)):
         if key not in doc and key in ("name", "labels"):
             raise CategoryError(f"{where}`{key}` is missing; add it")
         if key in doc and not isinstance(doc[key], kind):
@@ -121,7 +122,7 @@ def category_from_dict(doc, *, source: str = "<dict>") -> CategorySpec:
         return CategorySpec(
             name=doc["name"], labels=tuple(doc["labels"]), partners=doc.get("partners", {}),
             support=rules, max_count=doc.get("max_count", {}), description=doc.get("description", ""),
-            anchors=tuple(doc.get("anchors", ["ground"])))
+            anchors=tuple(doc.get("anchors", ["ground"])), rules=doc.get("rules", {}))
     except CategoryError as err:
         raise CategoryError(f"{where}{err}") from None
 
@@ -141,4 +142,5 @@ def category_to_dict(spec: CategorySpec) -> dict:
     return {"format": _FORMAT, "version": 1, "name": spec.name, "description": spec.description,
             "labels": list(spec.labels), "partners": partners,
             "max_count": {k: v for k, v in spec.max_count.items() if v != 1}, "support": support,
-            "anchors": list(spec.anchors)}
+            "anchors": list(spec.anchors), "rules": {k: [list(g) for g in v] if k != "required" else list(v)
+                                                     for k, v in spec.rules.items()}}

@@ -121,10 +121,13 @@ def run(args) -> int:
         "prepared": report.n_ok, "failed": report.failed, "train_shapes": len(dataset.train),
         "held_out_shapes": len(dataset.test), "schedule": asdict(schedule),
         "reconstruction": {"split": split, **figures, "per_shape": rows},
-        "generated": [_describe(name, shape) for name, shape in generated],
-        "interpolation": [_describe(name, shape) for name, shape in lerp],
+        "generated": [_describe(name, shape, net.spec) for name, shape in generated],
+        "interpolation": [_describe(name, shape, net.spec) for name, shape in lerp],
         "layouts": layout_figures, "seconds": {k: round(v, 1) for k, v in timings.items()},
     }
+    valid = sum(g["status"] == "ok" and not g["violations"] for g in summary["generated"])
+    summary["validity"] = {"valid": valid, "generated": len(generated),
+                           "share": valid / len(generated) if generated else None}
     atomic_write_text(out / "summary.json", json.dumps(summary, indent=1, default=float) + "\n")
     _print_summary(summary, out)
     return 0
@@ -190,10 +193,14 @@ def _export(shapes, folder: Path, prefix: str) -> list:
     return named
 
 
-def _describe(name: str, shape) -> dict:
+def _describe(name: str, shape, spec=None) -> dict:
     row = {"name": name, "status": shape.status}
     if shape.status == "ok":
         row["parts"] = [n for n, _, _ in shape.parts]
+        if spec is not None:  # by the category's rules (sdm_core.support.validity)
+            from ..support.validity import structure_violations
+
+            row["violations"] = structure_violations(shape.layout, spec)
         if shape.refinement is not None:
             r = shape.refinement
             row.update(refinement=r.status.value, violation_before=r.max_violation_before,
@@ -231,8 +238,9 @@ def _sheets(out: Path, dataset, net, generated, lerp, split: str) -> None:
 def _print_summary(summary: dict, out: Path) -> None:
     rec = summary["reconstruction"]
     gen = [g for g in summary["generated"] if g["status"] == "ok"]
-    print(f"\ngenerated {len(gen)} of {len(summary['generated'])} shapes into {out / 'generated'}/, "
-          f"interpolation in {out / 'interpolation'}/")
+    valid = sum(not g.get("violations") for g in gen)
+    print(f"\ngenerated {len(gen)} of {len(summary['generated'])} shapes into {out / 'generated'}/ ({valid} with a "
+          f"structure valid by the category's rules), interpolation in {out / 'interpolation'}/")
     if rec["chamfer"]:
         print(f"held-out reconstruction ({rec['decoded']} of {rec['shapes']} decoded, {rec['same_parts']} with the "
               f"input's parts): Chamfer median {rec['chamfer']['median']:.3g} (registration floor "

@@ -161,7 +161,7 @@ def run(args) -> int:
     seconds["total"] = time.perf_counter() - started
     figures = summarize_reconstruction(rows)
     summary.update(category=spec.name, reconstruction={"split": split, **figures, "per_shape": rows},
-                   generated=[_describe(name, shape) for name, shape in generated],
+                   generated=[_describe(name, shape, net.spec) for name, shape in generated],
                    seconds={k: round(v, 1) for k, v in seconds.items()})
     atomic_write_text(out / "fit_summary.json", json.dumps(summary, indent=1, default=float) + "\n")
     _print(summary, out)
@@ -183,6 +183,8 @@ def _print(summary: dict, out: Path) -> None:
               f"input's parts): Chamfer median {rec['chamfer']['median']:.3g} (registration floor "
               f"{rec['registration_chamfer']['median']:.3g})")
     ok = sum(g["status"] == "ok" for g in summary["generated"])
-    print(f"generated {ok} of {len(summary['generated'])} shapes into {out / 'generated'}/")
+    valid = sum(g["status"] == "ok" and not g.get("violations") for g in summary["generated"])
+    print(f"generated {ok} of {len(summary['generated'])} shapes into {out / 'generated'}/ ({valid} with a structure "
+          "valid by the category's rules)")
     print("time per stage: " + ", ".join(f"{k} {v:.0f} s" for k, v in summary["seconds"].items()))
     print(f"wrote {out / 'model.json'} and {out / 'fit_summary.json'}")

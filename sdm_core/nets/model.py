@@ -194,16 +194,18 @@ class SDMNet:
         t = torch.linspace(0.0, 1.0, steps)[:, None]
         return self.decode((1 - t) * a + t * b, refine=refine)
 
-    def decode(self, z, *, refine: bool = True, threshold: float = 0.5,
-               formulation: str = "contact") -> list[GeneratedShape]:
-        """Shapes from SP-VAE latents ``(B, 128)``; `formulation` is the refinement's (docs/refinement.md)."""
+    def decode(self, z, *, refine: bool = True, threshold: float = 0.5, formulation: str = "contact",
+               valid: bool = True) -> list[GeneratedShape]:
+        """Shapes from SP-VAE latents ``(B, 128)``; `formulation` is the refinement's (docs/refinement.md);
+        `valid` decodes the most probable structure the category's rules allow
+        (:mod:`sdm_core.support.validity`) instead of thresholding every flag on its own."""
         z = torch.as_tensor(z, dtype=torch.float32)
         with torch.no_grad():
             reps = self.spvae.decode(z).numpy().reshape(len(z), self.spec.n_slots, -1)
-        return self.decode_vectors(reps, refine=refine, threshold=threshold, formulation=formulation)
+        return self.decode_vectors(reps, refine=refine, threshold=threshold, formulation=formulation, valid=valid)
 
     def decode_vectors(self, reps, *, refine: bool = True, threshold: float = 0.5,
-                       formulation: str = "contact") -> list[GeneratedShape]:
+                       formulation: str = "contact", valid: bool = True) -> list[GeneratedShape]:
         """Shapes from representation vectors ``(B, n_slots, 2n + 9 + 64)`` (what the SP-VAE decodes; a
         pipeline with its own structure generator can hand them in directly)."""
         from ..exceptions import InvalidInputError
@@ -219,7 +221,15 @@ class SDMNet:
         if reps.ndim != 3 or reps.shape[1:] != (n, width):
             raise InvalidInputError(f"representation vectors must have shape (B, {n}, {width}); got {reps.shape}")
         names = slot_names(self.spec)
-        exists = reps[:, :, 0] > threshold
+        from ..support.representation import decoded_existence
+
+        exists = np.zeros(reps.shape[:2], bool)
+        invalid = {}
+        for b in range(len(reps)):
+            try:
+                exists[b] = decoded_existence(reps[b], self.spec, threshold=threshold, valid=valid)
+            except LayoutError as err:  # the category's rules allow no structure at all
+                invalid[b] = str(err)
         # geometry: one PartVAE pass and one reconstruction per label over the whole batch
         meshes = {}
         for s, (label, _) in enumerate(self.spec.slots):
@@ -233,6 +243,9 @@ class SDMNet:
                 meshes[(b, s)] = verts
         out = []
         for b in range(len(reps)):
+            if b in invalid:
+                out.append(GeneratedShape(None, [], None, f"invalid decoded structure: {invalid[b]}"))
+                continue
             present = [s for s in range(n) if (b, s) in meshes]
             if not present:
                 out.append(GeneratedShape(None, [], None, "no part exists in the decoded vector"))
@@ -244,7 +257,8 @@ class SDMNet:
                 v = meshes[(b, s)]
                 half[s] = np.maximum((v.max(axis=0) - v.min(axis=0)) / 2.0, 1e-6)
             try:
-                layout = decode_layout(rep, self.spec, half_sizes=half, threshold=threshold)
+                layout = decode_layout(rep, self.spec, half_sizes=half, threshold=threshold, valid=valid,
+                                       exists=np.isin(np.arange(n), present))
             except LayoutError as err:
                 out.append(GeneratedShape(None, [], None, f"invalid decoded structure: {err}"))
                 continue

@@ -42,6 +42,11 @@ class CategorySpec:
     max_count : mapping of str to int
         Most parts a shape may have of a label (default 1); the networks give each (label, index) pair
         its own slot.
+    rules : mapping
+        What a valid structure is (:mod:`sdm_core.support.validity`): ``exclusive`` (groups of labels
+        of which one at most appears), ``together`` (labels that appear all or none), ``required``
+        (labels every shape has). Partners appear together and the support table says who may hold
+        whom without further data.
     anchors : sequence of str
         What holds the shape from outside: ``"ground"`` (the floor: parts at the lowest point stand on
         it, the default) and/or ``"ceiling"`` (parts at the highest point hang from it, a ceiling lamp).
@@ -61,6 +66,7 @@ class CategorySpec:
     max_count: Mapping[str, int] = field(default_factory=dict)
     description: str = ""
     anchors: tuple[str, ...] = ("ground",)
+    rules: Mapping[str, tuple] = field(default_factory=dict)
 
     def __post_init__(self):
         put = object.__setattr__
@@ -126,6 +132,35 @@ class CategorySpec:
             raise CategoryError(f"category {self.name!r}: `anchors` must list 'ground' and/or 'ceiling' (what holds "
                                 f"the shape from outside); got {self.anchors!r}")
         put(self, "anchors", anchors)
+        put(self, "rules", FrozenDict(self._checked_rules(known)))
+
+    def _checked_rules(self, known) -> dict:
+        rules = dict(self.rules or {})
+        unknown = sorted(set(rules) - {"exclusive", "together", "required"})
+        if unknown:
+            raise CategoryError(f"category {self.name!r}: `rules` has unknown keys {unknown}; use exclusive, "
+                                "together and required")
+        out = {}
+        for key in ("exclusive", "together"):
+            if key not in rules:
+                continue
+            groups = rules[key]
+            if not isinstance(groups, (list, tuple)) or not all(isinstance(g, (list, tuple)) and g for g in groups):
+                raise CategoryError(f"category {self.name!r}: `rules.{key}` must be a list of non-empty label lists; "
+                                    f"got {groups!r}"[:300])
+            for k, group in enumerate(groups):
+                for label in group:
+                    if label not in known:
+                        raise CategoryError(f"category {self.name!r}: `rules.{key}[{k}]` names unknown label "
+                                            f"{label!r}")
+            out[key] = tuple(tuple(g) for g in groups)
+        if "required" in rules:
+            required = rules["required"]
+            if not isinstance(required, (list, tuple)) or any(label not in known for label in required):
+                raise CategoryError(f"category {self.name!r}: `rules.required` must be a list of its labels; got "
+                                    f"{required!r}"[:300])
+            out["required"] = tuple(required)
+        return out
 
     @property
     def n_labels(self) -> int:

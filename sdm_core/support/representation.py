@@ -101,8 +101,26 @@ def encode_layout(layout: Layout, spec: CategorySpec, latents=None) -> np.ndarra
     return out
 
 
-def decode_layout(array, spec: CategorySpec, *, half_sizes, names=None, threshold: float = 0.5) -> Layout:
+def decoded_existence(array, spec: CategorySpec, *, threshold: float = 0.5, valid: bool = True) -> np.ndarray:
+    """Which slots of a representation array exist: with `valid`, the most probable set the category's
+    rules allow (:func:`~sdm_core.support.validity.valid_existence`, the flags read as probabilities),
+    else every flag above `threshold`."""
+    flags = np.asarray(array, dtype=float)[:, 0]
+    if not valid:
+        return flags > threshold
+    from .validity import valid_existence
+
+    return valid_existence(flags, spec)
+
+
+def decode_layout(array, spec: CategorySpec, *, half_sizes, names=None, threshold: float = 0.5,
+                  valid: bool = True, exists=None) -> Layout:
     """The layout a representation array describes (inverse of :func:`encode_layout`).
+
+    With `valid` (default) the structure is valid by construction (:mod:`sdm_core.support.validity`):
+    the most probable existence the category's rules allow (or the given `exists` mask), every part held
+    through the table's holds from the ground (a maximum-score arborescence), mirror images held alike;
+    without it every flag is thresholded on its own and only cycles are broken.
 
     Parameters
     ----------
@@ -122,15 +140,23 @@ def decode_layout(array, spec: CategorySpec, *, half_sizes, names=None, threshol
     if half_sizes.shape != (n, 3):
         raise InvalidInputError(f"`half_sizes` must have shape ({n}, 3); got {half_sizes.shape}")
     names = tuple(names) if names is not None else slot_names(spec)
-    exists = array[:, 0] > threshold
-    present = np.flatnonzero(exists)
+    if exists is None:
+        exists = decoded_existence(array, spec, threshold=threshold, valid=valid)
+    present = np.flatnonzero(np.asarray(exists, dtype=bool))
     if not len(present):
         raise LayoutError("no slot exists (every existence flag is <= threshold); nothing to decode")
     centers = array[:, 2 * n + 1:2 * n + 4]
     parts = [Part(names[s], spec.slots[s][0], Box(centers[s], half_sizes[s])) for s in present]
-    support = [Support(GROUND, names[j]) for j in present if array[j, n + 1 + j] > threshold]
-    support += [_edge(spec, i, j, centers, names) for i, j in _acyclic_edges(array, present, threshold)]
-    symmetry = _pairs(array, spec, present, centers, names, threshold)
+    symmetry, mirror = _pairs(array, spec, present, centers, names, threshold)
+    if valid:
+        from .validity import valid_support
+
+        scores = np.maximum(array[:, 1:n + 1], array[:, n + 1:2 * n + 1].T)  # i holds j, or j held by i
+        holds = valid_support(scores, np.diag(array[:, n + 1:2 * n + 1]), present, spec, threshold, mirror=mirror)
+        support = [Support(GROUND, names[j]) if i < 0 else _edge(spec, i, j, centers, names) for i, j in holds]
+    else:
+        support = [Support(GROUND, names[j]) for j in present if array[j, n + 1 + j] > threshold]
+        support += [_edge(spec, i, j, centers, names) for i, j in _acyclic_edges(array, present, threshold)]
     return Layout(parts, support, symmetry, category=spec.name)
 
 
@@ -171,8 +197,16 @@ def _edge(spec, i, j, centers, names) -> Support:
     return Support(names[i], names[j], rule.kind)
 
 
-def _pairs(array, spec, present, centers, names, threshold) -> list[Symmetry]:
+def _pairs(array, spec, present, centers, names, threshold) -> tuple[list[Symmetry], list[int]]:
+    """The decoded symmetric pairs, and each slot's mirror image (its pair, else its partner label's slot,
+    else itself)."""
     n = spec.n_slots
+    mirror = list(range(n))
+    index = {slot: s for s, slot in enumerate(spec.slots)}
+    for s, (label, k) in enumerate(spec.slots):
+        partner = spec.partner(label)
+        if partner and (partner, k) in index:
+            mirror[s] = index[(partner, k)]
     flagged = [s for s in present if array[s, 2 * n + 4] > threshold]
     planes = {s: array[s, 2 * n + 5:2 * n + 9] for s in flagged}
     free = set(flagged)
@@ -197,7 +231,8 @@ def _pairs(array, spec, present, centers, names, threshold) -> list[Symmetry]:
         t = candidates[0]
         free.discard(t)
         out.append(Symmetry((names[s], names[t]), _snap_plane(planes[s])))
-    return out
+        mirror[s], mirror[t] = t, s
+    return out, mirror
 
 
 #: decoded plane normals within this angle of a coordinate axis are snapped onto it

@@ -25,6 +25,9 @@ def test_demo_runs_every_stage_on_a_tiny_collection(tmp_path, capsys):
     rec = summary["reconstruction"]
     assert rec["split"] == "test" and len(rec["per_shape"]) == rec["shapes"] == summary["held_out_shapes"]
     assert len(summary["generated"]) == 8 and len(summary["interpolation"]) == 8
+    ok = [g for g in summary["generated"] if g["status"] == "ok"]
+    assert all(g["violations"] == [] for g in ok)  # valid by construction
+    assert summary["validity"] == {"valid": len(ok), "generated": 8, "share": len(ok) / 8}
     decoded = 0
     for folder, rows in (("generated", summary["generated"]), ("interpolation", summary["interpolation"])):
         for row in rows:

@@ -82,7 +82,7 @@ def test_decoded_opposite_edges_and_cycles_keep_the_stronger_edges():
     soft[arm, 1 + seat] = 0.6  # arm_left supports seat: the weakest edge of the cycle
     soft[seat, 1 + arm], soft[arm, n + 1 + seat] = 0.1, 0.1
     soft[seat, 1 + leg] = 0.55  # seat supports leg, weaker than leg supports seat (0.9)
-    decoded = decode_layout(soft, spec, half_sizes=np.ones((n, 3)) * 0.1)
+    decoded = decode_layout(soft, spec, half_sizes=np.ones((n, 3)) * 0.1, valid=False)  # flags on their own
     edges = {(e.supporter, e.supported) for e in decoded.support}
     assert {("seat", "back"), ("back", "arm_left"), ("leg_front_left", "seat")} <= edges
     assert ("arm_left", "seat") not in edges and ("seat", "leg_front_left") not in edges
