@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from functools import cached_property
 
 from .._validation import check_name
 from ..exceptions import CategoryError
@@ -176,7 +177,7 @@ class CategorySpec:
     def has_label(self, label: str) -> bool:
         return label in self.labels
 
-    @property
+    @cached_property
     def slots(self) -> tuple[tuple[str, int], ...]:
         """(label, index) pairs in representation order: each label's slots in a row.
 

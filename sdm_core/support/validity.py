@@ -80,6 +80,9 @@ def valid_existence(probabilities, spec: CategorySpec) -> np.ndarray:
     slots_of = {label: [s for s in range(n) if labels[s] == label] for label in spec.labels}
     holds, grounded = _allowed(spec)
     rules = spec.rules
+    likely = p > 0.5
+    if _mask_ok(likely, spec, labels, holds, grounded):  # the unconstrained optimum is allowed: it is the answer
+        return likely
     groups = list(rules.get("exclusive", ()))
     # variables: x (n slots), y (one per exclusive group), f (flow on each allowed hold, incl. the ground)
     arcs = []
@@ -139,6 +142,40 @@ def valid_existence(probabilities, spec: CategorySpec) -> np.ndarray:
     if result.x is None:
         raise LayoutError(f"category {spec.name!r}: no set of parts satisfies its rules ({result.message})")
     return np.asarray(result.x[:n] > 0.5)
+
+
+def _mask_ok(mask, spec: CategorySpec, labels, holds, grounded) -> bool:
+    """Whether an existence mask satisfies every rule :func:`valid_existence` imposes."""
+    on = {labels[s] for s in np.flatnonzero(mask)}
+    if not on:
+        return False
+    if any(mask[s] and k > 0 and not mask[s - 1] for s, (_, k) in enumerate(spec.slots)):
+        return False
+    index = {slot: s for s, slot in enumerate(spec.slots)}
+    for a, b in spec.partners.items():
+        if any(bool(mask[index[(a, k)]]) != bool(mask[index[(b, k)]])
+               for k in range(min(spec.max_count[a], spec.max_count[b]))):
+            return False
+    for group in spec.rules.get("together", ()):
+        if len({bool(mask[index[(label, 0)]]) for label in group}) > 1:
+            return False
+    if sum(bool(set(g) & on) for g in spec.rules.get("exclusive", ())) > 1:
+        return False
+    if any(label not in on for label in spec.rules.get("required", ())):
+        return False
+    if "ground" in spec.anchors:
+        present = [int(s) for s in np.flatnonzero(mask)]
+        reached = {s for s in present if grounded(labels[s])}
+        frontier = list(reached)
+        while frontier:
+            t = frontier.pop()
+            for s in present:
+                if s not in reached and holds(labels[t], labels[s]):
+                    reached.add(s)
+                    frontier.append(s)
+        if len(reached) != len(present):
+            return False
+    return True
 
 
 def valid_support(supports, ground, present, spec: CategorySpec, threshold: float = 0.5, *, mirror=None) -> list:
@@ -212,12 +249,13 @@ def valid_support(supports, ground, present, spec: CategorySpec, threshold: floa
         return None
 
     def add(group) -> bool:
-        nonlocal acyclic
-        trial = acyclic.copy()
-        trial.add_edges_from(group)
-        if not nx.is_directed_acyclic_graph(trial):
-            return False
-        acyclic = trial
+        added = []
+        for i, j in sorted(group):
+            if i >= 0 and (i == j or nx.has_path(acyclic, j, i)):  # j already reaches i: a cycle
+                acyclic.remove_edges_from(added)
+                return False
+            acyclic.add_edge(i, j)
+            added.append((i, j))
         chosen.update(group)
         return True
 

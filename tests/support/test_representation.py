@@ -113,7 +113,9 @@ def test_representation_errors():
     with pytest.raises(InvalidInputError, match=r"`half_sizes` must have shape \(2, 3\)"):
         decode_layout(np.zeros((2, 77)), spec, half_sizes=np.ones((3, 3)))
     with pytest.raises(LayoutError, match=r"no slot exists"):
-        decode_layout(np.zeros((2, 77)), spec, half_sizes=np.ones((2, 3)))
+        decode_layout(np.zeros((2, 77)), spec, half_sizes=np.ones((2, 3)), valid=False)
+    # decoded validly, the most probable structure the rules allow still has the body every mug has
+    assert [p.name for p in decode_layout(np.zeros((2, 77)), spec, half_sizes=np.ones((2, 3))).parts] == ["body"]
 
 
 def test_equal_length_groups_keep_only_agreeing_lengths():
