@@ -16,6 +16,7 @@ def add_parser(sub) -> None:
     p.add_argument("-o", "--output", required=True, help="output folder")
     p.add_argument("--seed", type=_args.seed, default=0, help="seed of the latent draws (default 0)")
     p.add_argument("--no-refine", action="store_true", help="skip the structure refinement")
+    p.add_argument("--device", type=_args.device, default="cpu", help="cpu (default), cuda or cuda:N")
     p.add_argument("--watertight", action="store_true", help="also write watertight.obj (the union of the parts)")
     p.set_defaults(run=run)
 
@@ -30,7 +31,7 @@ def run(args) -> int:
 
     if args.n < 1:
         raise InvalidInputError(f"-n must be >= 1; got {args.n}")
-    net = SDMNet.load(args.model)
+    net = SDMNet.load(args.model, device=args.device)
     out = Path(args.output)
     shapes = net.generate(args.n, seed=args.seed, refine=not args.no_refine)
     panels, titles, written = [], [], 0

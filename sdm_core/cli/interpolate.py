@@ -19,6 +19,7 @@ def add_parser(sub) -> None:
     p.add_argument("--steps", type=_args.count(1, 10_000), default=8, help="shapes along the way, both ends included (default 8)")
     p.add_argument("-o", "--output", required=True, help="output folder")
     p.add_argument("--no-refine", action="store_true", help="skip the structure refinement")
+    p.add_argument("--device", type=_args.device, default="cpu", help="cpu (default), cuda or cuda:N")
     p.set_defaults(run=run_interpolate)
     r = sub.add_parser("reconstruct", help="encode a shape and decode it again", description=__doc__.split("\n\n")[0])
     r.add_argument("model", help="model directory written by `sdm train`")
@@ -26,6 +27,7 @@ def add_parser(sub) -> None:
     r.add_argument("-o", "--output", required=True, help="shape folder to write")
     r.add_argument("--no-refine", action="store_true", help="skip the structure refinement")
     r.add_argument("--watertight", action="store_true", help="also write watertight.obj (the union of the parts)")
+    r.add_argument("--device", type=_args.device, default="cpu", help="cpu (default), cuda or cuda:N")
     r.set_defaults(run=run_reconstruct)
 
 
@@ -48,7 +50,7 @@ def run_interpolate(args) -> int:
 
     if args.steps < 2:
         raise InvalidInputError(f"--steps must be >= 2 (both ends); got {args.steps}")
-    net = SDMNet.load(args.model)
+    net = SDMNet.load(args.model, device=args.device)
     shapes = net.interpolate(net.encode(args.a), net.encode(args.b), args.steps, refine=not args.no_refine)
     out = Path(args.output)
     panels = []
@@ -64,7 +66,7 @@ def run_interpolate(args) -> int:
 def run_reconstruct(args) -> int:
     from ..nets.model import SDMNet
 
-    shape = SDMNet.load(args.model).reconstruct(args.shape, refine=not args.no_refine)
+    shape = SDMNet.load(args.model, device=args.device).reconstruct(args.shape, refine=not args.no_refine)
     ok = _write(shape, args.output, watertight=args.watertight)
     if ok:
         print(f"wrote {args.output}")

@@ -22,6 +22,7 @@ import torch
 from .._json import read_json_file
 from ..datasets.dataset import denormalize_features, normalize_features
 from ..exceptions import CheckpointError, LayoutError
+from .device import to_model, to_numpy
 from .partvae import PartVAE, PartVAEConfig
 from .spvae import SPVAE, SPVAEConfig
 from .training import load_checkpoint
@@ -57,7 +58,8 @@ class SDMNet:
         self.template = get_template(doc["resolution"])
 
     @classmethod
-    def load(cls, path: str | PathLike) -> SDMNet:
+    def load(cls, path: str | PathLike, *, device: str = "cpu") -> SDMNet:
+        """The model in directory `path`, its networks on `device` (``cpu``, ``cuda``, ``cuda:N``)."""
         root = Path(path)
         doc_path = root / "model.json"
         if not doc_path.is_file():
@@ -70,8 +72,11 @@ class SDMNet:
         if missing:
             raise CheckpointError(f"{doc_path} is damaged or not written by `sdm train`: it lacks "
                                   f"{', '.join(repr(k) for k in missing)}; train the model again")
+        from .device import checked_device
+
+        target = checked_device(device)
         try:
-            return cls._from_doc(root, doc)
+            return cls._from_doc(root, doc).to(target)
         except (KeyError, TypeError, ValueError, AttributeError) as err:
             raise CheckpointError(f"{doc_path} is damaged or not written by `sdm train` "
                                   f"({type(err).__name__}: {err}); train the model again") from None
@@ -127,6 +132,19 @@ class SDMNet:
                                                          default=list))
         return out
 
+    def to(self, device) -> SDMNet:
+        """Move every network to `device` (inputs follow them: :mod:`sdm_core.nets.device`)."""
+        for vae in {id(v): v for v in self.partvaes.values()}.values():
+            vae.to(device)
+        self.spvae.to(device)
+        return self
+
+    @property
+    def device(self):
+        from .device import device_of
+
+        return device_of(self.spvae)
+
     def _step(self, name: str) -> int:
         return int(self._steps.get(name, 0))
 
@@ -171,13 +189,13 @@ class SDMNet:
         for label, items in rows.items():
             x = normalize_features(np.stack([f for _, _, f in items]), self.minimum[label], self.maximum[label])
             with torch.no_grad():
-                mu, _ = self.partvaes[label].encode(torch.as_tensor(x, dtype=torch.float32))
-            for (b, slot, _), m in zip(items, mu.numpy()):
+                mu, _ = self.partvaes[label].encode(to_model(x, self.partvaes[label]))
+            for (b, slot, _), m in zip(items, to_numpy(mu)):
                 latents[b, slot] = m
         structure = np.stack([np.asarray(a["structure"], dtype=np.float32) for a in shapes])
         with torch.no_grad():
-            mu, _ = self.spvae.encode(torch.as_tensor(spvae_inputs(structure, latents)))
-        return mu
+            mu, _ = self.spvae.encode(to_model(spvae_inputs(structure, latents), self.spvae))
+        return torch.as_tensor(to_numpy(mu))  # on the CPU, wherever the networks are
 
     def reconstruct(self, source, *, refine: bool = True) -> GeneratedShape:
         """Encode a shape and decode it again (the network's reconstruction of it)."""
@@ -201,7 +219,7 @@ class SDMNet:
         (:mod:`sdm_core.support.validity`) instead of thresholding every flag on its own."""
         z = torch.as_tensor(z, dtype=torch.float32)
         with torch.no_grad():
-            reps = self.spvae.decode(z).numpy().reshape(len(z), self.spec.n_slots, -1)
+            reps = to_numpy(self.spvae.decode(to_model(z, self.spvae))).reshape(len(z), self.spec.n_slots, -1)
         return self.decode_vectors(reps, refine=refine, threshold=threshold, formulation=formulation, valid=valid)
 
     def decode_vectors(self, reps, *, refine: bool = True, threshold: float = 0.5,
@@ -237,7 +255,8 @@ class SDMNet:
             if not len(rows) or label not in self.partvaes:
                 continue
             with torch.no_grad():
-                feats = self.partvaes[label].decode(torch.as_tensor(reps[rows, s, 2 * n + 9:])).numpy()
+                vae = self.partvaes[label]
+                feats = to_numpy(vae.decode(to_model(reps[rows, s, 2 * n + 9:], vae)))
             feats = denormalize_features(feats, self.minimum[label], self.maximum[label])
             for b, verts in zip(rows, reconstruct(feats, template=self.template)):
                 meshes[(b, s)] = verts

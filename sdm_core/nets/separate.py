@@ -25,6 +25,7 @@ import torch
 
 from ..exceptions import InvalidInputError
 from ..io._atomic import atomic_write_text
+from .device import to_model, to_numpy
 from .partvae import PartVAE, PartVAEConfig
 from .spvae import SPVAE, SPVAEConfig
 from .training import TrainConfig, load_checkpoint, train_vae
@@ -86,10 +87,10 @@ def train_separate(dataset, out_dir: str | PathLike, config: TrainConfig, *, res
                       desc=f"PartVAE {key}", lr=config.partvae_lr)
         vae.eval()
         for label in members:
-            with torch.no_grad():
-                mu, _ = vae.encode(torch.as_tensor(train.features[label]))
+            with torch.no_grad():  # on the network's device, back to numpy from it
+                mu, _ = vae.encode(to_model(train.features[label], vae))
             owners = train.owners[label]
-            latents[owners[:, 0], owners[:, 1]] = mu.numpy()
+            latents[owners[:, 0], owners[:, 1]] = to_numpy(mu)
             part_configs[label] = asdict(cfg)
             files[label] = path.name
     inputs = torch.as_tensor(spvae_inputs(train.structure, latents))
