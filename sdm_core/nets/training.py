@@ -50,6 +50,10 @@ class TrainConfig:
     checkpoint_every: int = 100
     seed: int = 0
     device: str = "cpu"
+    # largest gradient norm of a step (None: unclipped). Unclipped, the SP-VAE of the real-data tables (27
+    # slots, 25 shapes) trained to a loss of 49 by step 800, one step then took it to 2.8e7 and it never
+    # recovered (final 6574, KL 1e4); clipped at 100 the same run ends at 27 (benchmarks/RESULTS.md)
+    grad_clip: float | None = 100.0
 
 
 # the paper gives no count for its end-to-end ablation: the SP-VAE's is used
@@ -164,6 +168,8 @@ def train_vae(model, data: torch.Tensor, steps: int, config: TrainConfig, *, che
                 f"{optimizer.param_groups[0]['lr']:g}); the run diverged and {kept}. Train again with a lower "
                 "learning rate (TrainConfig lr / partvae_lr, or `sdm train --lr`/`--partvae-lr`)")
         terms["total"].backward()
+        if config.grad_clip is not None:
+            torch.nn.utils.clip_grad_norm_(model.parameters(), config.grad_clip)
         optimizer.step()
         scheduler.step()
         history.append({k: float(v.detach()) for k, v in terms.items()})

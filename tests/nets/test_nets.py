@@ -443,3 +443,28 @@ def test_prepared_arrays_encoding_and_held_out_reconstruction(tmp_path, mug_data
     assert copy.doc["saved_from"] == str(net.path)
     with pytest.raises(CheckpointError, match="cannot save a model onto its own directory"):
         net.save(net.path)
+
+
+def test_every_step_is_clipped_to_the_configured_gradient_norm():
+    from torch.optim.optimizer import register_optimizer_step_pre_hook
+
+    from sdm_core.nets.spvae import SPVAE, SPVAEConfig
+    from sdm_core.nets.training import TrainConfig, train_vae
+
+    norms = []
+
+    def hook(optimizer, args, kwargs):
+        grads = [p.grad for group in optimizer.param_groups for p in group["params"] if p.grad is not None]
+        norms.append(float(torch.linalg.vector_norm(torch.stack([torch.linalg.vector_norm(g) for g in grads]))))
+
+    data = torch.rand(8, 40) * 50  # far from the initial outputs: large gradients
+    handle = register_optimizer_step_pre_hook(hook)
+    try:
+        for clip in (0.5, None):
+            torch.manual_seed(0)
+            train_vae(SPVAE(SPVAEConfig(input_dim=40, hidden=(16,), latent=4)), data, 3,
+                      TrainConfig(batch_size=4, grad_clip=clip, checkpoint_every=100))
+    finally:
+        handle.remove()
+    clipped, free = norms[:3], norms[3:]
+    assert max(clipped) <= 0.5 + 1e-6 and min(free) > 0.5  # the same steps unclipped are larger

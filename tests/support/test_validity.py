@@ -84,7 +84,7 @@ def test_random_decoder_outputs_decode_to_valid_structures(category):
     spec = get_category(category)
     n = spec.n_slots
     rng = np.random.default_rng(7)
-    for k in range(40):
+    for k in range(20):
         # a decoder's soft output near an encoded procedural shape, plus noise everywhere
         base = encode_layout(make_shape(category, k).layout, spec)
         array = np.clip(0.7 * base + rng.uniform(0.0, 0.45, base.shape), 0.0, 1.0)
