@@ -58,7 +58,7 @@ def _stage(k: int, total: int, text: str, started: float) -> None:
 
 
 def run(args) -> int:
-    from ..categories import builtin_categories, category_to_dict, get_category
+    from ..categories import builtin_categories, get_category
     from ..datasets import load, prepare
     from ..datasets.preparation import PrepareConfig, folder_sources, procedural_sources
     from ..exceptions import InvalidInputError
@@ -108,9 +108,7 @@ def run(args) -> int:
 
     stage += 1
     _stage(stage, total, f"preparing {len(sources)} shapes ({spec.name}, {args.resolution})", started)
-    builtin = spec.name in builtin_categories() and spec is get_category(spec.name)
-    config = PrepareConfig(category=spec.name, category_doc=None if builtin else category_to_dict(spec),
-                           slots=args.slots, resolution=args.resolution, split_seed=args.seed)
+    config = PrepareConfig.for_category(spec, slots=args.slots, resolution=args.resolution, split_seed=args.seed)
     if args.quick:
         config = replace(config, iterations=2, stiffness=(10.0, 1.0), fine_stiffness=(), samples=3000,
                          quality_points=500)

@@ -41,7 +41,7 @@ def run(args) -> int:
     from ..geometry import parse_resolution
 
     parse_resolution(args.resolution)
-    from ..categories import category_to_dict, get_category
+    from ..categories import get_category
 
     if args.procedural is not None:
         if args.category_file or (args.category and args.category != args.input):
@@ -53,23 +53,13 @@ def run(args) -> int:
     else:
         sources = folder_sources(args.input)
         spec = _args.category_of(args, args.input)
-    builtin = spec is not None and spec is _builtin_or_none(spec.name)  # get_category caches: the same object
-    config = PrepareConfig(category=spec.name if spec else None,
-                           category_doc=None if spec is None or builtin else category_to_dict(spec),
-                           slots=args.slots, resolution=args.resolution)
+    config = PrepareConfig.for_category(spec, slots=args.slots, resolution=args.resolution)
     report = prepare(sources, args.output, config=config, workers=args.workers, progress=not args.quiet,
                      preview=args.preview)
     print(report.summary())
     _print_slots(args.output)
     print(f"shapes/s: {len(report.done) / report.seconds:.3f}" if report.done else "nothing to prepare")
     return 0 if report.n_ok else 1
-
-
-def _builtin_or_none(name: str):
-    """The built-in category `name`, or None (a user category of the same name is not the built-in)."""
-    from ..categories import builtin_categories, get_category
-
-    return get_category(name) if name in builtin_categories() else None
 
 
 def _print_slots(out) -> None:

@@ -118,6 +118,17 @@ class PrepareConfig:
     split_seed: int = 0
     test_fraction: float = 0.25
 
+    @classmethod
+    def for_category(cls, spec, **fields) -> PrepareConfig:
+        """A config for the shapes of `spec` (None: no category): a built-in by its name, any other
+        category (a user's, or a built-in's copy) by its whole document."""
+        from ..categories import builtin_categories, category_to_dict, get_category
+
+        if spec is None:
+            return cls(**fields)
+        builtin = spec.name in builtin_categories() and spec is get_category(spec.name)  # cached: the same object
+        return cls(category=spec.name, category_doc=None if builtin else category_to_dict(spec), **fields)
+
     def spec(self, category: str | None = None):
         """The category of the shapes (`category`: a procedural source's own), or None."""
         from ..categories import category_from_dict, get_category

@@ -33,10 +33,11 @@ def analyze_layout(shape: Shape, *, category=None, tolerance: float = 0.005,
     from .symmetry import detect_symmetric_pairs
 
     category = as_category(category)
+    parts = [Part(p.name, p.label, Box(p.center, p.half_size)) for p in shape.parts]
     if category is not None:  # labels only: how many parts a label may have is the dataset's (slots)
         from ..structures import check_layout_labels
 
-        check_layout_labels(Layout([Part(p.name, p.label, p.box) for p in shape.parts]), category, counts=False)
+        check_layout_labels(Layout(parts), category, counts=False)
     length_tolerance = check_open_interval(length_tolerance, "length_tolerance", 0.0, 1.0)
     # one sampling: the symmetry scores need it dense, the contacts take the first 8000 of it
     samples = sample_parts(shape, budget=20000)
@@ -45,7 +46,6 @@ def analyze_layout(shape: Shape, *, category=None, tolerance: float = 0.005,
                                ground="auto" if "ground" in anchors else None,
                                ceiling="auto" if "ceiling" in anchors else None,
                                samples=subsample(samples, sample_counts(shape, 8000)))
-    parts = [Part(p.name, p.label, Box(p.center, p.half_size)) for p in shape.parts]
     layout = Layout(parts, analysis.support, detect_symmetric_pairs(shape, category=category, samples=samples),
                     category=category.name if category is not None else None)
     layout = layout.replace(equal_length=equal_length_groups(layout, tolerance=length_tolerance))

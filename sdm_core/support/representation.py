@@ -201,12 +201,9 @@ def _pairs(array, spec, present, centers, names, threshold) -> tuple[list[Symmet
     """The decoded symmetric pairs, and each slot's mirror image (its pair, else its partner label's slot,
     else itself)."""
     n = spec.n_slots
-    mirror = list(range(n))
-    index = {slot: s for s, slot in enumerate(spec.slots)}
-    for s, (label, k) in enumerate(spec.slots):
-        partner = spec.partner(label)
-        if partner and (partner, k) in index:
-            mirror[s] = index[(partner, k)]
+    from .validity import _mirror
+
+    mirror = _mirror(spec)
     flagged = [s for s in present if array[s, 2 * n + 4] > threshold]
     planes = {s: array[s, 2 * n + 5:2 * n + 9] for s in flagged}
     free = set(flagged)
