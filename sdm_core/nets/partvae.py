@@ -18,7 +18,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from .meshconv import MeshConv
+from .meshconv import MeshConv, RingMean
 from .spvae import VAEBase
 
 __all__ = ["PartVAE", "PartVAEConfig"]
@@ -51,18 +51,22 @@ class PartVAE(VAEBase):
             raise ValueError(f"neighbors must have one row per vertex ({config.n_vertices}); got {len(neighbors)}")
         self.config = config
         c, v = config.channels, config.n_vertices
-        self.enc1 = MeshConv(9, c, neighbors)
-        self.enc2 = MeshConv(c, c, neighbors)
+        rings = {k: RingMean(neighbors, k) for k in {9, c}}  # one per input width, shared by the layers
+        self.enc1 = MeshConv(9, c, neighbors, ring=rings[9])
+        self.enc2 = MeshConv(c, c, neighbors, ring=rings[c])
         self.mu = nn.Linear(v * c, config.latent)
         self.logvar = nn.Linear(v * c, config.latent)
         self.expand = nn.Linear(config.latent, v * c)
-        self.dec1 = MeshConv(c, c, neighbors)
-        self.dec2 = MeshConv(c, 9, neighbors)
+        self.dec1 = MeshConv(c, c, neighbors, ring=rings[c])
+        self.dec2 = MeshConv(c, 9, neighbors, ring=rings[9 if c == 9 else c])
 
+    # between the layers the features are channel-major (C, V, B) (sdm_core.nets.meshconv); the flattened
+    # vector keeps the batch-major order (B, V, C) the fully connected layers were always trained on
     def encode(self, x: torch.Tensor):
-        h = self.enc2(torch.tanh(self.enc1(x))).flatten(1)
+        h = self.enc2.channel_major(torch.tanh(self.enc1.channel_major(x.permute(2, 1, 0).contiguous())))
+        h = h.permute(2, 1, 0).reshape(len(x), -1)
         return self.mu(h), self.logvar(h)
 
     def decode(self, z: torch.Tensor) -> torch.Tensor:
-        h = self.expand(z).view(len(z), self.config.n_vertices, self.config.channels)
-        return self.dec2(torch.tanh(self.dec1(h)))
+        h = self.expand(z).view(len(z), self.config.n_vertices, self.config.channels).permute(2, 1, 0).contiguous()
+        return self.dec2.channel_major(torch.tanh(self.dec1.channel_major(h))).permute(2, 1, 0).contiguous()

@@ -82,17 +82,30 @@ class VAEBase(nn.Module):
             noise = torch.randn(mu.shape, generator=generator, dtype=mu.dtype).to(mu.device)
         return self.decode(mu + noise * (0.5 * logvar).exp()), mu, logvar
 
-    def loss(self, x: torch.Tensor, *, sample: bool = True, generator: torch.Generator | None = None) -> dict:
+    def decayed_parameters(self) -> list:
+        """The parameters the ``l2`` term sums over: every layer's weights (no biases)."""
+        return [p for n, p in self.named_parameters() if n.endswith("weight")]
+
+    def loss(self, x: torch.Tensor, *, sample: bool = True, generator: torch.Generator | None = None,
+             l2_grad: bool = True) -> dict:
         """The terms (``recon``: the squared error reduced as ``config.recon_reduction`` says, ``mse``: its
         mean per number, ``kl``, ``l2``: sum of squared weights) and their weighted ``total``.
 
         `generator` draws the reparametrization noise (training passes its own, so a resumed run
-        continues exactly)."""
+        continues exactly). ``l2_grad=False`` computes the ``l2`` term without its gradient (``total``
+        has the same value, its gradient lacks ``2 * l2_weight * w``): training does that and lets
+        Adam add the same gradient as weight decay inside its fused step, which saves the penalty's
+        backward pass over every weight (a quarter of a PartVAE step at 4.8K)."""
         recon, mu, logvar = self(x, sample=sample, generator=generator)
         c = self.config
+        weights = self.decayed_parameters()
+        if l2_grad:
+            l2 = sum(p.pow(2).sum() for p in weights)
+        else:
+            with torch.no_grad():
+                l2 = sum(torch.linalg.vector_norm(p).square() for p in weights)
         terms = {"recon": squared_error(recon, x, c.recon_reduction), "mse": nn.functional.mse_loss(recon, x).detach(),
-                 "kl": kl_divergence(mu, logvar),
-                 "l2": sum(p.pow(2).sum() for n, p in self.named_parameters() if n.endswith("weight"))}
+                 "kl": kl_divergence(mu, logvar), "l2": l2}
         terms["total"] = c.recon_weight * terms["recon"] + c.kl_weight * terms["kl"] + c.l2_weight * terms["l2"]
         return terms
 

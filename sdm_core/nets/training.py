@@ -28,6 +28,7 @@ import torch
 from .._extras import require
 from ..exceptions import CheckpointError, InvalidInputError, TrainingDivergedError
 from ..io._atomic import atomic_write_bytes
+from .spvae import VAEBase
 
 __all__ = ["DEMO", "PAPER", "TrainConfig", "load_checkpoint", "train_vae"]
 
@@ -66,6 +67,23 @@ def _save(path: Path, state: dict) -> None:
     buffer = io.BytesIO()
     torch.save(state, buffer)
     atomic_write_bytes(path, buffer.getvalue())
+
+
+def _parameter_groups(model) -> tuple[list, bool]:
+    """Adam's parameter groups: for a :class:`VAEBase`, its ``l2`` penalty as weight decay on the weights.
+
+    ``l2_weight * sum(w ** 2)`` in the loss has the gradient ``2 * l2_weight * w``, which is exactly what
+    Adam's (coupled, not AdamW's) ``weight_decay = 2 * l2_weight`` adds to the gradient before its
+    moments; the fused kernel does it in the pass it makes anyway. One difference: gradient clipping
+    now sees the gradient without the penalty's share (at most ``2e-5 * |w|``). Returns the groups and
+    whether the decay is in the optimizer (the loss is then taken with ``l2_grad=False``)."""
+    if not isinstance(model, VAEBase):
+        return list(model.parameters()), False
+    decayed = {id(p) for p in model.decayed_parameters()}
+    weights = [p for p in model.parameters() if id(p) in decayed]
+    rest = [p for p in model.parameters() if id(p) not in decayed]
+    return [{"params": weights, "weight_decay": 2.0 * model.config.l2_weight},
+            {"params": rest, "weight_decay": 0.0}], True
 
 
 def load_checkpoint(path: str | PathLike) -> dict:
@@ -130,10 +148,11 @@ def train_vae(model, data: torch.Tensor, steps: int, config: TrainConfig, *, che
     device = torch.device(config.device)
     model.to(device)
     data = data.to(device)
+    groups, decayed = _parameter_groups(model)
     try:  # the fused kernel: 1.6x faster steps of the SP-VAE on a CPU, same arithmetic per element
-        optimizer = torch.optim.Adam(model.parameters(), lr=lr or config.lr, fused=True)
+        optimizer = torch.optim.Adam(groups, lr=lr or config.lr, fused=True)
     except (RuntimeError, TypeError):  # torch builds or devices without it
-        optimizer = torch.optim.Adam(model.parameters(), lr=lr or config.lr)
+        optimizer = torch.optim.Adam(groups, lr=lr or config.lr)
     scheduler = torch.optim.lr_scheduler.StepLR(optimizer, step_size=config.decay_every, gamma=config.decay)
     generator = torch.Generator(device="cpu").manual_seed(config.seed)
     history, start = [], 0
@@ -141,7 +160,12 @@ def train_vae(model, data: torch.Tensor, steps: int, config: TrainConfig, *, che
     if resume and path is not None and path.exists():
         state = load_checkpoint(path)
         model.load_state_dict(state["model"])
-        optimizer.load_state_dict(state["optimizer"])
+        try:
+            optimizer.load_state_dict(state["optimizer"])
+        except ValueError as error:  # parameter groups of another layout (before weight decay had its own group)
+            raise CheckpointError(
+                f"checkpoint {str(path)!r} holds an optimizer state this version cannot continue ({error}); "
+                "train again without resuming, or remove the checkpoint") from None
         scheduler.load_state_dict(state["scheduler"])
         generator.set_state(state["generator"])
         history, start = list(state["history"]), int(state["step"])
@@ -159,7 +183,7 @@ def train_vae(model, data: torch.Tensor, steps: int, config: TrainConfig, *, che
     for step in bar:
         index = torch.randint(len(data), (config.batch_size,), generator=generator).to(device)
         optimizer.zero_grad()
-        terms = model.loss(data[index], generator=generator)
+        terms = model.loss(data[index], generator=generator, **({"l2_grad": False} if decayed else {}))
         if not torch.isfinite(terms["total"]):  # stop before the step: no non-finite weights, no checkpoint of them
             kept = (f"the checkpoint {str(path)!r} keeps step {load_checkpoint(path)['step']}"
                     if path is not None and path.exists() else "no checkpoint was written")

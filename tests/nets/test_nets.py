@@ -36,6 +36,39 @@ def test_mesh_convolution_matches_a_loop(tpl):
         assert np.allclose(conv(x).numpy(), y, atol=1e-6)
 
 
+def test_mesh_convolution_gradients_match_a_dense_reference(tpl):
+    """The channel-major layers (CSR products, their own backward) against plain autograd through the
+    dense averaging matrix in float64: outputs and every gradient."""
+    from sdm_core.nets.meshconv import ring_mean_matrix
+
+    torch.manual_seed(1)
+    conv = MeshConv(9, 5, tpl.neighbors)
+    x = torch.randn(3, tpl.n_vertices, 9, requires_grad=True)
+    g = torch.randn(3, tpl.n_vertices, 5)
+    conv(torch.tanh(x)).backward(g)  # tanh: the layer's input needs its gradient, as inside the PartVAE
+    dense = ring_mean_matrix(tpl.neighbors).to_dense().double()
+    xd = x.detach().double().requires_grad_()
+    w_own, w_ring, b = (t.detach().double().requires_grad_() for t in (conv.own.weight, conv.ring.weight,
+                                                                        conv.own.bias))
+    h = torch.tanh(xd)
+    y = h @ w_own.T + (dense @ h) @ w_ring.T + b
+    y.backward(g.double())
+    for ours, ref in ((x.grad, xd.grad), (conv.own.weight.grad, w_own.grad), (conv.ring.weight.grad, w_ring.grad),
+                      (conv.own.bias.grad, b.grad)):
+        assert torch.allclose(ours.double(), ref, rtol=1e-4, atol=1e-4 * float(ref.abs().max()))
+    assert torch.allclose(conv(torch.tanh(x)).double(), y, atol=1e-5)
+
+
+def test_mesh_convolution_layout_errors(tpl):
+    from sdm_core.nets.meshconv import RingMean
+
+    ring = RingMean(tpl.neighbors, 9)
+    with pytest.raises(ValueError, match=r"features must be \(9, 2402, B\) channel-major; got \(2402, 9, 4\)"):
+        ring(torch.zeros(tpl.n_vertices, 9, 4))
+    with pytest.raises(ValueError, match="ring must average 5 channels over 2402 vertices; got 9 over 2402"):
+        MeshConv(5, 5, tpl.neighbors, ring=ring)
+
+
 def test_neighbor_table_rejects_isolated_vertices():
     with pytest.raises(ValueError, match="isolated vertex"):
         neighbor_table(np.array([[1, -1], [-1, -1]]))
@@ -443,6 +476,54 @@ def test_prepared_arrays_encoding_and_held_out_reconstruction(tmp_path, mug_data
     assert copy.doc["saved_from"] == str(net.path)
     with pytest.raises(CheckpointError, match="cannot save a model onto its own directory"):
         net.save(net.path)
+
+
+def test_weight_decay_in_adam_is_the_l2_term_of_the_loss():
+    """train_vae hands the l2 penalty to Adam (weight_decay = 2 * l2_weight on the weights, none on the
+    biases); an explicit loop with the penalty in the loss reaches the same parameters and losses."""
+    from sdm_core.nets.training import TrainConfig, train_vae
+
+    torch.manual_seed(0)
+    data = torch.randn(40, 30)
+    cfg = TrainConfig(batch_size=8, grad_clip=None, decay_every=10)
+
+    def fresh():
+        torch.manual_seed(3)
+        return SPVAE(SPVAEConfig(input_dim=30, hidden=(32, 16), latent=4, l2_weight=1e-2))
+
+    ours = fresh()
+    history = train_vae(ours, data, 25, cfg)
+    ref = fresh()
+    opt = torch.optim.Adam(ref.parameters(), lr=cfg.lr)
+    sched = torch.optim.lr_scheduler.StepLR(opt, step_size=cfg.decay_every, gamma=cfg.decay)
+    gen = torch.Generator().manual_seed(cfg.seed)
+    totals = []
+    for _ in range(25):
+        batch = data[torch.randint(len(data), (cfg.batch_size,), generator=gen)]
+        opt.zero_grad()
+        terms = ref.loss(batch, generator=gen)  # the penalty's gradient from the loss
+        terms["total"].backward()
+        opt.step()
+        sched.step()
+        totals.append(float(terms["total"].detach()))
+    assert np.allclose([h["total"] for h in history], totals, rtol=1e-5)
+    assert all(torch.allclose(p, q, atol=1e-5) for p, q in zip(ours.parameters(), ref.parameters()))
+    assert history[0]["l2"] == pytest.approx(sum(float(p.detach().pow(2).sum()) for p in fresh().decayed_parameters()),
+                                             rel=1e-5)
+
+
+def test_a_checkpoint_with_another_optimizer_layout_is_refused(tmp_path):
+    from sdm_core.exceptions import CheckpointError
+    from sdm_core.nets.training import TrainConfig, _save, train_vae
+
+    model = SPVAE(SPVAEConfig(input_dim=37, hidden=(16, 8), latent=4))
+    opt = torch.optim.Adam(model.parameters())  # one group: how checkpoints were written before
+    _save(tmp_path / "old.pt", {"model": model.state_dict(), "optimizer": opt.state_dict(), "scheduler":
+                                torch.optim.lr_scheduler.StepLR(opt, 10).state_dict(),
+                                "generator": torch.Generator().get_state(), "step": 2, "history": []})
+    with pytest.raises(CheckpointError, match="holds an optimizer state this version cannot continue .*train "
+                       "again without resuming, or remove the checkpoint"):
+        train_vae(model, _spvae_data(), 5, TrainConfig(batch_size=4), checkpoint=tmp_path / "old.pt", resume=True)
 
 
 def test_every_step_is_clipped_to_the_configured_gradient_norm():
