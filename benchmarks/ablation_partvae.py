@@ -47,14 +47,14 @@ def run(category: str, args) -> tuple[list, str, Path]:
         if shared:
             folder = model_dir(args.root, category, "shared_partvae")
             try:
-                nets[name] = SDMNet.load(train_separate(dataset, folder, DEMO, resume=True, shared_partvae=True))
+                nets[name] = SDMNet.load(train_separate(dataset, folder, DEMO, resume=True, sharing="all"))
             except TrainingDivergedError as err:
                 # the demo's PartVAE rate (3e-3) diverged: the same budget at the paper's 1e-3, said so
                 diverged = str(err)
                 name = "one for all (lr 1e-3)"
                 slower = replace(DEMO, partvae_lr=1e-3)
                 nets[name] = SDMNet.load(train_separate(dataset, model_dir(args.root, category, "shared_partvae_1e-3"),
-                                                        slower, resume=True, shared_partvae=True))
+                                                        slower, resume=True, sharing="all"))
         else:
             nets[name] = separate_model(args.root, dataset)
         timings[name] = time.perf_counter() - t

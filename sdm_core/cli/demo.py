@@ -39,7 +39,7 @@ def add_parser(sub) -> None:
     p.add_argument("--category", default="chair", help="procedural category to learn (default chair)")
     p.add_argument("--shapes", type=int, default=40, help="procedural shapes to prepare (default 40)")
     p.add_argument("--resolution", default="4.8k", help="template resolution (default 4.8k)")
-    p.add_argument("--workers", type=int, default=2, help="processes for the preparation (default 2)")
+    p.add_argument("--workers", type=int, default=2, help="processes for the preparation and the PartVAEs (default 2)")
     p.add_argument("--partvae-steps", type=int, default=None, help="override the demo schedule's PartVAE steps")
     p.add_argument("--spvae-steps", type=int, default=None, help="override the demo schedule's SP-VAE steps")
     p.add_argument("--quick", action="store_true", help="a coarse, fast registration (for smoke tests)")
@@ -91,7 +91,7 @@ def run(args) -> int:
         if getattr(args, name) is not None:
             schedule = replace(schedule, **{name: getattr(args, name)})
     t = time.perf_counter()
-    train_separate(dataset, out / "model", schedule, resume=True, progress=True)
+    train_separate(dataset, out / "model", schedule, resume=True, progress=True, workers=args.workers)
     net = SDMNet.load(out / "model")
     timings["train"] = time.perf_counter() - t
 

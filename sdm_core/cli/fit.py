@@ -33,7 +33,7 @@ def add_parser(sub) -> None:
     p.add_argument("--slots", choices=("widen", "merge", "refuse"), default="widen",
                    help="more parts of a label than its slots: widen (default), merge or refuse (see sdm prepare)")
     p.add_argument("--resolution", default="4.8k", help="template resolution (default 4.8k)")
-    p.add_argument("--workers", type=_args.count(1, 256), default=1, help="processes for import and preparation")
+    p.add_argument("--workers", type=_args.count(1, 256), default=1, help="processes for import, preparation and the PartVAEs")
     p.add_argument("--front", choices=("auto", "+z", "-z", "+x", "-x"), default="auto",
                    help="PartNet input: where the shapes face (see sdm import partnet)")
     p.add_argument("--generate", type=_args.count(0, 10_000), default=8, metavar="N",
@@ -139,7 +139,7 @@ def run(args) -> int:
             schedule = replace(schedule, **{name: getattr(args, name)})
     t = time.perf_counter()
     with folder_lock(out, what="sdm fit"):
-        train_separate(dataset, out, schedule, resume=True, progress=not args.quiet)
+        train_separate(dataset, out, schedule, resume=True, progress=not args.quiet, workers=args.workers)
     net = SDMNet.load(out)
     seconds["train"] = time.perf_counter() - t
     summary["train"] = {"shapes": len(dataset.train), "held_out": len(dataset.test), "schedule": asdict(schedule)}

@@ -22,8 +22,11 @@ def add_parser(sub) -> None:
                    help="separate: PartVAEs first, then the SP-VAE on their latents (the paper's default); "
                         "end-to-end: all networks optimized together")
     p.add_argument("--resume", action="store_true", help="continue from the checkpoints in the model directory")
-    p.add_argument("--shared-partvae", action="store_true",
-                   help="ablation: one PartVAE for all part types (separate mode only)")
+    p.add_argument("--partvae-sharing", choices=("partners", "labels", "all"), default="partners",
+                   help="partners (default): a label and its symmetric partner share one PartVAE; labels: one "
+                        "per label; all: one for every label (the paper's ablation). Separate mode only")
+    p.add_argument("--workers", type=_args.count(1, 64), default=1,
+                   help="PartVAEs trained at the same time, one process each (default 1)")
     p.add_argument("--seed", type=_args.seed, default=None, help="override the configuration's seed")
     p.add_argument("--device", type=_args.device, default="cpu", help="cpu (default) or cuda")
     for name in ("partvae-steps", "spvae-steps", "end-to-end-steps", "batch-size"):
@@ -71,8 +74,8 @@ def run(args) -> int:
             raise InvalidInputError(f"--device {args.device}: this machine has {torch.cuda.device_count()} CUDA "
                                     "device(s)")
         config = replace(config, device=args.device)
-    if args.shared_partvae and args.mode != "separate":
-        raise InvalidInputError("--shared-partvae is an option of --mode separate")
+    if args.partvae_sharing != "partners" and args.mode != "separate":
+        raise InvalidInputError("--partvae-sharing is an option of --mode separate")
     dataset = load(args.dataset)
     if Path(args.output).exists() and not Path(args.output).is_dir():
         raise InvalidInputError(f"-o {args.output!r} is a file; give a folder for the model")
@@ -81,6 +84,6 @@ def run(args) -> int:
             out = train_end_to_end(dataset, args.output, config, resume=args.resume, progress=True)
         else:
             out = train_separate(dataset, args.output, config, resume=args.resume, progress=True,
-                                 shared_partvae=args.shared_partvae)
+                                 sharing=args.partvae_sharing, workers=args.workers)
     print(f"wrote {out / 'model.json'} ({len(dataset.train)} training shapes, {config.name} schedule, {args.mode})")
     return 0

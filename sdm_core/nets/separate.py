@@ -30,7 +30,7 @@ from .partvae import PartVAE, PartVAEConfig
 from .spvae import SPVAE, SPVAEConfig
 from .training import TrainConfig, load_checkpoint, train_vae
 
-__all__ = ["spvae_inputs", "train_separate", "write_model"]
+__all__ = ["SHARING", "partvae_groups", "spvae_inputs", "train_separate", "write_model"]
 
 MODEL_FORMAT_VERSION = 1
 
@@ -41,51 +41,142 @@ def spvae_inputs(structure: np.ndarray, latents: np.ndarray) -> np.ndarray:
     return np.concatenate([structure, latents], axis=2).reshape(len(structure), -1).astype(np.float32)
 
 
+SHARING = ("partners", "labels", "all")
+"""How the PartVAEs are grouped: ``partners`` (default) one network per part type, a label and its
+symmetric partner (``arm_left`` / ``arm_right``) being one type; ``labels`` one per label; ``all`` one
+for every label (the paper's ablation)."""
+
+
 def _finished(path: Path, steps: int) -> bool:
     return path.exists() and int(load_checkpoint(path)["step"]) >= steps
 
 
+def partvae_groups(labels, spec, sharing: str = "partners") -> list[tuple[str, list[str]]]:
+    """``(key, labels)`` of each PartVAE to train: the network ``partvae_<key>.pt`` learns the parts of
+    its labels together (each label's features normalized by its own statistics).
+
+    Under ``partners`` a label and its partner in `spec` (a :class:`~sdm_core.structures.CategorySpec`)
+    share a network keyed ``"<a>+<b>"``: the paper trains one PartVAE per part *type*, and the two arms
+    of a chair are one type seen from two sides (left and right parts are mirror images; their
+    normalized features are not mirrored into one frame, so the network learns both sides). Sharing
+    doubles each network's data and halves the arms' and legs' training (10 chair PartVAEs become 7)."""
+    if sharing not in SHARING:
+        raise InvalidInputError(f"`sharing` must be one of {', '.join(SHARING)}; got {sharing!r}")
+    labels = sorted(labels)
+    if sharing == "all":
+        return [("shared", labels)]
+    if sharing == "labels":
+        return [(label, [label]) for label in labels]
+    groups, seen = [], set()
+    for label in labels:
+        if label in seen:
+            continue
+        partner = spec.partner(label) if spec is not None else None
+        members = sorted({label, partner}) if partner in labels else [label]
+        seen.update(members)
+        groups.append(("+".join(members), members))
+    return groups
+
+
+def _train_partvae(features: np.ndarray, steps: int, config: TrainConfig, path: str, resolution: str, *,
+                   resume: bool, progress: bool, desc: str, threads: int | None = None) -> None:
+    """Train one PartVAE to its checkpoint `path` (in this process, or in a worker: `threads` set)."""
+    from ..geometry import get_template
+
+    if threads is not None:
+        torch.set_num_threads(threads)
+    tpl = get_template(resolution)
+    torch.manual_seed(config.seed)  # the same initial weights in any process
+    vae = PartVAE(PartVAEConfig(n_vertices=tpl.n_vertices), tpl.neighbors)
+    train_vae(vae, torch.as_tensor(features), steps, config, checkpoint=path, resume=resume, progress=progress,
+              desc=desc, lr=config.partvae_lr)
+
+
+def _train_partvaes(jobs: list, config: TrainConfig, resolution: str, *, resume: bool, progress: bool,
+                    workers: int) -> None:
+    """Train the PartVAEs of `jobs` (``(key, features, steps, path)``), `workers` at a time.
+
+    At batches of 16 a PartVAE step gains nothing from a second thread (65 ms on one or two cores at
+    4.8K), so on two cores two networks trained side by side, one thread each, finish sooner than one
+    after the other (``benchmarks/RESULTS.md``, "Training throughput")."""
+    if workers <= 1 or len(jobs) <= 1:
+        for key, features, steps, path in jobs:
+            _train_partvae(features, steps, config, str(path), resolution, resume=resume, progress=progress,
+                           desc=f"PartVAE {key}")
+        return
+    import multiprocessing
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+    from .._extras import require
+
+    tqdm = require("tqdm.auto").tqdm
+    threads = max(1, (torch.get_num_threads() or 1) // workers)
+    bar = tqdm(total=len(jobs), desc=f"PartVAEs ({min(workers, len(jobs))} at a time)", disable=not progress)
+    with ProcessPoolExecutor(min(workers, len(jobs)), mp_context=multiprocessing.get_context("spawn")) as pool:
+        pending = {pool.submit(_train_partvae, features, steps, config, str(path), resolution, resume=resume,
+                               progress=False, desc=f"PartVAE {key}", threads=threads): key
+                   for key, features, steps, path in jobs}
+        try:
+            while pending:
+                done, _ = wait(pending, return_when=FIRST_COMPLETED)
+                for future in done:
+                    key = pending.pop(future)
+                    future.result()  # a worker's error (divergence, a full disk) is raised here, by name
+                    bar.update(1)
+                    bar.set_postfix(done=key)
+        except BaseException:
+            for future in pending:
+                future.cancel()
+            raise
+        finally:
+            bar.close()
+
+
 def train_separate(dataset, out_dir: str | PathLike, config: TrainConfig, *, resume: bool = False,
-                   progress: bool = False, shared_partvae: bool = False) -> Path:
+                   progress: bool = False, sharing: str = "partners", workers: int = 1) -> Path:
     """Train every PartVAE of `dataset` (a :class:`~sdm_core.datasets.Dataset`), then the SP-VAE.
 
-    ``shared_partvae=True`` is the ablation "one PartVAE for all part types": a single network trained
-    on the parts of every label together (features still normalized per label) for ``partvae_steps``
-    times the number of labels (the same total budget), written once as ``partvae_shared.pt`` and named
-    for every label in ``model.json`` (``partvae_files``).
+    Parameters
+    ----------
+    sharing : {"partners", "labels", "all"}
+        How labels share PartVAEs (:func:`partvae_groups`). ``"all"`` is the ablation "one PartVAE for
+        all part types": one network trained on every label's parts for ``partvae_steps`` times the
+        number of labels (the same total budget), written as ``partvae_shared.pt``. Other groups train
+        ``partvae_steps``. ``model.json`` names each label's file (``partvae_files``).
+    workers : int
+        PartVAEs trained at the same time, each in its own process with a share of the threads (the
+        results equal a one-process run up to float rounding). The SP-VAE trains afterwards here.
 
     Returns the model directory.
     """
     from ..geometry import get_template
 
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise InvalidInputError(f"`workers` must be an integer >= 1; got {workers!r}")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     train = dataset.train
     if len(train) == 0:
         raise InvalidInputError(f"dataset {str(dataset.path)!r} has no training shapes; prepare more shapes")
-    tpl = get_template(dataset.manifest["resolution"])
-    torch.manual_seed(config.seed)
+    resolution = dataset.manifest["resolution"]
+    tpl = get_template(resolution)
     n_slots = len(dataset.slots)
-    latent_dim = PartVAEConfig(n_vertices=tpl.n_vertices).latent
-    latents = np.zeros((len(train), n_slots, latent_dim), dtype=np.float32)
+    cfg = PartVAEConfig(n_vertices=tpl.n_vertices)
+    latents = np.zeros((len(train), n_slots, cfg.latent), dtype=np.float32)
+    groups = partvae_groups(train.features, dataset.spec, sharing)
+    jobs = []
+    for key, members in groups:
+        steps = config.partvae_steps * (len(members) if sharing == "all" else 1)
+        path = out / f"partvae_{key}.pt"
+        if not (resume and _finished(path, steps)):
+            jobs.append((key, np.concatenate([train.features[label] for label in members]), steps, path))
+    _train_partvaes(jobs, config, resolution, resume=resume, progress=progress, workers=workers)
     part_configs, files = {}, {}
-    labels = sorted(train.features)
-    if shared_partvae:
-        groups = [("shared", labels, config.partvae_steps * len(labels))]
-    else:
-        groups = [(label, [label], config.partvae_steps) for label in labels]
-    for key, members, steps in groups:
-        cfg = PartVAEConfig(n_vertices=tpl.n_vertices)
-        torch.manual_seed(config.seed)
+    for key, members in groups:
         vae = PartVAE(cfg, tpl.neighbors)
         path = out / f"partvae_{key}.pt"
-        data = torch.as_tensor(np.concatenate([train.features[label] for label in members]))
-        if resume and _finished(path, steps):
-            vae.load_state_dict(load_checkpoint(path)["model"])
-        else:
-            train_vae(vae, data, steps, config, checkpoint=path, resume=resume, progress=progress,
-                      desc=f"PartVAE {key}", lr=config.partvae_lr)
-        vae.eval()
+        vae.load_state_dict(load_checkpoint(path)["model"])
+        vae.to(config.device).eval()  # the latents are encoded where the networks train
         for label in members:
             with torch.no_grad():  # on the network's device, back to numpy from it
                 mu, _ = vae.encode(to_model(train.features[label], vae))
@@ -102,7 +193,7 @@ def train_separate(dataset, out_dir: str | PathLike, config: TrainConfig, *, res
         train_vae(spvae, inputs, config.spvae_steps, config, checkpoint=sp_path, resume=resume, progress=progress,
                   desc="SP-VAE")
     return write_model(out, dataset, config, "separate", part_configs, sp_cfg,
-                       extra={"partvae_files": files, "shared_partvae": shared_partvae})
+                       extra={"partvae_files": files, "partvae_sharing": sharing})
 
 
 def write_model(out: Path, dataset, config: TrainConfig, mode: str, part_configs: dict, sp_cfg: SPVAEConfig, *,

@@ -56,13 +56,16 @@ def test_separate_training_encodes_on_the_networks_device(tmp_path, monkeypatch,
     import sdm_core.nets.separate as separate
     from sdm_core.nets.training import TrainConfig
 
-    def train_on_meta(model, data, steps, config, **kw):  # stands in for training on an accelerator
-        model.to("meta")
+    from sdm_core.nets.training import _save
+
+    def train_on_meta(model, data, steps, config, *, checkpoint, **kw):  # stands in for training on an accelerator
+        _save(checkpoint, {"model": model.state_dict(), "step": steps})
+        model.to(config.device)
 
     _checking_partvae(monkeypatch)
     monkeypatch.setattr(separate, "train_vae", train_on_meta)
     monkeypatch.setattr(separate, "to_numpy", _fake_numpy("meta"))
-    separate.train_separate(mug_data, tmp_path / "model", TrainConfig(partvae_steps=1, spvae_steps=1))
+    separate.train_separate(mug_data, tmp_path / "model", TrainConfig(partvae_steps=1, spvae_steps=1, device="meta"))
 
 
 def test_encoding_and_decoding_run_on_the_models_device(tmp_path, monkeypatch, mug_data):  # noqa: F811

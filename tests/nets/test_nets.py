@@ -388,8 +388,9 @@ def test_cli_train_errors(tmp_path, capsys):
         assert "no CUDA device is available" in capsys.readouterr().err
     assert main(["train", str(tmp_path), "-o", str(tmp_path / "m"), "--batch-size", "0"]) == 1
     assert "--batch-size must be >= 1; got 0" in capsys.readouterr().err
-    assert main(["train", str(tmp_path), "-o", str(tmp_path / "m"), "--mode", "end-to-end", "--shared-partvae"]) == 1
-    assert "--shared-partvae is an option of --mode separate" in capsys.readouterr().err
+    assert main(["train", str(tmp_path), "-o", str(tmp_path / "m"), "--mode", "end-to-end", "--partvae-sharing",
+                 "all"]) == 1
+    assert "--partvae-sharing is an option of --mode separate" in capsys.readouterr().err
     assert main(["train", str(tmp_path), "-o", str(tmp_path / "m"), "--lr", "-1"]) == 1
     assert "--lr must be a positive learning rate; got -1.0" in capsys.readouterr().err
     assert main(["train", str(tmp_path), "-o", str(tmp_path / "m"), "--partvae-lr", "nan"]) == 1
@@ -403,16 +404,57 @@ def test_one_partvae_for_all_part_types(tmp_path, mug_data):
     from sdm_core.nets.model import SDMNet
     from sdm_core.nets.training import load_checkpoint
 
-    assert main(["train", str(mug_data.path), "-o", str(tmp_path / "shared"), "--shared-partvae", "--partvae-steps",
+    assert main(["train", str(mug_data.path), "-o", str(tmp_path / "shared"), "--partvae-sharing", "all", "--partvae-steps",
                  "2", "--spvae-steps", "2", "--batch-size", "2"]) == 0
     doc = json.loads((tmp_path / "shared" / "model.json").read_text())
-    assert doc["shared_partvae"] and doc["partvae_files"] == {"body": "partvae_shared.pt", "handle": "partvae_shared.pt"}
+    assert doc["partvae_sharing"] == "all" and doc["partvae_files"] == {"body": "partvae_shared.pt", "handle": "partvae_shared.pt"}
     assert sorted(p.name for p in (tmp_path / "shared").glob("partvae_*.pt")) == ["partvae_shared.pt"]
     assert load_checkpoint(tmp_path / "shared" / "partvae_shared.pt")["step"] == 4  # 2 steps x 2 labels
     net = SDMNet.load(tmp_path / "shared")
     assert net.partvaes["body"] is net.partvaes["handle"]
     copy = SDMNet.load(net.save(tmp_path / "copy"))
     assert copy.partvaes["body"] is copy.partvaes["handle"] and len(net.generate(2)) == 2
+
+
+def test_symmetric_partners_share_a_partvae():
+    from sdm_core.categories import get_category
+    from sdm_core.exceptions import InvalidInputError
+    from sdm_core.nets.separate import partvae_groups
+
+    chair = get_category("chair")
+    labels = ["seat", "back", "arm_left", "arm_right", "leg_front_left", "leg_front_right", "leg_back_left",
+              "leg_back_right", "base"]
+    assert partvae_groups(labels, chair) == [
+        ("arm_left+arm_right", ["arm_left", "arm_right"]), ("back", ["back"]), ("base", ["base"]),
+        ("leg_back_left+leg_back_right", ["leg_back_left", "leg_back_right"]),
+        ("leg_front_left+leg_front_right", ["leg_front_left", "leg_front_right"]), ("seat", ["seat"])]
+    # a partner absent from the data: the label keeps its own network
+    assert partvae_groups(["arm_left", "seat"], chair) == [("arm_left", ["arm_left"]), ("seat", ["seat"])]
+    assert [k for k, _ in partvae_groups(labels, chair, "labels")] == sorted(labels)
+    assert partvae_groups(labels, chair, "all") == [("shared", sorted(labels))]
+    with pytest.raises(InvalidInputError, match="`sharing` must be one of partners, labels, all; got 'pairs'"):
+        partvae_groups(labels, chair, "pairs")
+
+
+def test_partvaes_trained_in_two_processes_equal_one_process(tmp_path, mug_data):
+    from sdm_core.exceptions import InvalidInputError
+    from sdm_core.nets.model import SDMNet
+    from sdm_core.nets.separate import train_separate
+    from sdm_core.nets.training import TrainConfig
+
+    cfg = TrainConfig(partvae_steps=3, spvae_steps=2, batch_size=4)
+    threads = torch.get_num_threads()
+    torch.set_num_threads(max(1, threads // 2))  # the workers' share: then the arithmetic is the same
+    try:
+        one = SDMNet.load(train_separate(mug_data, tmp_path / "one", cfg))
+    finally:
+        torch.set_num_threads(threads)
+    two = SDMNet.load(train_separate(mug_data, tmp_path / "two", cfg, workers=2))
+    for label in ("body", "handle"):
+        assert all(torch.equal(p, q) for p, q in zip(one.partvaes[label].parameters(),
+                                                     two.partvaes[label].parameters()))
+    with pytest.raises(InvalidInputError, match="`workers` must be an integer >= 1; got 0"):
+        train_separate(mug_data, tmp_path / "bad", cfg, workers=0)
 
 
 def test_squared_error_reductions():
