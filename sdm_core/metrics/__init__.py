@@ -4,7 +4,9 @@
 
 from __future__ import annotations
 
+import logging
 import time
+import warnings
 from os import PathLike
 from pathlib import Path
 
@@ -14,12 +16,15 @@ from .._extras import require
 from .._validation import check_vertices
 from ..exceptions import InvalidInputError
 from .pointclouds import chamfer, emd_approx, emd_exact, nearest_chamfer, pairwise_chamfer, pairwise_emd
-from .sets import coverage, jsd, minimum_matching_distance, normalize, occupancy_grid, one_nna
+from .sets import (JSDRangeWarning, coverage, jsd, minimum_matching_distance, normalize, occupancy_grid, one_nna,
+                   outside_share)
 from .structure import constraint_violations, physical_stability, relation_scores
 
-__all__ = ["chamfer", "chamfer_set_metrics", "constraint_violations", "coverage", "emd_approx", "emd_exact",
+log = logging.getLogger(__name__)
+
+__all__ = ["JSDRangeWarning", "chamfer", "chamfer_set_metrics", "constraint_violations", "coverage", "emd_approx", "emd_exact",
            "evaluate_sets", "jsd", "load_clouds", "minimum_matching_distance", "nearest_chamfer", "normalize",
-           "occupancy_grid", "one_nna", "pairwise_chamfer", "pairwise_emd", "physical_stability", "relation_scores"]
+           "occupancy_grid", "one_nna", "outside_share", "pairwise_chamfer", "pairwise_emd", "physical_stability", "relation_scores"]
 
 _MESHES = (".obj", ".ply", ".glb", ".gltf", ".off", ".stl")
 
@@ -115,7 +120,9 @@ def evaluate_sets(generated, reference, *, emd: str = "exact", normalization: st
     """The set metrics of `generated` against `reference` (lists of (n_i, 3) clouds).
 
     Returns the report `sdm evaluate` writes: ``mmd_cd``, ``cov_cd``, ``1nna_cd``, ``mmd_emd``,
-    ``cov_emd``, ``1nna_emd`` (None with ``emd="none"``), ``jsd``, ``n_generated``, ``n_reference``,
+    ``cov_emd``, ``1nna_emd`` (None with ``emd="none"``), ``jsd`` (for every normalization: points outside
+    the grid's sphere count for their nearest grid point, as latent_3d_points counts them; their share is
+    ``jsd_outside_share``, logged as a warning when not 0), ``n_generated``, ``n_reference``,
     ``points``, ``normalization``, ``emd`` and ``seconds`` per stage. ``workers`` processes share the EMD
     assignments (:func:`~sdm_core.metrics.pointclouds.pairwise_emd`); the Chamfer queries use every core.
     """
@@ -143,10 +150,15 @@ def evaluate_sets(generated, reference, *, emd: str = "exact", normalization: st
         report.update(mmd_emd=minimum_matching_distance(erg.T), cov_emd=coverage(erg.T),
                       **{"1nna_emd": one_nna(err, erg, egg)})
     t = time.perf_counter()
-    try:
+    with warnings.catch_warnings():  # the share outside the grid's sphere is reported instead
+        warnings.simplefilter("ignore", JSDRangeWarning)
         report["jsd"] = jsd(gen, ref)
-    except InvalidInputError as err:  # clouds left outside the JSD grid's sphere by --normalize none
-        report["jsd"], report["jsd_skipped"] = None, str(err)
+    outside = outside_share(np.concatenate([gen, ref]))
+    report["jsd_outside_share"] = outside
+    if outside:
+        log.warning("JSD: %.1f%% of the points lie outside the grid's sphere of radius 0.5 (normalization %r); "
+                    "they count for their nearest grid point, as latent_3d_points counts them", 100 * outside,
+                    normalization)
     seconds["jsd"] = time.perf_counter() - t
     report.update(n_generated=len(gen), n_reference=len(ref), points=int(gen.shape[1]),
                   normalization=normalization, emd=emd if emd != "approx" else f"approx ({emd_points}-point subsets)",

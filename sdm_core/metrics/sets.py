@@ -11,7 +11,9 @@ compute them.
 - **JSD** (Jensen-Shannon divergence, base 2) between the occupancy distributions of the two sets on a
   28^3 grid of the cube [-0.5, 0.5]^3 whose points lie within the radius-0.5 sphere: every point of every
   cloud counts for its nearest grid point; the two count vectors are normalized and compared. The
-  clouds must lie in that sphere (``normalize(..., "unit-sphere")`` or ``"unit-bbox"`` puts them there).
+  clouds should lie in that sphere (``normalize(..., "unit-sphere")`` or ``"unit-bbox"`` puts them there);
+  points outside it count for their nearest grid point with a :class:`JSDRangeWarning`, as
+  latent_3d_points counts them (it warns "Point-clouds are not in unit sphere" and goes on).
 
 Distances are whatever matrix is passed: :func:`~sdm_core.metrics.pointclouds.pairwise_chamfer` (squared,
 summed) or :func:`~sdm_core.metrics.pointclouds.pairwise_emd` (unsquared mean).
@@ -19,11 +21,13 @@ summed) or :func:`~sdm_core.metrics.pointclouds.pairwise_emd` (unsquared mean).
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 from ..exceptions import InvalidInputError
 
-__all__ = ["coverage", "jsd", "minimum_matching_distance", "normalize", "one_nna", "occupancy_grid"]
+__all__ = ["JSDRangeWarning", "coverage", "jsd", "minimum_matching_distance", "normalize", "one_nna", "occupancy_grid"]
 
 
 def _matrix(d, name: str) -> np.ndarray:
@@ -67,6 +71,18 @@ def _grid(resolution: int) -> np.ndarray:
     return grid[np.linalg.norm(grid, axis=1) <= 0.5]
 
 
+class JSDRangeWarning(UserWarning):
+    """Points outside the JSD grid's sphere: they count for the nearest grid point, as latent_3d_points
+    counts them, but the grid no longer covers the clouds evenly."""
+
+
+def outside_share(points, bound: float = 0.5 + 1e-3) -> float:
+    """The share of `points` (any shape ending in 3) farther than `bound` from the origin (latent_3d_points'
+    0.5 + 1e-3)."""
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    return float((np.linalg.norm(p, axis=1) > bound).mean()) if len(p) else 0.0
+
+
 def occupancy_grid(clouds, resolution: int = 28) -> np.ndarray:
     """Counts of points per grid point (nearest grid point) over all `clouds` (N, n, 3) or a list of (n_i, 3)."""
     from scipy.spatial import cKDTree
@@ -75,9 +91,11 @@ def occupancy_grid(clouds, resolution: int = 28) -> np.ndarray:
         raise InvalidInputError(f"resolution must be >= 2; got {resolution}")
     grid = _grid(resolution)
     points = np.concatenate([np.asarray(c, dtype=np.float64).reshape(-1, 3) for c in clouds])
-    if len(points) and np.linalg.norm(points, axis=1).max() > 0.5 + 1e-3:
-        raise InvalidInputError("JSD needs points inside the sphere of radius 0.5 around the origin (the grid of "
-                                "latent_3d_points); normalize the clouds with 'unit-sphere' or 'unit-bbox'")
+    outside = outside_share(points)
+    if outside:  # latent_3d_points warns and goes on: every point still counts for its nearest grid point
+        warnings.warn(f"{outside:.1%} of the points lie outside the sphere of radius 0.5 around the origin (the JSD "
+                      "grid of latent_3d_points); each counts for its nearest grid point. Normalize the clouds "
+                      "with 'unit-sphere' or 'unit-bbox' to keep them inside", JSDRangeWarning, stacklevel=2)
     index = cKDTree(grid).query(points)[1]
     return np.bincount(index, minlength=len(grid)).astype(np.float64)
 

@@ -11,6 +11,7 @@ import trimesh
 from sdm_core.cli.main import main
 from sdm_core.exceptions import InvalidInputError
 from sdm_core.metrics import (
+    JSDRangeWarning,
     chamfer,
     chamfer_set_metrics,
     coverage,
@@ -236,8 +237,14 @@ def test_jsd_is_symmetric_zero_on_identical_sets_and_matches_the_grid_convention
     # disjoint supports: the maximum, 1 bit
     left, right = [np.array([[-0.3, 0.0, 0.0]])], [np.array([[0.3, 0.0, 0.0]])]
     assert jsd(left, right) == pytest.approx(1.0, abs=1e-12)
-    with pytest.raises(InvalidInputError, match="inside the sphere of radius 0.5"):
-        jsd([np.array([[1.0, 0, 0]])], left)
+    # a point outside the sphere: a warning, and it counts for its nearest grid point (latent_3d_points)
+    far = [np.array([[1.0, 0, 0], [0.3, 0, 0]])]
+    with pytest.warns(JSDRangeWarning, match=r"50.0% of the points lie outside the sphere of radius 0.5"):
+        counts = occupancy_grid(far, 8)
+    assert np.array_equal(counts, _loop_occupancy(far, 8))
+    with pytest.warns(JSDRangeWarning):
+        # P = (1/2, 1/2) over two cells, Q = (1, 0): M = (3/4, 1/4)
+        assert jsd(far, right) == pytest.approx(entropy([0.75, 0.25], base=2) - 0.5, abs=1e-12)
 
 
 def test_normalizations():
@@ -283,7 +290,7 @@ def test_sdm_evaluate_on_meshes_and_point_clouds(tmp_path, capsys):
     assert main(["evaluate", str(gen), str(ref), "-o", str(tmp_path / "n.json"), "--emd", "none",
                  "--normalize", "none"]) == 0
     report = json.loads((tmp_path / "n.json").read_text())
-    assert report["mmd_emd"] is None and report["jsd"] is None and "radius 0.5" in report["jsd_skipped"]
+    assert report["mmd_emd"] is None and isinstance(report["jsd"], float) and report["jsd_outside_share"] > 0.5
     empty = tmp_path / "empty"
     empty.mkdir()
     assert main(["evaluate", str(empty), str(ref), "-o", str(tmp_path / "x.json")]) == 1
