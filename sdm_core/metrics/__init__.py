@@ -16,8 +16,16 @@ from .._extras import require
 from .._validation import check_vertices
 from ..exceptions import InvalidInputError
 from .pointclouds import chamfer, emd_approx, emd_exact, nearest_chamfer, pairwise_chamfer, pairwise_emd
-from .sets import (JSDRangeWarning, coverage, jsd, minimum_matching_distance, normalize, occupancy_grid, one_nna,
-                   outside_share)
+from .sets import (
+    JSDRangeWarning,
+    coverage,
+    jsd,
+    minimum_matching_distance,
+    normalize,
+    occupancy_grid,
+    one_nna,
+    outside_share,
+)
 from .structure import constraint_violations, physical_stability, relation_scores
 
 log = logging.getLogger(__name__)
