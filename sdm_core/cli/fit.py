@@ -29,7 +29,8 @@ def add_parser(sub) -> None:
     _args.add_category(p, "the shapes")
     p.add_argument("--procedural", type=_args.count(4, 1_000_000), metavar="N",
                    help="INPUT is a built-in category: learn N of its procedural shapes")
-    p.add_argument("--config", choices=("demo", "paper"), default="demo", help="training schedule (default demo)")
+    p.add_argument("--config", choices=("demo", "bench", "paper"), default="demo",
+                   help="training schedule: demo (minutes), bench (about half an hour per category), paper")
     p.add_argument("--slots", choices=("widen", "merge", "refuse"), default="widen",
                    help="more parts of a label than its slots: widen (default), merge or refuse (see sdm prepare)")
     p.add_argument("--resolution", default="4.8k", help="template resolution (default 4.8k)")
@@ -131,9 +132,9 @@ def run(args) -> int:
     from ..io._lock import folder_lock
     from ..nets.model import SDMNet
     from ..nets.separate import train_separate
-    from ..nets.training import DEMO, PAPER
+    from ..nets.training import BENCH, DEMO, PAPER
 
-    schedule = replace({"demo": DEMO, "paper": PAPER}[args.config], seed=args.seed)
+    schedule = replace({"demo": DEMO, "bench": BENCH, "paper": PAPER}[args.config], seed=args.seed)
     for name in ("partvae_steps", "spvae_steps"):
         if getattr(args, name) is not None:
             schedule = replace(schedule, **{name: getattr(args, name)})

@@ -17,7 +17,8 @@ def add_parser(sub) -> None:
                        description=__doc__.split("\n\n")[0])
     p.add_argument("dataset", help="dataset directory written by `sdm prepare`")
     p.add_argument("-o", "--output", required=True, help="model directory (checkpoints, model.json)")
-    p.add_argument("--config", choices=("demo", "paper"), default="demo", help="training schedule (default demo)")
+    p.add_argument("--config", choices=("demo", "bench", "paper"), default="demo",
+                   help="training schedule: demo (minutes), bench (about half an hour per category), paper")
     p.add_argument("--mode", choices=("separate", "end-to-end"), default="separate",
                    help="separate: PartVAEs first, then the SP-VAE on their latents (the paper's default); "
                         "end-to-end: all networks optimized together")
@@ -47,9 +48,9 @@ def run(args) -> int:
     torch = require("torch")  # MissingDependencyError names the [nets] extra
     from ..nets.end_to_end import train_end_to_end
     from ..nets.separate import train_separate
-    from ..nets.training import DEMO, PAPER
+    from ..nets.training import BENCH, DEMO, PAPER
 
-    config = {"demo": DEMO, "paper": PAPER}[args.config]
+    config = {"demo": DEMO, "bench": BENCH, "paper": PAPER}[args.config]
     if args.seed is not None:
         config = replace(config, seed=args.seed)
     for name in ("partvae_steps", "spvae_steps", "end_to_end_steps", "batch_size"):

@@ -339,9 +339,17 @@ def shape_structure(record: dict, spec) -> dict:
             "slots": np.array(slot_of_parts(layout, spec))}
 
 
+def _one_thread_per_worker() -> None:
+    """Initializer of the pools prepare owns: the nearest-neighbour queries on one thread each."""
+    from ..geometry import registration
+
+    registration.QUERY_WORKERS = 1
+
+
 def _executor_of(executor, workers: int):
     if executor is None:
-        return (ProcessPoolExecutor(max_workers=workers), True) if workers > 1 else (None, False)
+        return ((ProcessPoolExecutor(max_workers=workers, initializer=_one_thread_per_worker), True) if workers > 1
+                else (None, False))
     if hasattr(executor, "get_executor") and not isinstance(executor, Executor):  # dask.distributed.Client
         return executor.get_executor(), False
     if not hasattr(executor, "submit"):

@@ -30,7 +30,7 @@ from ..exceptions import CheckpointError, InvalidInputError, TrainingDivergedErr
 from ..io._atomic import atomic_write_bytes
 from .spvae import VAEBase
 
-__all__ = ["DEMO", "PAPER", "TrainConfig", "load_checkpoint", "train_vae"]
+__all__ = ["BENCH", "BENCH_SHAPES", "DEMO", "PAPER", "TrainConfig", "load_checkpoint", "train_vae"]
 
 log = logging.getLogger(__name__)
 
@@ -61,6 +61,10 @@ class TrainConfig:
 PAPER = TrainConfig("paper", partvae_steps=20000, spvae_steps=120000, end_to_end_steps=120000, batch_size=512,
                     lr=1e-3, partvae_lr=None, checkpoint_every=1000)
 DEMO = TrainConfig()
+# a longer CPU schedule (benchmarks/generation_quality.py): both categories' data of BENCH_SHAPES shapes
+# prepared and trained in about an hour on 2 cores
+BENCH = TrainConfig("bench", partvae_steps=1500, spvae_steps=8000, checkpoint_every=500)
+BENCH_SHAPES = 120
 
 
 def _save(path: Path, state: dict) -> None:

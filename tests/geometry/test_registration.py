@@ -147,3 +147,19 @@ def test_bad_options():
         register_part(cyl, min_extent=2.0)
     with pytest.raises(InvalidInputError, match="resolution must be one of"):
         register_part(cyl, resolution="1k")
+
+
+def test_samples_are_queried_in_z_order_and_pool_workers_use_one_thread(monkeypatch):
+    from sdm_core.datasets.preparation import _one_thread_per_worker
+    from sdm_core.geometry import registration
+    from sdm_core.geometry.registration import _morton_order
+
+    corners = np.array([[x, y, z] for z in (0, 1) for y in (0, 1) for x in (0, 1)], dtype=float)
+    shuffled = np.random.default_rng(0).permutation(8)
+    # the Z-order curve of the cube's corners: x is the lowest bit, then y, then z
+    assert np.array_equal(corners[shuffled][_morton_order(corners[shuffled])], corners)
+    points = np.random.default_rng(1).random((500, 3))
+    assert sorted(_morton_order(points)) == list(range(500))
+    monkeypatch.setattr(registration, "QUERY_WORKERS", -1)
+    _one_thread_per_worker()
+    assert registration.QUERY_WORKERS == 1

@@ -1,0 +1,193 @@
+"""Generation quality: what the models generate and reconstruct, against a reference never trained on.
+
+For chairs and tables, at the ``demo`` schedule (the demo's data: 40 procedural shapes, 30 trained on,
+10 held out) and at the ``bench`` schedule (:data:`sdm_core.nets.training.BENCH`: more shapes, longer
+training, about an hour for both categories on 2 CPU cores):
+
+- **reference**: `--reference` procedural shapes from seeds that no training set uses (100000 on), the
+  input meshes themselves (nothing registered): the set generated shapes are compared with;
+- **structural validity**: the share of `--shapes` generated shapes (latents from N(0, I), one seed)
+  that decode and whose part set and relations break none of the category's rules
+  (:func:`sdm_core.support.validity.structure_violations`);
+- **exact held-out part sets**: the share of the held-out shapes of the data that come back from
+  encode and decode with exactly their parts (slot by slot);
+- **set metrics** against the reference (2048 points, unit sphere): MMD, COV and 1-NNA with the Chamfer
+  distance, JSD (:func:`sdm_core.metrics.evaluate_sets`);
+- **shapes that stand** (:func:`sdm_core.metrics.physical_stability`) and the largest constraint
+  violation after refinement;
+- a contact sheet per category and schedule, ``benchmarks/generation_quality_<category>_<schedule>.png``:
+  the first 16 generated shapes, then reference shapes for comparison.
+
+Data and models are cached under ``--root`` (the demo-schedule data is the ablations' and the demo's);
+a re-run measures again without training. Writes the section "Generation quality" of RESULTS.md. Run:
+    .venv/bin/python benchmarks/generation_quality.py [--schedules demo bench] [--categories chair table]
+"""
+
+from __future__ import annotations
+
+import argparse
+import resource
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from ablation_common import PLURAL, cloud
+from refine_solvers import write_section
+
+from sdm_core.datasets import load, prepare, procedural_sources
+from sdm_core.datasets.preparation import PrepareConfig
+from sdm_core.io.preview import render_meshes_png
+from sdm_core.metrics import evaluate_sets, physical_stability
+
+HERE = Path(__file__).parent
+ROOT = Path("/tmp/sdm_quality")
+REFERENCE_SEED = 100_000
+TARGETS = {"bench": {"validity": 0.98, "exact_parts": 0.9, "1nna_cd": 0.70, "cov_cd": 0.5},
+           "demo": {"validity": 0.95}}
+
+
+def schedule_of(name: str):
+    from sdm_core.nets.training import BENCH, DEMO
+
+    return {"demo": DEMO, "bench": BENCH}[name]
+
+
+def data_of(root: Path, category: str, schedule: str):
+    """The schedule's prepared data: 40 shapes for ``demo`` (the demo's), ``BENCH_SHAPES`` for ``bench``."""
+    from sdm_core.nets.training import BENCH_SHAPES
+
+    n = 40 if schedule == "demo" else BENCH_SHAPES
+    folder = root / f"{category}_{n}"
+    if not (folder / "manifest.json").exists():
+        prepare(procedural_sources(category, n, seed=0), folder, config=PrepareConfig(resolution="4.8k"), workers=2)
+    return load(folder)
+
+
+def reference_clouds(category: str, count: int, points: int) -> tuple[list, list]:
+    """`count` procedural shapes from seeds no training set uses, as clouds and as meshes (for the sheet)."""
+    from sdm_core.datasets.procedural_shapes import make_shape
+
+    meshes = [[p.mesh for p in make_shape(category, REFERENCE_SEED + k).shape.parts] for k in range(count)]
+    return [cloud(m, points, 10_000 + k) for k, m in enumerate(meshes)], meshes
+
+
+def measure(category: str, schedule: str, args) -> dict:
+    from sdm_core.nets.evaluation import reconstruction_errors
+    from sdm_core.nets.model import SDMNet
+    from sdm_core.nets.separate import train_separate
+    from sdm_core.support.validity import structure_violations
+
+    t = time.perf_counter()
+    dataset = data_of(Path(args.root), category, schedule)
+    prepare_s = time.perf_counter() - t
+    t = time.perf_counter()
+    model = train_separate(dataset, Path(args.root) / "models" / category / schedule, schedule_of(schedule),
+                           resume=True, progress=True, workers=2)
+    train_s = time.perf_counter() - t
+    net = SDMNet.load(model)
+    t = time.perf_counter()
+    shapes = net.generate(args.shapes, seed=args.seed)
+    generate_s = time.perf_counter() - t
+    ok = [s for s in shapes if s.status == "ok"]
+    violations = [structure_violations(s.layout, net.spec) for s in ok]
+    valid = [s for s, v in zip(ok, violations) if not v]
+    refined = [s for s in ok if s.refinement is not None and s.refinement.layout is not None]
+    stand = [physical_stability(s.layout, s.parts)["stable"] for s in ok]
+    clouds = [cloud([m for _, _, m in s.parts], args.points, 100 + k) for k, s in enumerate(ok)]
+    reference, reference_meshes = reference_clouds(category, args.reference, args.points)
+    metrics = evaluate_sets(clouds, reference, emd="none", points=args.points, seed=args.seed)
+    rows = reconstruction_errors(net, dataset, split="test")
+    exact = [r for r in rows if r["status"] == "ok" and r["parts_in"] == r["parts_out"]]
+    panels = [[m for _, _, m in s.parts] for s in ok[:16]]
+    titles = [f"generated {k}" + ("" if not v else f" (invalid: {v[0][:40]})") for k, v in enumerate(violations[:16])]
+    panels += reference_meshes[:8]
+    titles += [f"reference {k}" for k in range(min(8, len(reference_meshes)))]
+    png = render_meshes_png(panels, HERE / f"generation_quality_{category}_{schedule}.png", titles=titles, columns=8)
+    first_broken = next((v for v in violations if v), None)
+    return {
+        "category": category, "schedule": schedule, "train_shapes": len(dataset.train),
+        "held_out": len(dataset.test), "generated": len(shapes), "decoded": len(ok),
+        "validity": len(valid) / len(shapes), "first_violation": first_broken[0] if first_broken else None,
+        "exact_parts": len(exact) / len(rows) if rows else float("nan"),
+        "stand": float(np.mean(stand)) if stand else float("nan"),
+        "violation_after": max((s.refinement.max_violation_after for s in refined), default=float("nan")),
+        "refined": len(refined), **{k: metrics[k] for k in ("mmd_cd", "cov_cd", "1nna_cd", "jsd")},
+        "seconds": {"prepare": prepare_s, "train": train_s, "generate": generate_s}, "png": png.name,
+    }
+
+
+def _verdict(value: float, key: str, schedule: str) -> str:
+    target = TARGETS.get(schedule, {}).get(key)
+    if target is None:
+        return ""
+    met = value <= target if key == "1nna_cd" else value >= target
+    return f" ({'met' if met else 'not met'}: {'<=' if key == '1nna_cd' else '>='} {target:g})"
+
+
+def table(results: list) -> list:
+    head = "| | " + " | ".join(f"{PLURAL[r['category']]}, {r['schedule']}" for r in results) + " |"
+    rows = [head, "|---|" + "---:|" * len(results)]
+
+    def row(label, fmt, key):
+        cells = [format(r[key], fmt) + _verdict(r[key], key, r["schedule"]) for r in results]
+        rows.append(f"| {label} | " + " | ".join(cells) + " |")
+
+    rows.append("| shapes trained on / held out | " + " | ".join(f"{r['train_shapes']} / {r['held_out']}"
+                                                               for r in results) + " |")
+    rows.append("| generated / decoded / refined | " + " | ".join(f"{r['generated']} / {r['decoded']} / {r['refined']}"
+                                                                for r in results) + " |")
+    row("structural validity (share of generated)", ".3f", "validity")
+    row("held-out shapes with exactly their parts", ".2f", "exact_parts")
+    row("MMD-CD against the reference", ".5f", "mmd_cd")
+    row("COV-CD", ".3f", "cov_cd")
+    row("1-NNA-CD (0.5 ideal)", ".3f", "1nna_cd")
+    row("JSD", ".4f", "jsd")
+    row("shapes that stand", ".0%", "stand")
+    row("largest violation after refinement", ".2g", "violation_after")
+    rows.append("| seconds: prepare / train / generate | " + " | ".join(
+        f"{r['seconds']['prepare']:.0f} / {r['seconds']['train']:.0f} / {r['seconds']['generate']:.1f}"
+        for r in results) + " |")
+    return rows
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--root", default=str(ROOT), help="data and models (cached)")
+    parser.add_argument("--categories", nargs="+", default=["chair", "table"], choices=["chair", "table"])
+    parser.add_argument("--schedules", nargs="+", default=["demo", "bench"], choices=["demo", "bench"])
+    parser.add_argument("--shapes", type=int, default=64, help="generated shapes per model")
+    parser.add_argument("--reference", type=int, default=64, help="reference shapes per category")
+    parser.add_argument("--points", type=int, default=2048)
+    parser.add_argument("--seed", type=int, default=7, help="seed of the latents")
+    parser.add_argument("--no-write", action="store_true", help="print, do not write RESULTS.md")
+    args = parser.parse_args(argv)
+    started = time.time()
+    results = []
+    for schedule in args.schedules:
+        for category in args.categories:
+            results.append(measure(category, schedule, args))
+            print(results[-1], flush=True)
+    broken = [f"{PLURAL[r['category']]} ({r['schedule']}): \"{r['first_violation']}\"" for r in results
+              if r["first_violation"]]
+    from sdm_core.nets.training import BENCH
+
+    body = (f"`benchmarks/generation_quality.py`, {time.strftime('%Y-%m-%d')}, 2 CPU cores, 4.8K. Per category and "
+            f"schedule: the model trained on the schedule's data (demo: the demo's 40 procedural shapes; bench: "
+            f"`BENCH` = {BENCH.partvae_steps} PartVAE / {BENCH.spvae_steps} SP-VAE steps, batches of "
+            f"{BENCH.batch_size}), {args.shapes} shapes generated (latent seed {args.seed}, valid decoding, refined "
+            f"under `contact`), and a reference of {args.reference} procedural shapes from seeds {REFERENCE_SEED} on "
+            f"(never trained on; their input meshes); {args.points} points, unit sphere.\n\n"
+            + "\n".join(table(results)) + "\n\n"
+            + ("First rule broken, where any: " + "; ".join(broken) + ". " if broken else "")
+            + "Pictures (looked at): " + ", ".join(f"`benchmarks/{r['png']}`" for r in results)
+            + f". Peak memory {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB; total "
+            f"{time.time() - started:.0f} s.\n")
+    if not args.no_write:
+        write_section("Generation quality", body)
+    print(body)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
