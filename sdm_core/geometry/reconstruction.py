@@ -9,6 +9,9 @@ all parts of a batch as right-hand sides of one solve.
 
 from __future__ import annotations
 
+import os
+from concurrent.futures import ThreadPoolExecutor
+
 import numpy as np
 
 from .._extras import require
@@ -24,7 +27,8 @@ __all__ = ["carry_mesh", "map_between_boxes", "place_in_box", "reconstruct"]
 _CHUNK = 8
 
 
-def reconstruct(features, *, template="19.2k", boxes=None, fit: str = "center") -> np.ndarray:
+def reconstruct(features, *, template="19.2k", boxes=None, fit: str = "center", threads: int | None = None
+                ) -> np.ndarray:
     """Vertex positions of the template deformed by `features`.
 
     Parameters
@@ -38,6 +42,9 @@ def reconstruct(features, *, template="19.2k", boxes=None, fit: str = "center") 
         ``"center"`` moves the mesh's bounding-box centre onto the box centre (the features carry the size);
         ``"scale"`` also scales each axis so that the mesh fills the box exactly (after a refinement has
         changed the box).
+    threads : int, optional
+        Chunks of parts solved at the same time (default: one per core, at most one per chunk of
+        ``_CHUNK`` parts); the results do not depend on it.
 
     Returns
     -------
@@ -70,7 +77,8 @@ def reconstruct(features, *, template="19.2k", boxes=None, fit: str = "center") 
     _check_features(f)
     n_batch = len(f)
     pos = np.empty((n_batch, v_count, 3))
-    for start in range(0, n_batch, _CHUNK):
+
+    def solve(start: int) -> None:
         chunk = f[start:start + _CHUNK]
         cols = _gradient_columns(chunk)  # row 3v + s, column r B + b: T_b[v][r, s]
         rhs = np.asfortranarray((ops.rhs_from_gradients @ cols)[1:])
@@ -78,6 +86,17 @@ def reconstruct(features, *, template="19.2k", boxes=None, fit: str = "center") 
         q[1:] = ops.pinned_laplacian.solve(rhs)
         q -= 0.5 * (q.min(axis=0) + q.max(axis=0))  # bounding-box centre at the origin, per part and axis
         pos[start:start + _CHUNK] = q.reshape(v_count, 3, len(chunk)).transpose(2, 0, 1)
+
+    starts = range(0, n_batch, _CHUNK)
+    n_threads = min(len(starts), os.cpu_count() or 1) if threads is None else int(threads)
+    if n_threads < 1:
+        raise InvalidInputError(f"threads must be >= 1; got {threads}")
+    if n_threads == 1:
+        for start in starts:
+            solve(start)
+    else:  # SuperLU's solve and numpy's array loops release the GIL: chunks solve side by side
+        with ThreadPoolExecutor(n_threads) as pool:
+            list(pool.map(solve, starts))
     if boxes is not None:
         box_list = [boxes] if isinstance(boxes, Box) else list(boxes)
         if len(box_list) != n_batch:

@@ -70,3 +70,16 @@ def test_bad_inputs():
         reconstruct(f, template=t, boxes=[Box([0, 0, 0], [1, 1, 1])] * 2)
     with pytest.raises(InvalidInputError, match="fit must be 'center' or 'scale'; got 'stretch'"):
         place_in_box(t.vertices, Box([0, 0, 0], [1, 1, 1]), fit="stretch")
+
+
+def test_chunks_solved_in_threads_equal_one_thread():
+    tpl = get_template("4.8k")
+    rng = np.random.default_rng(3)
+    stretched = np.stack([tpl.vertices * rng.uniform(0.2, 2.0, 3) + 0.01 * rng.normal(size=tpl.vertices.shape)
+                          for _ in range(19)])  # three chunks of parts, the last one short
+    feats = extract_features(stretched, template=tpl)
+    one = reconstruct(feats, template=tpl, threads=1)
+    assert np.array_equal(reconstruct(feats, template=tpl, threads=2), one)
+    assert np.allclose(one[4] - one[4].mean(axis=0), stretched[4] - stretched[4].mean(axis=0), atol=1e-3)
+    with pytest.raises(InvalidInputError, match="threads must be >= 1; got 0"):
+        reconstruct(feats, template=tpl, threads=0)
