@@ -1,6 +1,7 @@
 """Generation cost per shape at 19.2K triangles per part, stage by stage, batched on 2 CPU cores.
 
-The stages of `SDMNet.decode` timed on a batch of 16 chairs: the SP-VAE decode and the PartVAE decodes
+The stages of `SDMNet.decode` timed on a batch of 16 chairs: the SP-VAE decode, the decoding of the
+valid structure (existence and support by the category's rules) from each vector, the PartVAE decodes
 (their cost does not depend on the weights, so freshly initialized networks of the right sizes are
 used), the reconstruction of real deformation features (procedural chair parts registered at 19.2K), the
 exact refinement of perturbed procedural chair layouts (what a decoder emits), and moving the meshes
@@ -27,6 +28,7 @@ from sdm_core.categories import get_category
 from sdm_core.datasets import make_shape, perturb
 from sdm_core.geometry import extract_features, get_template, place_in_box, reconstruct, register_part
 from sdm_core.nets import SPVAE, PartVAE, PartVAEConfig, SPVAEConfig
+from sdm_core.support.representation import decode_layout, decoded_existence, encode_layout
 
 
 def timed(fn, repeats: int = 3) -> float:
@@ -58,8 +60,24 @@ def main(argv=None) -> int:
     partvae = PartVAE(PartVAEConfig(n_vertices=tpl.n_vertices), tpl.neighbors).eval()
     z = torch.randn(args.batch, 128)
     latents = torch.randn(n_parts, 64)
+    # structure decoding: the valid structure of each decoded vector (sdm_core.support.validity); the vectors
+    # are the layouts' own with the noise of a decoder on every flag
+    rng = np.random.default_rng(0)
+    n = spec.n_slots
+    reps = []
+    for lay in layouts:
+        rep = encode_layout(lay, spec)
+        rep[:, :2 * n + 1] = np.clip(rep[:, :2 * n + 1] + rng.normal(0.0, 0.15, (n, 2 * n + 1)), -0.2, 1.2)
+        reps.append(rep)
+    halves = np.ones((n, 3))
+
+    def structures():
+        for rep in reps:
+            decode_layout(rep, spec, half_sizes=halves, exists=decoded_existence(rep, spec))
+
     stages = {
         "SP-VAE decode": timed(lambda: spvae.decode(z)),
+        "structure decoding (valid, per shape)": timed(structures),
         "PartVAE decodes (all parts of the batch)": timed(lambda: partvae.decode(latents)),
         "reconstruction (all parts, batched)": timed(lambda: reconstruct(all_feats, template=tpl)),
         "refinement (auto backend, per layout)": timed(lambda: [sdm_core.refine(lay) for lay in layouts]),

@@ -30,6 +30,10 @@ from .training import load_checkpoint
 __all__ = ["GeneratedShape", "SDMNet"]
 
 
+DECODE_BATCH = 64
+"""Shapes decoded together; larger requests are decoded in batches of this size (the same results)."""
+
+
 @dataclass
 class GeneratedShape:
     """One decoded shape: its layout (refined when asked), part meshes, and the refinement report.
@@ -238,6 +242,10 @@ class SDMNet:
         width = self.spvae.config.input_dim // n  # 2n + 9 structure numbers + the PartVAE latent
         if reps.ndim != 3 or reps.shape[1:] != (n, width):
             raise InvalidInputError(f"representation vectors must have shape (B, {n}, {width}); got {reps.shape}")
+        if len(reps) > DECODE_BATCH:  # bounded memory: at 19.2K one shape's part vertices are about 2.5 MB
+            return [shape for start in range(0, len(reps), DECODE_BATCH)
+                    for shape in self.decode_vectors(reps[start:start + DECODE_BATCH], refine=refine,
+                                                     threshold=threshold, formulation=formulation, valid=valid)]
         names = slot_names(self.spec)
         from ..support.representation import decoded_existence
 
@@ -248,8 +256,9 @@ class SDMNet:
                 exists[b] = decoded_existence(reps[b], self.spec, threshold=threshold, valid=valid)
             except LayoutError as err:  # the category's rules allow no structure at all
                 invalid[b] = str(err)
-        # geometry: one PartVAE pass and one reconstruction per label over the whole batch
-        meshes = {}
+        # geometry: one PartVAE pass per slot over the whole batch, then one reconstruction of every part
+        # (full chunks of parts for the solver's threads)
+        keys, blocks = [], []
         for s, (label, _) in enumerate(self.spec.slots):
             rows = np.flatnonzero(exists[:, s])
             if not len(rows) or label not in self.partvaes:
@@ -257,9 +266,9 @@ class SDMNet:
             with torch.no_grad():
                 vae = self.partvaes[label]
                 feats = to_numpy(vae.decode(to_model(reps[rows, s, 2 * n + 9:], vae)))
-            feats = denormalize_features(feats, self.minimum[label], self.maximum[label])
-            for b, verts in zip(rows, reconstruct(feats, template=self.template)):
-                meshes[(b, s)] = verts
+            blocks.append(denormalize_features(feats, self.minimum[label], self.maximum[label]))
+            keys += [(b, s) for b in rows]
+        meshes = dict(zip(keys, reconstruct(np.concatenate(blocks), template=self.template))) if blocks else {}
         out = []
         for b in range(len(reps)):
             if b in invalid:

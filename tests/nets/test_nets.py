@@ -591,3 +591,23 @@ def test_every_step_is_clipped_to_the_configured_gradient_norm():
         handle.remove()
     clipped, free = norms[:3], norms[3:]
     assert max(clipped) <= 0.5 + 1e-6 and min(free) > 0.5  # the same steps unclipped are larger
+
+
+def test_large_decodes_go_in_batches_with_the_same_shapes(tmp_path, monkeypatch, mug_data):
+    import sdm_core.nets.model as model_module
+    from sdm_core.nets.model import SDMNet
+    from sdm_core.nets.separate import train_separate
+    from sdm_core.nets.training import TrainConfig
+
+    net = SDMNet.load(train_separate(mug_data, tmp_path / "model", TrainConfig(partvae_steps=2, spvae_steps=2,
+                                                                                batch_size=2)))
+    z = torch.randn(5, net.latent_dim, generator=torch.Generator().manual_seed(1))
+    whole = net.decode(z, refine=False)
+    monkeypatch.setattr(model_module, "DECODE_BATCH", 2)
+    batched = net.decode(z, refine=False)
+    assert [s.status for s in batched] == [s.status for s in whole]
+    for a, b in zip(whole, batched):
+        if a.status == "ok":
+            # the networks' products depend on the batch size in the last bits only
+            assert np.allclose(a.layout.centers, b.layout.centers, atol=1e-6)
+            assert all(np.allclose(m.vertices, n.vertices, atol=1e-5) for (_, _, m), (_, _, n) in zip(a.parts, b.parts))
