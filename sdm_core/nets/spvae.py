@@ -1,8 +1,8 @@
 """SP-VAE: the structured-parts VAE on the concatenated representation vectors of all part slots.
 
 Fully connected 1024-512-256 with leaky ReLU, a 128-dimensional latent, and a mirrored decoder; the loss
-is ``lambda1 * MSE + lambda2 * KL + l2 * sum of squared weights`` with the paper's lambda1 = 1.0 and
-lambda2 = 0.5 ("Parameters").
+is ``lambda1 * MSE + lambda2 * KL + l2 * sum of squared weights`` with the paper's lambda1 = 1.0
+("Parameters") and lambda2 = 1.0 (the paper's 0.5 is for its reduction; see ``SPVAEConfig.kl_weight``).
 
 **The squared error's reduction** (``recon_reduction``): the paper writes "MSE" without saying over
 what. ``"sum"`` (the default) sums the squared error over the numbers of one sample and averages over
@@ -30,7 +30,13 @@ class SPVAEConfig:
     latent: int = 128
     slope: float = 0.2  # leaky ReLU
     recon_weight: float = 1.0  # lambda1
-    kl_weight: float = 0.5  # lambda2
+    # lambda2. The paper's 0.5 goes with its "MSE"; under the per-sample sum (recon_reduction) the same
+    # 0.5 lets 30 training shapes each keep an island of the latent space (KL 27 nats at the end): held-out
+    # shapes and prior samples decode between them (parts shrunk to half their latents' norm).
+    # benchmarks/spvae_kl.py measured 0.5, 1, 2, 4, 8 on chairs and tables: 1 is better than 0.5 on every
+    # figure in both categories (held-out exact part sets 0.3 -> 0.7 and 0.8 -> 0.9, 1-NNA, COV, JSD)
+    # and was chosen on the held-out split; 8 collapses the tables (1-NNA 1.0).
+    kl_weight: float = 1.0
     l2_weight: float = 1e-5
     recon_reduction: str = "sum"  # squared error summed per sample ("sum") or averaged per number ("mean")
 
