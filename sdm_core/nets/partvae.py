@@ -58,7 +58,7 @@ class PartVAE(VAEBase):
         self.logvar = nn.Linear(v * c, config.latent)
         self.expand = nn.Linear(config.latent, v * c)
         self.dec1 = MeshConv(c, c, neighbors, ring=rings[c])
-        self.dec2 = MeshConv(c, 9, neighbors, ring=rings[9 if c == 9 else c])
+        self.dec2 = MeshConv(c, 9, neighbors, ring=rings[c])
 
     # between the layers the features are channel-major (C, V, B) (sdm_core.nets.meshconv); the flattened
     # vector keeps the batch-major order (B, V, C) the fully connected layers were always trained on
