@@ -30,6 +30,7 @@ __all__ = ["ExactQP", "SparseQP", "QPSolution", "highs_qp", "reduce_equalities",
 _RANK_TOL = TOL.rank
 _FEAS_TOL = TOL.feasibility  # normalized units
 _UNRESOLVED = object()  # a node QP feasible by an LP that no QP solver solved
+_ACTIVE, _IMMUTABLE = 1, 4  # DAQP's constraint sense bits: in the working set; never changes (inactive: off)
 
 
 @dataclass(frozen=True)
@@ -40,7 +41,8 @@ class QPSolution:
     v: np.ndarray | None
     objective: float  # normalized; inf when infeasible
     resolved: bool = True  # False: feasible by an LP, yet no QP solver returned its optimum (see ExactQP)
-    z: np.ndarray | None = None  # the reduced point (a warm start for child nodes)
+    z: np.ndarray | None = None  # the reduced point
+    active: np.ndarray | None = None  # rows of the workspace active at the optimum (a warm start for children)
 
 
 REDUCE_MAX_ENTRIES = 4_000_000
@@ -73,7 +75,14 @@ def reduce_equalities(A, b: np.ndarray) -> tuple[np.ndarray, bool]:
 
 
 class ExactQP:
-    """Reduced, factorized data of one problem; :meth:`solve` takes a branch per containment edge."""
+    """Reduced, factorized data of one problem; :meth:`solve` takes a branch per containment edge.
+
+    Node QPs are solved in a DAQP workspace that persists between nodes (:meth:`_solve_warm`): it is set
+    up once per structure with every row a node may enforce (the inequalities, both branches of every
+    edge, the variable bounds), so its factorization of ``C G^-1 C^T``'s building block ``C R^-1`` is
+    computed once; a node switches its undecided edges' rows off (DAQP's immutable-inactive sense) and
+    starts from the active set of its parent (:attr:`QPSolution.active`).
+    """
 
     prune_tolerance = TOL.prune  # relative margin of the branch and bound's pruning (active sets: exact)
 
@@ -84,12 +93,13 @@ class ExactQP:
         fact = shared.get(problem.alpha)
         if fact is None:
             fact = shared[problem.alpha] = _factorize(problem)
+        self._fact = fact
         self.kept_rows, self.N, self.dim = fact["kept"], fact["N"], fact["dim"]
         self.Rinv, self.ub_C, self.cont_C, self.bound_C = fact["Rinv"], fact["ub_C"], fact["cont_C"], fact["bound_C"]
         self.G = fact.get("G")
         b = problem.b_eq
         if fact["r"]:
-            self.vp = fact["Q1"] @ la.solve_triangular(fact["R1T"], b[fact["piv"]], lower=True)
+            self.vp = fact["Q1"] @ la.solve_triangular(fact["R1T"], b[fact["piv"]], lower=True, check_finite=False)
             self.consistent = bool(np.max(np.abs(problem.A_eq @ self.vp - b)) <= _FEAS_TOL)
         else:
             self.vp = np.zeros(problem.n_continuous)
@@ -99,64 +109,105 @@ class ExactQP:
         self.ub_d = problem.b_ub - problem.A_ub @ self.vp
         self.cont_d = -(problem.A_cont @ self.vp)
         self.bound_d = np.concatenate([problem.ub - self.vp, self.vp - problem.lb])
-        self._bounds = np.zeros(0, dtype=np.int64)  # rows of bound_C some node has needed (see solve)
+        self.d_all = np.concatenate([self.ub_d, self.cont_d, self.bound_d])
+        self._token = object()  # which problem a pooled workspace holds the data of
         self.n_solves = self.fallbacks = self.unresolved = self.lp_checks = 0
 
     def rows_for(self, branches) -> tuple[np.ndarray, np.ndarray]:
-        """(C, d) of ``C z <= d``: the inequalities plus the chosen branch of every decided edge.
+        """(C, d) of ``C z <= d``: the inequalities, the chosen branch of every decided edge, the bounds.
 
         `branches` is a sequence with one entry per edge: 0, 1, or -1 (undecided: dropped).
         """
         rows = self.problem.decided_rows(branches)
-        if not len(rows):
-            return self.ub_C, self.ub_d
-        return np.vstack([self.ub_C, self.cont_C[rows]]), np.concatenate([self.ub_d, self.cont_d[rows]])
+        return (np.vstack([self.ub_C, self.cont_C[rows], self.bound_C]),
+                np.concatenate([self.ub_d, self.cont_d[rows], self.bound_d]))
 
-    def solve(self, branches, *, start=None) -> QPSolution:
+    def solve(self, branches, *, start: QPSolution | None = None) -> QPSolution:
         """The exact optimum with the given branches (normalized units).
 
-        `start` (a reduced point, e.g. the parent node's :attr:`QPSolution.z`) warm-starts DAQP's active set.
-        Variable bounds enter lazily: only the bound rows some node has needed are carried; a solution
-        that leaves another bound adds it and is solved again (a relaxation whose solution is feasible is
-        optimal, so the answer is the one with every bound).
+        `start` (the parent node's solution) warm-starts DAQP from its active set.
         """
         if not self.consistent:
             return QPSolution(False, None, np.inf)
-        C, d = self.rows_for(branches)
         self.n_solves += 1
-        while True:
-            if len(self._bounds):
-                Cb, db = np.vstack([C, self.bound_C[self._bounds]]), np.concatenate([d, self.bound_d[self._bounds]])
-            else:
-                Cb, db = C, d
-            z = self._solve(Cb, db, start=start, branches=branches)
-            if z is _UNRESOLVED:
-                return QPSolution(False, None, np.inf, resolved=False)
-            if z is None:  # infeasible with some bounds is infeasible with all of them
-                return QPSolution(False, None, np.inf)
-            v = self.vp + self.N @ z
-            outside = np.flatnonzero(np.concatenate([v - self.problem.ub, self.problem.lb - v]) > _FEAS_TOL)
-            outside = outside[~np.isin(outside, self._bounds)]  # carried ones hold within the solve's tolerance
-            if not len(outside):
-                return QPSolution(True, v, self.problem.normalized_objective(v), z=z)
-            self._bounds = np.union1d(self._bounds, outside)
-            start = z
+        branches = np.asarray(branches, dtype=np.int64)
+        active = None
+        got, flag = self._solve_warm(branches, None if start is None else start.active)
+        if got is not None:
+            z, active = got
+        else:
+            C, d = self.rows_for(branches)
+            z = self._solve(C, d, branches=branches, daqp_flag=flag)
+        if z is _UNRESOLVED:
+            return QPSolution(False, None, np.inf, resolved=False)
+        if z is None:
+            return QPSolution(False, None, np.inf)
+        v = self.vp + self.N @ z
+        return QPSolution(True, v, self.problem.normalized_objective(v), z=z, active=active)
 
-    def _solve(self, C: np.ndarray, d: np.ndarray, *, start=None, branches=None) -> np.ndarray | None:
+    def _solve_warm(self, branches: np.ndarray, active) -> tuple[tuple[np.ndarray, np.ndarray] | None, int | None]:
+        """((z, active rows), 1) from the pooled DAQP workspace of this structure, or (None, DAQP's exit flag)
+        when it gives no optimum that holds every enforced row within the feasibility tolerance (the caller
+        falls back; flag -1: DAQP's infeasibility verdict from a cold start, which an LP then checks)."""
+        if self.dim == 0:
+            return None, None
+        import daqp
+
+        fact = self._fact
+        rows = fact["m_ub"] + self.problem.decided_rows(branches)
+        enforced = fact["root_enforced"].copy()
+        enforced[rows] = True
+        sense = fact["root_sense"].copy()
+        sense[rows] = 0
+        pool = fact["workspaces"]
+        try:
+            entry = pool.pop()
+        except IndexError:
+            entry = None
+        if entry is None:
+            model = daqp.Model()
+            flag, _ = model.setup(self.G, -self.a, fact["C_all"], self.d_all, np.full(len(self.d_all), -1e30), sense)
+            if flag < 0:
+                return None, None
+            model.settings = {"primal_tol": _FEAS_TOL}
+            entry = [model, self._token]
+        elif entry[1] is not self._token:
+            entry[0].update(f=-self.a, bupper=self.d_all)
+            entry[1] = self._token
+        model, flag = entry[0], None
+        try:
+            for warm in ((active,) if active is None else (active, None)):
+                start = sense.copy()
+                if warm is not None:
+                    start[warm[enforced[warm]]] |= _ACTIVE
+                model.update(sense=start)
+                z, _, flag, info = model.solve()
+                if flag == 1:
+                    z = np.asarray(z, dtype=float)
+                    if np.max((fact["C_all"] @ z - self.d_all)[enforced], initial=0.0) <= _FEAS_TOL:
+                        return (z, np.flatnonzero(np.asarray(info["lam"]) != 0.0)), 1
+                    flag = 0  # an optimum outside the tolerance: no verdict
+        finally:
+            pool.append(entry)
+        return None, flag
+
+    def _solve(self, C: np.ndarray, d: np.ndarray, *, branches=None, daqp_flag=None) -> np.ndarray | None:
         """The reduced QP ``min 1/2 z'Gz - a'z`` s.t. ``C z <= d``: z, None (infeasible) or _UNRESOLVED.
 
-        DAQP first (warm-started from `start`); where it fails, quadprog (a second dual active-set
-        method); an infeasibility either reports is confirmed by an LP (over the original sparse rows of
-        `branches` when given) before the node is called infeasible; a node the LP calls feasible that
-        no QP solver solves (HiGHS's QP last, capped at 1 s) is unresolved.
+        DAQP first (unless `daqp_flag` says how the workspace's DAQP already ended); where it fails,
+        quadprog (a second dual active-set method); an infeasibility either reports is confirmed by an LP
+        (over the original sparse rows of `branches` when given) before the node is called infeasible; a
+        node the LP calls feasible that no QP solver solves (HiGHS's QP last, capped at 1 s) is unresolved.
         """
         if self.dim == 0:
             return np.zeros(0) if np.all(d >= -_FEAS_TOL) else None
         if C.shape[0] == 0:
             return self.Rinv @ (self.Rinv.T @ self.a)  # unconstrained minimizer G^-1 a
-        z, flag = self._solve_daqp(C, d, start)
-        if z is not None:
-            return z
+        flag = daqp_flag
+        if flag is None:
+            z, flag = self._solve_daqp(C, d)
+            if z is not None:
+                return z
         self.fallbacks += 1
         if flag != -1:  # DAQP stopped without a verdict (cycling, iteration limit): quadprog tries
             z = self._solve_quadprog(C, d)
@@ -169,7 +220,7 @@ class ExactQP:
             return None
         # feasible only within the LP's slack (a degenerate node: parts at zero size, faces exactly flush):
         # DAQP with the rows relaxed by that slack, the point accepted within twice it
-        z, _ = self._solve_daqp(C, d + _FEAS_TOL, start, tolerance=2 * _FEAS_TOL, d_check=d)
+        z, _ = self._solve_daqp(C, d + _FEAS_TOL, tolerance=2 * _FEAS_TOL, d_check=d)
         if z is None:
             z = self._solve_quadprog(C, d) if flag == -1 else None
         if z is None:
@@ -188,15 +239,14 @@ class ExactQP:
             return None
         return z if np.max(C @ z - d) <= _FEAS_TOL else None
 
-    def _solve_daqp(self, C: np.ndarray, d: np.ndarray, start=None, *, tolerance: float = _FEAS_TOL,
+    def _solve_daqp(self, C: np.ndarray, d: np.ndarray, *, tolerance: float = _FEAS_TOL,
                     d_check=None) -> tuple[np.ndarray | None, int]:
         """(z, DAQP's exit flag): z when DAQP reports an optimum that holds ``C z <= d_check`` (default `d`)
         within `tolerance`."""
         import daqp
 
-        extra = {} if start is None else {"primal_start": np.ascontiguousarray(start, dtype=float)}
         z, _, flag, _ = daqp.solve(self.G, -self.a, np.ascontiguousarray(C), np.ascontiguousarray(d),
-                                   np.full(len(d), -1e30), primal_tol=_FEAS_TOL, **extra)
+                                   np.full(len(d), -1e30), primal_tol=_FEAS_TOL)
         d_check = d if d_check is None else d_check
         if flag == 1 and np.max(C @ z - d_check, initial=0.0) <= tolerance:
             return np.asarray(z, dtype=float), flag
@@ -338,6 +388,13 @@ def _factorize(problem: RefinementProblem) -> dict:
     fact["ub_C"] = problem.A_ub @ N if problem.A_ub.shape[0] else np.zeros((0, dim))
     fact["cont_C"] = problem.A_cont @ N if problem.A_cont.shape[0] else np.zeros((0, dim))
     fact["bound_C"] = np.vstack([N, -N])
+    fact["C_all"] = np.ascontiguousarray(np.vstack([fact["ub_C"], fact["cont_C"], fact["bound_C"]]))
+    fact["workspaces"] = []  # DAQP workspaces set up on C_all (see ExactQP._solve_warm); one per concurrent user
+    m_ub, m_cont = fact["ub_C"].shape[0], fact["cont_C"].shape[0]
+    fact["m_ub"] = m_ub
+    fact["root_enforced"] = enforced = np.ones(fact["C_all"].shape[0], dtype=bool)  # every edge undecided
+    enforced[m_ub:m_ub + m_cont] = False
+    fact["root_sense"] = np.where(enforced, 0, _IMMUTABLE).astype(np.int32)
     return fact
 
 

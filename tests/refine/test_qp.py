@@ -132,6 +132,7 @@ def test_the_quadprog_fallback_agrees_with_daqp_on_every_branch_choice(seed, mon
 
     monkeypatch.setattr(daqp, "solve", cycling)
     qp = type(exact_qp(problem))(problem)
+    monkeypatch.setattr(qp, "_solve_warm", lambda branches, active: (None, None))  # the workspace fails too
     resolved = 0
     for branches, expected in zip(choices, truth):
         got = qp.solve(branches)
@@ -192,10 +193,13 @@ def test_a_node_no_solver_resolves_is_never_pruned_as_infeasible(monkeypatch):
     layout = perturb(make_table_layout(0, base="legs", stretchers="none"), 0)
     honest = refine(layout, backend="disjunctive")
     assert honest.status.value == "optimal"
-    real = ExactQP._solve
+    real, real_warm = ExactQP._solve, ExactQP._solve_warm
+
+    def flaky_warm(self, branches, active):
+        return (None, 0) if (branches >= 0).any() else real_warm(self, branches, active)
 
     def flaky(self, C, d, **kwargs):
-        if len(d) > self.ub_C.shape[0]:  # every node with a decided edge: nothing solves it
+        if len(d) > self.ub_C.shape[0] + self.bound_C.shape[0]:  # every node with a decided edge: nothing solves it
             self.unresolved += 1
             from sdm_core.refine.qp import _UNRESOLVED
 
@@ -203,6 +207,7 @@ def test_a_node_no_solver_resolves_is_never_pruned_as_infeasible(monkeypatch):
         return real(self, C, d, **kwargs)
 
     monkeypatch.setattr(ExactQP, "_solve", flaky)
+    monkeypatch.setattr(ExactQP, "_solve_warm", flaky_warm)
     got = refine(layout, backend="disjunctive")
     assert got.status.value in ("time_limit", "error") and got.status.value != "optimal"
     assert "not certified:" in got.backend_report["message"]

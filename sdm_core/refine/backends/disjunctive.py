@@ -51,7 +51,7 @@ class DisjunctiveBackend(SolverBackend):
         best, best_v, best_branches = np.inf, None, None
         if root.feasible and n_edges and time.perf_counter() - start <= time_limit:  # a first incumbent: every edge on the branch its root violation favours
             rounded = np.argmin(problem.containment_violation(root.v), axis=1).astype(np.int64)
-            first = qp.solve(rounded, start=root.z)
+            first = qp.solve(rounded, start=root)
             counter[0] += 1
             if first.feasible:
                 best, best_v, best_branches = first.objective, first.v, rounded
@@ -128,7 +128,7 @@ def _branch(qp, bound, branches, sol, point, edge, best, candidates, counter, hi
     order = [int(e) for e in order[:candidates] if edge[e] > _FEAS]
     if not order:  # an unresolved node: its point satisfies the edges yet its QP is unsolved
         order = [int(np.flatnonzero(branches < 0)[0])]
-    start = sol.z if sol is not None else None
+    start = sol
     best_score, best_edge, best_children = None, None, None
 
     def children_of(e):
