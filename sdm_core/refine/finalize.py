@@ -10,7 +10,7 @@ from .formulation import node_qp
 from .problem import RefinementProblem
 from .result import BRANCH_NAMES, BackendOutcome, RefineResult, Status
 from .tolerances import TOL
-from .violations import compute_violations, max_violation
+from .violations import max_violation, violations_of_boxes
 
 __all__ = ["finalize", "VERIFY_TOL"]
 
@@ -28,22 +28,18 @@ def _gap(objective: float, bound: float) -> float:
 
 
 def _branch_names(problem: RefinementProblem, v: np.ndarray) -> dict[str, str]:
-    viol = problem.containment_violation(v)
-    tol = TOL.naming
-    names = {}
-    for e, edge in enumerate(problem.edges):
-        support = problem.layout.support[edge.support_index]
-        ok = viol[e] <= tol
-        if ok.all():
-            which = BRANCH_NAMES[2]
-        elif ok[0]:
-            which = BRANCH_NAMES[0]
-        elif ok[1]:
-            which = BRANCH_NAMES[1]
-        else:
-            which = "violated"
-        names[f"{support.supporter}->{support.supported}"] = which
-    return names
+    if not problem.edges:
+        return {}
+    keys = problem.structure.get("edge_keys") if problem.structure is not None else None
+    if keys is None:
+        support = problem.layout.support
+        keys = [f"{support[e.support_index].supporter}->{support[e.support_index].supported}" for e in problem.edges]
+        if problem.structure is not None:
+            problem.structure["edge_keys"] = keys
+    ok = problem.containment_violation(v) <= TOL.naming
+    which = np.where(ok[:, 0] & ok[:, 1], 2, np.where(ok[:, 0], 0, np.where(ok[:, 1], 1, 3)))
+    names = BRANCH_NAMES[:3] + ("violated",)
+    return {key: names[w] for key, w in zip(keys, which.tolist())}
 
 
 def _bound_active(problem: RefinementProblem, v: np.ndarray) -> tuple[str, ...]:
@@ -63,12 +59,15 @@ def finalize(problem: RefinementProblem, outcome: BackendOutcome, backend: str, 
     layout = problem.layout
     params = {"alpha": problem.alpha, "eps": problem.eps, "ground_y": problem.ground_y,
               "bound_pad": problem.bound_pad}
-    before = compute_violations(layout, eps=problem.eps, ground_y=problem.ground_y, formulation=problem.formulation)
+    check = dict(eps=problem.eps, ground_y=problem.ground_y, formulation=problem.formulation)
+    input_boxes = (layout.centers, layout.half_sizes)
     scale2 = problem.scale**2
     report = {"status": outcome.native, "objective": outcome.objective * scale2, "bound": outcome.bound * scale2,
               "message": outcome.message}
-    common = dict(input_layout=layout, violations_before=before, backend=backend, solve_time=outcome.solve_time,
-                  nodes=outcome.nodes, backend_report=report, params=params)
+    common = dict(input_layout=layout, backend=backend, solve_time=outcome.solve_time, nodes=outcome.nodes,
+                  backend_report=report, params=params)
+    if outcome.status is Status.INFEASIBLE or outcome.v is None:
+        common["violations_before"] = violations_of_boxes(layout, [input_boxes], **check)[0]
 
     if outcome.status is Status.INFEASIBLE:
         # the conflict search may use what is left of the limit, and at least a quarter of it
@@ -112,12 +111,13 @@ def finalize(problem: RefinementProblem, outcome: BackendOutcome, backend: str, 
     try:
         refined = layout.with_boxes(centers, halves, allow_degenerate=True)
     except LayoutError as err:
+        common["violations_before"] = violations_of_boxes(layout, [input_boxes], **check)[0]
         return RefineResult(status=Status.ERROR, layout=None, objective=objective, bound=outcome.bound * scale2,
                             gap=float("nan"), branch={}, violations_after={}, bound_active=_bound_active(problem, v),
                             message=f"{backend}'s solution has no valid boxes: {err}",
                             total_time=clock() - started, **common)
-    after = compute_violations(refined, eps=problem.eps, ground_y=problem.ground_y, reference=layout,
-                               formulation=problem.formulation)
+    # the input's and the result's violations in one pass, measured on the boxes (not on the problem's rows)
+    common["violations_before"], after = violations_of_boxes(layout, [input_boxes, (centers, halves)], **check)
     worst = max_violation(after)
     if status is Status.OPTIMAL and worst > VERIFY_TOL * problem.scale:
         family = max(after, key=after.get)

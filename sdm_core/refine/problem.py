@@ -34,7 +34,7 @@ import scipy.sparse as sp
 from .._validation import check_nonnegative, check_open_interval, check_positive
 from ..exceptions import InvalidInputError, LayoutError
 from ..structures import GROUND, Layout, SupportKind
-from .contact import DEFAULT_FORMULATION, check_formulation, nesting, stable_bounds
+from .contact import DEFAULT_FORMULATION, NEST_MODES, check_formulation, nesting, stable_bounds
 from .tolerances import TOL
 
 __all__ = ["ProblemKind", "Relation", "ContainmentEdge", "RefinementProblem", "StructureCache", "STRUCTURES",
@@ -208,7 +208,8 @@ class RefinementProblem:
         """(E, 2) float: for each edge and branch, the largest violation of its rows (<= 0 holds)."""
         if not self.edges:
             return np.zeros((0, 2))
-        r = self.A_cont @ np.asarray(v, dtype=float)[: self.n_continuous]
+        dense = self.structure.get("cont_dense") if self.structure is not None else None
+        r = (self.A_cont if dense is None else dense) @ np.asarray(v, dtype=float)[: self.n_continuous]
         return r.reshape(-1, 2, 4).max(axis=2)
 
     def describe(self) -> str:
@@ -217,32 +218,49 @@ class RefinementProblem:
                 f"{self.n_edges} containment edges")
 
 
-class _Rows:
-    """Sparse row accumulator: rows of (column, value) pairs with a right-hand side and a relation."""
+class _RowBlocks:
+    """Sparse rows gathered a family at a time: blocks of ``k`` rows of ``w`` (column, value) entries each,
+    with a right-hand side, a relation index and how the right-hand side follows from the data, plus an
+    order key per row (rows come out sorted by it, stably). No row repeats a column. Values, right-hand
+    sides, relations, keys and recipes may be anything that broadcasts to the block."""
 
     def __init__(self):
-        self.rows: list[int] = []
-        self.cols: list[int] = []
-        self.vals: list[float] = []
-        self.rhs: list[float] = []
-        self.rel: list[int] = []
-        self.recipe: list[tuple[int, int]] = []  # how the right-hand side follows from the data
+        self.blocks: list[tuple] = []
+        self.rows = self.entries = 0
 
-    def add(self, entries, rhs: float, relation: int, recipe: tuple[int, int] = (0, 0)) -> None:
-        cols, vals = zip(*entries)
-        self.rows.extend([len(self.rhs)] * len(cols))
-        self.cols.extend(cols)
-        self.vals.extend(vals)
-        self.rhs.append(rhs)
-        self.rel.append(relation)
-        self.recipe.append(recipe)
+    def add(self, key, cols, vals, rhs, rel, recipe=(0, 0)) -> None:
+        cols = np.asarray(cols, dtype=np.int64)
+        if cols.size:
+            self.blocks.append((key, cols, vals, rhs, rel, recipe))
+            self.rows += cols.shape[0]
+            self.entries += cols.size
 
     def build(self, n: int):
-        m = len(self.rhs)
-        A = sp.csr_array((np.array(self.vals, dtype=float), (np.array(self.rows, dtype=np.int64),
-                          np.array(self.cols, dtype=np.int64))), shape=(m, n))
-        A.sum_duplicates()
-        return A, np.array(self.rhs, dtype=float), np.array(self.rel, dtype=np.int64)
+        """(A csr (m, n), rhs (m,), relation (m,), recipe (m, 2))."""
+        m = self.rows
+        keys, widths = np.empty(m, dtype=np.int64), np.empty(m, dtype=np.int64)
+        rhs, rel, recipe = np.empty(m), np.empty(m, dtype=np.int64), np.empty((m, 2), dtype=np.int64)
+        cols, vals = np.empty(self.entries, dtype=np.int64), np.empty(self.entries)
+        r = e = 0
+        for key, c, v, b, rr, rec in self.blocks:  # broadcasting assignments: a few microseconds per block
+            k, w = c.shape
+            keys[r:r + k], widths[r:r + k], rhs[r:r + k], rel[r:r + k], recipe[r:r + k] = key, w, b, rr, rec
+            cols[e:e + k * w] = c.ravel()
+            vals[e:e + k * w].reshape(k, w)[...] = v
+            r, e = r + k, e + k * w
+        indptr = np.zeros(m + 1, dtype=np.int64)
+        perm = np.argsort(keys, kind="stable")
+        if (perm != np.arange(m)).any():
+            starts = np.cumsum(widths) - widths
+            w = widths[perm]
+            np.cumsum(w, out=indptr[1:])
+            take = np.repeat(starts[perm] - indptr[:-1], w) + np.arange(indptr[-1])
+            cols, vals, rhs, rel, recipe = cols[take], vals[take], rhs[perm], rel[perm], recipe[perm]
+        else:
+            np.cumsum(widths, out=indptr[1:])
+        A = sp.csr_array((vals, cols, indptr), shape=(m, n))
+        A.sort_indices()
+        return A, rhs, rel, recipe
 
 
 _SYM, _GROUND, _FIXED = 1, 2, 3
@@ -289,14 +307,6 @@ class StructureCache:
 STRUCTURES = StructureCache()
 """The default cache of :func:`build_problem` (shared by every call in this process and, forked, by
 `refine_many`'s workers)."""
-
-
-def _p(i: int, a: int) -> int:
-    return 6 * i + a
-
-
-def _q(i: int, a: int) -> int:
-    return 6 * i + 3 + a
 
 
 def build_problem(layout: Layout, *, alpha: float = 10.0, eps: float = 0.1, ground_y: float | None = None,
@@ -387,113 +397,170 @@ def build_problem(layout: Layout, *, alpha: float = 10.0, eps: float = 0.1, grou
     if cached is not None:
         return _from_structure(cached, layout, alpha, eps, ground_y, bound_pad, origin, scale, x0, weights, lb, ub,
                                ground_rhs, formulation)
-    index = {name: k for k, name in enumerate(layout.names)}
-    relations: list[Relation] = []
-    eq, ub_rows, cont = _Rows(), _Rows(), _Rows()
-
-    def relation(family, key, parts) -> int:
-        relations.append(Relation(family, key, tuple(parts)))
-        return len(relations) - 1
-
-    # symmetry
-    for k, sym in enumerate(layout.symmetry):
-        i, j = index[sym.parts[0]], index[sym.parts[1]]
-        normal = sym.normal
-        d = (sym.offset + normal @ origin) / scale
-        r = relation("symmetry", k, sym.parts)
-        eq.add([(_p(i, a), 0.5 * normal[a]) for a in range(3)] + [(_p(j, a), 0.5 * normal[a]) for a in range(3)],
-               -d, r, (_SYM, k))
-        for u in _plane_basis(normal):
-            eq.add([(_p(i, a), u[a]) for a in range(3)] + [(_p(j, a), -u[a]) for a in range(3)], 0.0, r)
-        for a in range(3):
-            eq.add([(_q(i, a), 1.0), (_q(j, a), -1.0)], 0.0, r)
-    # equal length
-    for k, group in enumerate(layout.equal_length_groups()):
-        t = "xyz".index(group.axis)
-        r = relation("equal_length", k, group.parts)
-        first = index[group.parts[0]]
-        for name in group.parts[1:]:
-            eq.add([(_q(index[name], t), 1.0), (_q(first, t), -1.0)], 0.0, r)
-    # support, ground, containment, stable
-    edges: list[ContainmentEdge] = []
-    cont_relation: list[int] = []
-    below: dict[int, list[int]] = {}
-    nests = nesting(layout) if formulation == "contact" else ()
-    for k, edge in enumerate(layout.support):
-        j = index[edge.supported]
-        if edge.supporter == GROUND:
-            r = relation("ground", k, (GROUND, edge.supported))
-            eq.add([(_p(j, 1), 1.0), (_q(j, 1), -1.0)], ground_rhs, r, (_GROUND, 0))
-            continue
-        i = index[edge.supporter]
-        t, s = layout.support_direction(edge)
-        r = relation("support", k, (edge.supporter, edge.supported))
-        if edge.kind is SupportKind.BELOW:
-            below.setdefault(j, []).append(i)
-        if formulation == "contact":
-            # in u = s x[t]: lo_j <= hi_i <= hi_j (they meet, touching admitted; j ends beyond i)
-            ub_rows.add([(_p(j, t), s), (_q(j, t), -1.0), (_p(i, t), -s), (_q(i, t), -1.0)], 0.0, r)
-            ub_rows.add([(_p(i, t), s), (_q(i, t), 1.0), (_p(j, t), -s), (_q(j, t), -1.0)], 0.0, r)
-            rc = relation("containment", k, (edge.supporter, edge.supported))
-            for a, mode in nests[k]:
-                if mode == "overlap":  # lo_i <= hi_j and lo_j <= hi_i
-                    for first, second in ((i, j), (j, i)):
-                        ub_rows.add([(_p(first, a), 1.0), (_q(first, a), -1.0), (_p(second, a), -1.0),
-                                     (_q(second, a), -1.0)], 0.0, rc)
-                    continue
-                outer, inner = (i, j) if mode == "supported_inside" else (j, i)
-                # lo_outer <= lo_inner and hi_inner <= hi_outer
-                ub_rows.add([(_p(outer, a), 1.0), (_q(outer, a), -1.0), (_p(inner, a), -1.0), (_q(inner, a), 1.0)],
-                            0.0, rc)
-                ub_rows.add([(_p(inner, a), 1.0), (_q(inner, a), 1.0), (_p(outer, a), -1.0), (_q(outer, a), -1.0)],
-                            0.0, rc)
-            continue
-        band = [(_p(i, t), s), (_q(i, t), 1.0), (_p(j, t), -s), (_q(j, t), 1.0)]
-        # eps q_j <= s (f_i - g_j) <= 2 eps q_j
-        ub_rows.add([(c, -v) for c, v in band] + [(_q(j, t), eps)], 0.0, r)
-        ub_rows.add(band + [(_q(j, t), -2.0 * eps)], 0.0, r)
-        cont_relation.append(relation("containment", k, (edge.supporter, edge.supported)))
-        edges.append(ContainmentEdge(i, j, t, s, k))
-        for inner, outer in ((i, j), (j, i)):  # branch 0: supporter inside; branch 1: supported inside
-            for a in range(3):
-                if a == t:
-                    continue
-                # outer low face <= inner low face ; inner high face <= outer high face
-                cont.add([(_p(outer, a), 1.0), (_q(outer, a), -1.0), (_p(inner, a), -1.0), (_q(inner, a), 1.0)],
-                         0.0, cont_relation[-1])
-                cont.add([(_p(inner, a), 1.0), (_q(inner, a), 1.0), (_p(outer, a), -1.0), (_q(outer, a), -1.0)],
-                         0.0, cont_relation[-1])
-    for j, rows in stable_choices.items():
-        r = relation("stable", j, (layout.names[j], *(layout.names[i] for i in below[j])))
-        for axis, a, b in rows:
-            ub_rows.add([(_p(a, axis), 1.0), (_q(a, axis), -1.0), (_p(j, axis), -1.0)], 0.0, r)
-            ub_rows.add([(_p(j, axis), 1.0), (_p(b, axis), -1.0), (_q(b, axis), -1.0)], 0.0, r)
-    # fixed
-    for name, attrs in layout.fixed.items():
-        i = index[name]
-        for attr in attrs:
-            r = relation("fixed", (i, attr), (name,))
-            for a in range(3):
-                col = _p(i, a) if attr == "center" else _q(i, a)
-                eq.add([(col, 1.0)], float(x0[col]), r, (_FIXED, col))
-
-    A_eq, b_eq, eq_rel = eq.build(N)
-    A_ub, b_ub, ub_rel = ub_rows.build(N)
-    A_cont, _, _ = cont.build(N)
-    pos, neg = A_cont.copy(), A_cont.copy()
-    pos.data, neg.data = np.maximum(pos.data, 0.0), np.minimum(neg.data, 0.0)
-    if A_cont.shape[0] * N <= 200_000:  # small: a dense product is faster than a sparse one
-        pos, neg = pos.toarray(), neg.toarray()
-    recipe = np.array(eq.recipe, dtype=np.int64).reshape(-1, 2)
+    relations, eq, ub_rows, cont, edges, cont_relation = _assemble(layout, centers, origin, scale, x0, eps,
+                                                                   ground_rhs, formulation, stable_choices)
+    A_eq, b_eq, eq_rel, recipe = eq.build(N)
+    A_ub, b_ub, ub_rel, _ = ub_rows.build(N)
+    A_cont, _, _, _ = cont.build(N)
+    if A_cont.shape[0] * N <= 200_000:  # small: dense products are faster than sparse ones
+        dense = A_cont.toarray()
+        pos, neg = np.maximum(dense, 0.0), np.minimum(dense, 0.0)
+    else:
+        dense = None
+        pos, neg = A_cont.copy(), A_cont.copy()
+        pos.data, neg.data = np.maximum(pos.data, 0.0), np.minimum(neg.data, 0.0)
     structure = {"A_eq": A_eq, "eq_relation": eq_rel, "A_ub": A_ub, "b_ub": b_ub, "ub_relation": ub_rel,
-                 "A_cont": A_cont, "cont_pos": pos, "cont_neg": neg,
+                 "A_cont": A_cont, "cont_dense": dense, "cont_pos": pos, "cont_neg": neg,
                  "edges": tuple(edges), "relations": tuple(relations),
-                 "cont_relation": np.array(cont_relation, dtype=np.int64), "recipe": recipe,
+                 "cont_relation": cont_relation, "recipe": recipe,
                  "normals": np.array([sym.normal for sym in layout.symmetry]).reshape(-1, 3)}
     if cache is not None:
         cache.put(key, structure)
     return _from_structure(structure, layout, alpha, eps, ground_y, bound_pad, origin, scale, x0, weights, lb, ub,
                            ground_rhs, formulation)
+
+
+def _assemble(layout: Layout, centers, origin, scale, x0, eps, ground_rhs, formulation, stable_choices):
+    """The rows of docs/refinement.md, a family at a time (numpy over the relations of a family).
+
+    Row order (what :attr:`RefinementProblem.relations` and the branch rows refer to): equalities are
+    symmetry (six per pair: midpoint, two in-plane differences, three sizes), equal_length, ground,
+    fixed; inequalities are, per part-to-part support edge in layout order, its two support rows (and
+    under ``contact`` its four nesting rows), then the stable rows; containment rows (``paper``) are
+    eight per edge: branch 0 then 1, each two axes of two rows.
+    """
+    index = layout._index
+    names = layout.names
+    relations: list[Relation] = []
+    eq, ub_rows, cont = _RowBlocks(), _RowBlocks(), _RowBlocks()
+    off = np.array([0, 3, 0, 3])  # (p_x, q_x, p_y, q_y) along one axis
+
+    def cols4(x, y, axis):  # columns of rows over p_x[a], q_x[a], p_y[a], q_y[a]; x, y, axis (k,)
+        return 6 * np.stack([x, x, y, y], axis=1) + axis[:, None] + off
+
+    # symmetry: six rows per pair
+    if layout.symmetry:
+        ij = np.array([(index[s.parts[0]], index[s.parts[1]]) for s in layout.symmetry], dtype=np.int64)
+        normal = np.array([s.normal for s in layout.symmetry], dtype=float)
+        offset = np.array([s.offset for s in layout.symmetry], dtype=float)
+        n_sym = len(ij)
+        rel = len(relations) + np.arange(n_sym)
+        relations.extend(Relation("symmetry", k, s.parts) for k, s in enumerate(layout.symmetry))
+        u1, u2 = _plane_bases(normal)
+        p_cols = 6 * np.repeat(ij, 3, axis=1) + np.array([0, 1, 2, 0, 1, 2])  # p_i (3), p_j (3)
+        key = 6 * np.arange(n_sym)
+        eq.add(key, p_cols, 0.5 * np.hstack([normal, normal]), -(offset + normal @ origin) / scale, rel,
+               np.stack([np.full(n_sym, _SYM), np.arange(n_sym)], axis=1))
+        eq.add(np.concatenate([key + 1, key + 2]), np.vstack([p_cols, p_cols]),
+               np.vstack([np.hstack([u1, -u1]), np.hstack([u2, -u2])]), 0.0, np.concatenate([rel, rel]))
+        q_cols = (6 * ij[:, None, :] + 3 + np.arange(3)[None, :, None]).reshape(-1, 2)  # (pair, axis): q_i, q_j
+        eq.add((key[:, None] + 3 + np.arange(3)).ravel(), q_cols, [1.0, -1.0], 0.0, np.repeat(rel, 3))
+    # equal length: each member after the first against the first
+    base = 6 * len(layout.symmetry)
+    groups = layout.equal_length_groups()
+    if groups:
+        rel0 = len(relations)
+        relations.extend(Relation("equal_length", k, g.parts) for k, g in enumerate(groups))
+        rows = np.array([(index[m], index[g.parts[0]], "xyz".index(g.axis), rel0 + k)
+                         for k, g in enumerate(groups) for m in g.parts[1:]], dtype=np.int64)
+        eq.add(base + np.arange(len(rows)), 6 * rows[:, :2] + 3 + rows[:, 2:3], [1.0, -1.0], 0.0, rows[:, 3])
+        base += len(rows)
+    # support, ground, containment: one pass over the edges for the relations and the edge arrays
+    ground_j, ground_rel, sup = [], [], []  # sup: (i, j, t, s, support relation, layout index)
+    edges: list[ContainmentEdge] = []
+    cont_relation: list[int] = []
+    below: dict[int, list[int]] = {}
+    for k, edge in enumerate(layout.support):
+        j = index[edge.supported]
+        if edge.supporter == GROUND:
+            ground_rel.append(len(relations))
+            relations.append(Relation("ground", k, (GROUND, edge.supported)))
+            ground_j.append(j)
+            continue
+        i = index[edge.supporter]
+        t, s = layout.support_direction(edge)
+        if edge.kind is SupportKind.BELOW:
+            below.setdefault(j, []).append(i)
+        sup.append((i, j, t, s, len(relations), k))
+        relations.append(Relation("support", k, (edge.supporter, edge.supported)))
+        cont_relation.append(len(relations))
+        relations.append(Relation("containment", k, (edge.supporter, edge.supported)))
+        if formulation == "paper":
+            edges.append(ContainmentEdge(i, j, t, s, k))
+    if ground_j:
+        g = np.array(ground_j, dtype=np.int64)[:, None]
+        eq.add(base + np.arange(len(g)), 6 * g + np.array([1, 4]), [1.0, -1.0], ground_rhs, ground_rel, (_GROUND, 0))
+        base += len(g)
+    n_ub = 0
+    if sup:
+        i, j, t, s, r, k = np.array(sup, dtype=np.int64).T
+        E = len(i)
+        s1 = s[:, None].astype(float)
+        ones = np.ones((E, 1))
+        rc = np.array(cont_relation, dtype=np.int64)
+        # the two axes across the support direction, ascending
+        other = np.array([[1, 2], [0, 2], [0, 1]], dtype=np.int64)[t]  # (E, 2)
+        if formulation == "contact":
+            rows_per = 6
+            key = rows_per * np.arange(E)
+            # in u = s x[t]: lo_j <= hi_i <= hi_j (they meet, touching admitted; j ends beyond i)
+            ub_rows.add(key, cols4(j, i, t), np.hstack([s1, -ones, -s1, -ones]), 0.0, r)
+            ub_rows.add(key + 1, cols4(i, j, t), np.hstack([s1, ones, -s1, -ones]), 0.0, r)
+            nests = nesting(layout)
+            modes = np.array([[NEST_MODES.index(mode) for _, mode in nests[kk]] for kk in k.tolist()], dtype=np.int64)
+            for slot in range(2):
+                a, mode = other[:, slot], modes[:, slot]
+                overlap = mode == 2
+                sign = np.where(overlap, -1.0, 1.0)[:, None]
+                # nested: outer, inner = (i, j) when the supported part is inside, else (j, i):
+                # lo_outer <= lo_inner and hi_inner <= hi_outer; overlap: lo_i <= hi_j and lo_j <= hi_i
+                outer, inner = np.where(mode == 0, i, j), np.where(mode == 0, j, i)
+                first, second = np.where(overlap, i, outer), np.where(overlap, j, inner)
+                ub_rows.add(key + 2 + 2 * slot, cols4(first, second, a), np.hstack([ones, -ones, -ones, sign]), 0.0, rc)
+                ub_rows.add(key + 3 + 2 * slot, cols4(second, first, a), np.hstack([ones, sign, -ones, -ones]), 0.0, rc)
+        else:
+            rows_per = 2
+            key = rows_per * np.arange(E)
+            # eps q_j <= s (f_i - g_j) <= 2 eps q_j, with f_i - g_j = s (p_i - p_j) + q_i + q_j
+            cols = cols4(i, j, t)
+            ub_rows.add(key, cols, np.hstack([-s1, -ones, s1, (eps - 1.0) * ones]), 0.0, r)
+            ub_rows.add(key + 1, cols, np.hstack([s1, ones, -s1, (1.0 - 2.0 * eps) * ones]), 0.0, r)
+            # branch 0: supporter inside (inner i, outer j); branch 1: supported inside; per axis two rows:
+            # outer low face <= inner low face ; inner high face <= outer high face
+            for b, (inner, outer) in enumerate(((i, j), (j, i))):
+                for slot in range(2):
+                    a = other[:, slot]
+                    row = 8 * np.arange(E) + 4 * b + 2 * slot
+                    cont.add(row, cols4(outer, inner, a), [1.0, -1.0, -1.0, 1.0], 0.0, rc)
+                    cont.add(row + 1, cols4(inner, outer, a), [1.0, 1.0, -1.0, -1.0], 0.0, rc)
+        n_ub = rows_per * E
+    # stable: two rows per axis, p_a - q_a <= p_j <= p_b + q_b
+    if stable_choices:
+        rows = []
+        for jj, choice in stable_choices.items():
+            r = len(relations)
+            relations.append(Relation("stable", jj, (names[jj], *(names[i] for i in below[jj]))))
+            rows.extend((jj, axis, a, b, r) for axis, a, b in choice)
+        jj, axis, a, b, r = np.array(rows, dtype=np.int64).T
+        key = n_ub + 2 * np.arange(len(rows))
+        ax = axis[:, None] + np.array([0, 3, 0])
+        ub_rows.add(key, 6 * np.stack([a, a, jj], axis=1) + ax, [1.0, -1.0, -1.0], 0.0, r)
+        ub_rows.add(key + 1, 6 * np.stack([jj, b, b], axis=1) + axis[:, None] + np.array([0, 0, 3]), [1.0, -1.0, -1.0],
+                    0.0, r)
+    # fixed: one row per coordinate
+    if layout.fixed:
+        cols, rel = [], []
+        for name, attrs in layout.fixed.items():
+            i = index[name]
+            for attr in attrs:
+                rel.extend([len(relations)] * 3)
+                relations.append(Relation("fixed", (i, attr), (name,)))
+                cols.extend(6 * i + a + (0 if attr == "center" else 3) for a in range(3))
+        cols = np.array(cols, dtype=np.int64)
+        eq.add(base + np.arange(len(cols)), cols[:, None], 1.0, x0[cols], rel, np.stack([np.full(len(cols), _FIXED), cols],
+                                                                                       axis=1))
+    return (relations, eq, ub_rows, cont, edges, np.array(cont_relation if formulation == "paper" else [],
+                                                            dtype=np.int64))
 
 
 def _structure_key(layout: Layout, centers, halves, eps: float, formulation: str):
@@ -541,18 +608,16 @@ def _from_structure(st: dict, layout, alpha, eps, ground_y, bound_pad, origin, s
         structure=st)
 
 
-def _cross(a, b) -> list[float]:
-    # np.cross costs ~25 us on 3-vectors; this runs once per symmetry pair in the hot path
-    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+def _plane_bases(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(u1, u2), (P, 3) each: orthonormal vectors spanning the planes orthogonal to the unit `normal` rows."""
+    helper = np.zeros_like(normal)
+    helper[np.arange(len(normal)), np.argmin(np.abs(normal), axis=1)] = 1.0
+    u1 = _cross(normal, helper)
+    u1 /= np.sqrt((u1**2).sum(axis=1))[:, None]
+    return u1, _cross(normal, u1)
 
 
-def _plane_basis(normal: np.ndarray) -> tuple[list[float], list[float]]:
-    """Two orthonormal vectors spanning the plane orthogonal to the unit `normal`."""
-    n = [float(v) for v in normal]
-    k = min(range(3), key=lambda a: abs(n[a]))
-    helper = [0.0, 0.0, 0.0]
-    helper[k] = 1.0
-    u1 = _cross(n, helper)
-    length = (u1[0] ** 2 + u1[1] ** 2 + u1[2] ** 2) ** 0.5
-    u1 = [v / length for v in u1]
-    return u1, _cross(n, u1)
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross products of (P, 3) arrays (np.cross costs ~30 us on a few rows)."""
+    a0, a1, a2, b0, b1, b2 = a[:, 0], a[:, 1], a[:, 2], b[:, 0], b[:, 1], b[:, 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=1)

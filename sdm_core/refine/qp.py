@@ -95,23 +95,40 @@ class ExactQP:
             fact = shared[problem.alpha] = _factorize(problem)
         self._fact = fact
         self.kept_rows, self.N, self.dim = fact["kept"], fact["N"], fact["dim"]
-        self.Rinv, self.ub_C, self.cont_C, self.bound_C = fact["Rinv"], fact["ub_C"], fact["cont_C"], fact["bound_C"]
+        self.ub_C, self.cont_C, self.bound_C = fact["ub_C"], fact["cont_C"], fact["bound_C"]
         self.G = fact.get("G")
         b = problem.b_eq
         if fact["r"]:
-            self.vp = fact["Q1"] @ la.solve_triangular(fact["R1T"], b[fact["piv"]], lower=True, check_finite=False)
+            from scipy.linalg import lapack
+
+            y, _ = lapack.dtrtrs(fact["R1T"], b[fact["piv"]], lower=1)
+            self.vp = fact["Q1"] @ y
             self.consistent = bool(np.max(np.abs(problem.A_eq @ self.vp - b)) <= _FEAS_TOL)
         else:
             self.vp = np.zeros(problem.n_continuous)
             self.consistent = True
         if self.dim:
             self.a = -2.0 * self.N.T @ (problem.weights * (self.vp - problem.x0))
-        self.ub_d = problem.b_ub - problem.A_ub @ self.vp
-        self.cont_d = -(problem.A_cont @ self.vp)
-        self.bound_d = np.concatenate([problem.ub - self.vp, self.vp - problem.lb])
-        self.d_all = np.concatenate([self.ub_d, self.cont_d, self.bound_d])
+        m_ub, m_cont, n = problem.A_ub.shape[0], problem.A_cont.shape[0], problem.n_continuous
+        d = self.d_all = np.empty(m_ub + m_cont + 2 * n)
+        if m_ub:
+            np.subtract(problem.b_ub, problem.A_ub @ self.vp, out=d[:m_ub])
+        if m_cont:
+            np.negative(problem.A_cont @ self.vp, out=d[m_ub:m_ub + m_cont])
+        np.subtract(problem.ub, self.vp, out=d[m_ub + m_cont:m_ub + m_cont + n])
+        np.subtract(self.vp, problem.lb, out=d[m_ub + m_cont + n:])
+        self.ub_d, self.cont_d, self.bound_d = d[:m_ub], d[m_ub:m_ub + m_cont], d[m_ub + m_cont:]
         self._token = object()  # which problem a pooled workspace holds the data of
         self.n_solves = self.fallbacks = self.unresolved = self.lp_checks = 0
+
+    @property
+    def Rinv(self) -> np.ndarray:
+        """``U^-1`` of the reduced Hessian's Cholesky factor ``G = U^T U`` (quadprog's input; computed when a
+        node first needs quadprog, shared by the structure)."""
+        rinv = self._fact.get("Rinv")
+        if rinv is None:
+            rinv = self._fact["Rinv"] = _inverse_cholesky(self.G)
+        return rinv
 
     def rows_for(self, branches) -> tuple[np.ndarray, np.ndarray]:
         """(C, d) of ``C z <= d``: the inequalities, the chosen branch of every decided edge, the bounds.
@@ -202,7 +219,7 @@ class ExactQP:
         if self.dim == 0:
             return np.zeros(0) if np.all(d >= -_FEAS_TOL) else None
         if C.shape[0] == 0:
-            return self.Rinv @ (self.Rinv.T @ self.a)  # unconstrained minimizer G^-1 a
+            return np.linalg.solve(self.G, self.a)  # the unconstrained minimizer
         flag = daqp_flag
         if flag is None:
             z, flag = self._solve_daqp(C, d)
@@ -364,38 +381,68 @@ class SparseQP:
 
 
 def _factorize(problem: RefinementProblem) -> dict:
-    """The data-independent part of the reduced QP: null space, Cholesky inverse, projected rows.
+    """The data-independent part of the reduced QP: null space, reduced Hessian, projected rows.
 
     One pivoted QR of ``A_eq^T`` gives the rank, the independent rows, a particular-solution operator and
-    the null space: ``A[piv[:r]] = R[:r, :r]^T Q[:, :r]^T`` and ``Q[:, r:]`` spans the null space.
+    the null space: ``A[piv[:r]] = R[:r, :r]^T Q[:, :r]^T`` and ``Q[:, r:]`` spans the null space. LAPACK
+    is called directly (scipy.linalg's wrappers cost more than these small factorizations).
     """
+    from scipy.linalg import lapack
+
     n = problem.n_continuous
-    A = problem.A_eq.toarray()
-    if A.shape[0]:
-        Q, R, piv = la.qr(A.T, mode="full", pivoting=True)
-        diag = np.abs(np.diag(R))
-        r = int(np.sum(diag > _RANK_TOL * max(diag[0] if len(diag) else 1.0, 1.0)))
-        fact = {"r": r, "kept": np.sort(piv[:r]), "piv": piv[:r], "Q1": Q[:, :r], "R1T": R[:r, :r].T, "N": Q[:, r:]}
+    m = problem.A_eq.shape[0]
+    if m:
+        qr, jpvt, tau, _, info = lapack.dgeqp3(np.asfortranarray(problem.A_eq.toarray().T))
+        if info:
+            raise np.linalg.LinAlgError(f"LAPACK dgeqp3 failed (info {info})")
+        k = min(n, m)
+        full = np.zeros((n, n), order="F")
+        full[:, :k] = qr[:, :k]
+        Q, _, info = lapack.dorgqr(full, tau, lwork=max(3 * n, 1), overwrite_a=True)
+        if info:
+            raise np.linalg.LinAlgError(f"LAPACK dorgqr failed (info {info})")
+        piv = jpvt - 1
+        diag = np.abs(np.diagonal(qr)[:k])
+        r = int(np.sum(diag > _RANK_TOL * max(diag[0] if k else 1.0, 1.0)))
+        R1T = np.asfortranarray(np.triu(qr[:r, :r]).T)
+        fact = {"r": r, "kept": np.sort(piv[:r]), "piv": piv[:r], "Q1": Q[:, :r], "R1T": R1T,
+                "N": np.ascontiguousarray(Q[:, r:])}
     else:
         fact = {"r": 0, "kept": np.zeros(0, dtype=np.int64), "piv": None, "Q1": None, "R1T": None, "N": np.eye(n)}
     N = fact["N"]
     fact["dim"] = dim = N.shape[1]
-    fact["Rinv"] = None
     if dim:
-        G = fact["G"] = 2.0 * (N.T * problem.weights) @ N
-        U = la.cholesky(G, lower=False)  # G = U^T U
-        fact["Rinv"] = la.solve_triangular(U, np.eye(dim), lower=False)
-    fact["ub_C"] = problem.A_ub @ N if problem.A_ub.shape[0] else np.zeros((0, dim))
-    fact["cont_C"] = problem.A_cont @ N if problem.A_cont.shape[0] else np.zeros((0, dim))
-    fact["bound_C"] = np.vstack([N, -N])
-    fact["C_all"] = np.ascontiguousarray(np.vstack([fact["ub_C"], fact["cont_C"], fact["bound_C"]]))
+        fact["G"] = 2.0 * (N.T * problem.weights) @ N
+    m_ub, m_cont = problem.A_ub.shape[0], problem.A_cont.shape[0]
+    # every row a node may enforce, in one array: the inequalities, both branches of every edge, the bounds
+    C_all = np.empty((m_ub + m_cont + 2 * n, dim))
+    if m_ub:
+        C_all[:m_ub] = problem.A_ub @ N
+    if m_cont:
+        C_all[m_ub:m_ub + m_cont] = problem.A_cont @ N
+    C_all[m_ub + m_cont:m_ub + m_cont + n] = N
+    np.negative(N, out=C_all[m_ub + m_cont + n:])
+    fact["C_all"] = C_all
+    fact["ub_C"], fact["cont_C"], fact["bound_C"] = C_all[:m_ub], C_all[m_ub:m_ub + m_cont], C_all[m_ub + m_cont:]
     fact["workspaces"] = []  # DAQP workspaces set up on C_all (see ExactQP._solve_warm); one per concurrent user
-    m_ub, m_cont = fact["ub_C"].shape[0], fact["cont_C"].shape[0]
     fact["m_ub"] = m_ub
-    fact["root_enforced"] = enforced = np.ones(fact["C_all"].shape[0], dtype=bool)  # every edge undecided
+    fact["root_enforced"] = enforced = np.ones(C_all.shape[0], dtype=bool)  # every edge undecided
     enforced[m_ub:m_ub + m_cont] = False
     fact["root_sense"] = np.where(enforced, 0, _IMMUTABLE).astype(np.int32)
     return fact
+
+
+def _inverse_cholesky(G: np.ndarray) -> np.ndarray:
+    """``U^-1`` for ``G = U^T U`` (quadprog's factorized input)."""
+    from scipy.linalg import lapack
+
+    U, info = lapack.dpotrf(G, lower=0, clean=1)
+    if info:
+        raise np.linalg.LinAlgError(f"the reduced Hessian is not positive definite (LAPACK dpotrf info {info})")
+    Uinv, info = lapack.dtrtri(U, lower=0)
+    if info:
+        raise np.linalg.LinAlgError(f"LAPACK dtrtri failed (info {info})")
+    return Uinv
 
 
 def highs_qp(lower_hessian, cost, A, row_lower, row_upper, col_lower, col_upper, *,

@@ -12,7 +12,7 @@ import numpy as np
 from ..structures import GROUND, Layout
 from .contact import DEFAULT_FORMULATION, check_formulation, nesting, stable_bounds
 
-__all__ = ["compute_violations", "max_violation"]
+__all__ = ["compute_violations", "violations_of_boxes", "max_violation"]
 
 _AX = {"x": 0, "y": 1, "z": 2}
 
@@ -50,63 +50,87 @@ def compute_violations(layout: Layout, *, eps: float = 0.1, ground_y: float | No
     """
     formulation = check_formulation(formulation)
     ref = layout if reference is None else reference
-    c, h = layout.centers, layout.half_sizes
-    plan = _plan(ref, formulation)
+    return violations_of_boxes(ref, [(layout.centers, layout.half_sizes)], eps=eps, ground_y=ground_y,
+                               formulation=formulation)[0]
+
+
+def violations_of_boxes(reference: Layout, boxes, *, eps: float = 0.1, ground_y: float | None = None,
+                        formulation: str = DEFAULT_FORMULATION) -> list[dict[str, float]]:
+    """:func:`compute_violations` of several sets of boxes against one reference layout, in one pass.
+
+    `boxes` is a sequence of ``(centers, half_sizes)`` pairs ((n, 3) float each, the reference's part
+    order); the result has one dict per pair. The refinement checks its input and its result this way
+    (the cost is per family, not per set of boxes).
+    """
+    plan = _plan(reference, formulation)
     if ground_y is None:
         ground_y = plan["ground_y"]
-    out = dict.fromkeys(("symmetry", "equal_length", "support", "ground", "containment", "stable", "fixed"), 0.0)
+    c = np.stack([np.asarray(b[0], dtype=float) for b in boxes])
+    h = np.stack([np.asarray(b[1], dtype=float) for b in boxes])
+    B = c.shape[0]
+    zero = np.zeros(B)
+    out = {}
     if len(plan["sym_i"]):
         i, j, n, d = plan["sym_i"], plan["sym_j"], plan["sym_n"], plan["sym_d"]
-        diff = c[i] - c[j]
-        mid = np.abs(np.einsum("kd,kd->k", (c[i] + c[j]) / 2.0, n) + d)
-        perp = np.linalg.norm(diff - np.einsum("kd,kd->k", diff, n)[:, None] * n, axis=1)
-        size = np.abs(h[i] - h[j]).max(axis=1)
-        out["symmetry"] = float(max(mid.max(), perp.max(), size.max()))
-    for members, t in plan["groups"]:
-        values = h[members, t]
-        out["equal_length"] = max(out["equal_length"], float(np.max(np.abs(values - values[0]))))
-    if len(plan["ground"]):
-        g = plan["ground"]
-        out["ground"] = float(np.max(np.abs(c[g, 1] - h[g, 1] - ground_y)))
+        diff = c[:, i] - c[:, j]
+        mid = np.abs(((c[:, i] + c[:, j]) * (0.5 * n)).sum(axis=2) + d)
+        perp = np.sqrt(((diff - (diff * n).sum(axis=2)[:, :, None] * n) ** 2).sum(axis=2))
+        size = np.abs(h[:, i] - h[:, j]).max(axis=2)
+        out["symmetry"] = np.maximum(np.maximum(mid, perp), size).max(axis=1)
+    else:
+        out["symmetry"] = zero
+    if len(plan["eq_members"]):
+        members, first, t = plan["eq_members"], plan["eq_first"], plan["eq_axis"]
+        out["equal_length"] = np.abs(h[:, members, t] - h[:, first, t]).max(axis=1)
+    else:
+        out["equal_length"] = zero
+    g = plan["ground"]
+    out["ground"] = np.abs(c[:, g, 1] - h[:, g, 1] - ground_y).max(axis=1) if len(g) else zero
+    out["support"] = out["containment"] = zero
     if len(plan["edge_i"]):
         i, j, t, s = plan["edge_i"], plan["edge_j"], plan["edge_t"], plan["edge_s"]
+        ci, cj, hi, hj = c[:, i, t], c[:, j, t], h[:, i, t], h[:, j, t]
         if formulation == "contact":  # in u = s x[t]: lo_j <= hi_i <= hi_j
-            u_i, u_j = s * c[i, t], s * c[j, t]
-            hi_i, lo_j, hi_j = u_i + h[i, t], u_j - h[j, t], u_j + h[j, t]
-            out["support"] = float(np.max(np.maximum(lo_j - hi_i, hi_i - hi_j)))
-            out["containment"] = _nest_violation(c, h, plan["nest"])
+            top_i, lo_j, top_j = s * ci + hi, s * cj - hj, s * cj + hj
+            out["support"] = np.maximum(lo_j - top_i, top_i - top_j).max(axis=1)
+            out["containment"] = _nest_violation(c, h, plan["nest"], B)
         else:
-            depth = s * ((c[i, t] + s * h[i, t]) - (c[j, t] - s * h[j, t]))
-            out["support"] = float(np.max(np.maximum(eps * h[j, t] - depth, depth - 2.0 * eps * h[j, t])))
-    if len(plan["edge_i"]) and formulation == "paper":
-        i, j = plan["edge_i"], plan["edge_j"]
-        other = plan["edge_other"]  # (E, 3) bool: the two axes orthogonal to t
-        lo_i, hi_i, lo_j, hi_j = c[i] - h[i], c[i] + h[i], c[j] - h[j], c[j] + h[j]
-        i_in_j = np.where(other, np.maximum(lo_j - lo_i, hi_i - hi_j), -np.inf).max(axis=1)
-        j_in_i = np.where(other, np.maximum(lo_i - lo_j, hi_j - hi_i), -np.inf).max(axis=1)
-        out["containment"] = float(np.max(np.minimum(i_in_j, j_in_i)))
+            depth = s * ((ci + s * hi) - (cj - s * hj))
+            out["support"] = np.maximum(eps * hj - depth, depth - 2.0 * eps * hj).max(axis=1)
+            other = plan["edge_other"]  # (E, 3) bool: the two axes orthogonal to t
+            lo_i, up_i, lo_j, up_j = c[:, i] - h[:, i], c[:, i] + h[:, i], c[:, j] - h[:, j], c[:, j] + h[:, j]
+            i_in_j = np.where(other, np.maximum(lo_j - lo_i, up_i - up_j), -np.inf).max(axis=2)
+            j_in_i = np.where(other, np.maximum(lo_i - lo_j, up_j - up_i), -np.inf).max(axis=2)
+            out["containment"] = np.minimum(i_in_j, j_in_i).max(axis=1)
     if len(plan["stable_j"]):
         j, a, b, axis = plan["stable_j"], plan["stable_a"], plan["stable_b"], plan["stable_axis"]
-        low = (c[a, axis] - h[a, axis]) - c[j, axis]
-        high = c[j, axis] - (c[b, axis] + h[b, axis])
-        out["stable"] = float(max(low.max(), high.max()))
-    rc, rh = ref.centers, ref.half_sizes
-    for i, attr in plan["fixed"]:
-        now, was = (c[i], rc[i]) if attr == "center" else (h[i], rh[i])
-        out["fixed"] = max(out["fixed"], float(np.max(np.abs(now - was))))
-    return {k: max(0.0, v) for k, v in out.items()}
+        low = (c[:, a, axis] - h[:, a, axis]) - c[:, j, axis]
+        high = c[:, j, axis] - (c[:, b, axis] + h[:, b, axis])
+        out["stable"] = np.maximum(low, high).max(axis=1)
+    else:
+        out["stable"] = zero
+    if len(plan["fixed_part"]):
+        k, is_center = plan["fixed_part"], plan["fixed_center"]
+        now = np.where(is_center[:, None], c[:, k], h[:, k])
+        out["fixed"] = np.abs(now - plan["fixed_was"]).max(axis=(1, 2))
+    else:
+        out["fixed"] = zero
+    order = ("symmetry", "equal_length", "support", "ground", "containment", "stable", "fixed")
+    table = np.maximum(np.stack([out[k] for k in order], axis=1), 0.0).tolist()
+    return [dict(zip(order, row)) for row in table]
 
 
-def _nest_violation(c, h, nest) -> float:
-    """Largest violation of the contact formulation's nesting rows (``nest``: (m, 4) int of outer, inner,
-    axis, mode with mode 0 nested, 1 overlapping)."""
+def _nest_violation(c, h, nest, batch: int) -> np.ndarray:
+    """(B,) largest violation of the contact formulation's nesting rows (``nest``: (m, 4) int of outer,
+    inner, axis, mode with mode 0 nested, 1 overlapping) for boxes ``c, h`` of shape (B, n, 3)."""
     if not len(nest):
-        return 0.0
+        return np.zeros(batch)
     o, n, a, overlap = nest.T
-    lo_o, hi_o, lo_n, hi_n = c[o, a] - h[o, a], c[o, a] + h[o, a], c[n, a] - h[n, a], c[n, a] + h[n, a]
+    co, ho, cn, hn = c[:, o, a], h[:, o, a], c[:, n, a], h[:, n, a]
+    lo_o, hi_o, lo_n, hi_n = co - ho, co + ho, cn - hn, cn + hn
     nested = np.maximum(lo_o - lo_n, hi_n - hi_o)
     apart = np.maximum(lo_o - hi_n, lo_n - hi_o)
-    return float(np.max(np.where(overlap == 1, apart, nested)))
+    return np.where(overlap == 1, apart, nested).max(axis=1)
 
 
 def _plan(ref: Layout, formulation: str) -> dict:
@@ -121,7 +145,10 @@ def _plan(ref: Layout, formulation: str) -> dict:
     plan["sym_j"] = np.array([idx[s.parts[1]] for s in ref.symmetry], dtype=np.int64)
     plan["sym_n"] = np.array([s.normal for s in ref.symmetry]).reshape(-1, 3)
     plan["sym_d"] = np.array([s.offset for s in ref.symmetry])
-    plan["groups"] = [(np.array([idx[p] for p in g.parts]), _AX[g.axis]) for g in ref.equal_length_groups()]
+    groups = ref.equal_length_groups()
+    plan["eq_members"] = np.array([idx[p] for g in groups for p in g.parts], dtype=np.int64)
+    plan["eq_first"] = np.array([idx[g.parts[0]] for g in groups for _ in g.parts], dtype=np.int64)
+    plan["eq_axis"] = np.array([_AX[g.axis] for g in groups for _ in g.parts], dtype=np.int64)
     ground, ei, ej, et, es, nest = [], [], [], [], [], []
     nests = nesting(ref) if formulation == "contact" else ()
     for k, edge in enumerate(ref.support):
@@ -146,7 +173,10 @@ def _plan(ref: Layout, formulation: str) -> dict:
             sj.append(j), sa.append(low), sb.append(high), sx.append(axis)
     plan["stable_j"], plan["stable_a"] = np.array(sj, dtype=np.int64), np.array(sa, dtype=np.int64)
     plan["stable_b"], plan["stable_axis"] = np.array(sb, dtype=np.int64), np.array(sx, dtype=np.int64)
-    plan["fixed"] = [(idx[name], attr) for name, attrs in ref.fixed.items() for attr in attrs]
+    fixed = [(idx[name], attr == "center") for name, attrs in ref.fixed.items() for attr in attrs]
+    plan["fixed_part"] = np.array([k for k, _ in fixed], dtype=np.int64)
+    plan["fixed_center"] = np.array([center for _, center in fixed], dtype=bool)
+    plan["fixed_was"] = np.array([rc[k] if center else rh[k] for k, center in fixed]).reshape(-1, 3)
     object.__setattr__(ref, f"_violation_plan_{formulation}", plan)
     return plan
 

@@ -103,3 +103,21 @@ def test_parameter_errors(kwargs, error, match):
 def test_layout_type_error():
     with pytest.raises(LayoutError, match=r"`layout` must be a Layout; got dict"):
         build_problem({})
+
+
+@pytest.mark.parametrize("formulation", ["paper", "contact"])
+def test_rows_are_canonical_csr_and_symmetry_bases_orthonormal(formulation):
+    """The family-at-a-time assembly writes each row once with sorted, distinct columns, and the two
+    in-plane rows of a symmetry pair span the plane orthogonal to its normal."""
+    from sdm_core.refine.problem import _plane_bases
+
+    for layout in (perturb(make_chair_layout(2), 2), perturb(make_table_layout(5), 5)):
+        p = sdm_core.refine.build_problem(layout, formulation=formulation, cache=None)
+        for A in (p.A_eq, p.A_ub, p.A_cont):
+            for k in range(A.shape[0]):
+                cols = A.indices[A.indptr[k]:A.indptr[k + 1]]
+                assert len(cols) and np.all(np.diff(cols) > 0)
+    normals = np.array([[1.0, 0, 0], [0, 0.6, 0.8], [0.48, 0.6, 0.64]])
+    u1, u2 = _plane_bases(normals)
+    for n, a, b in zip(normals, u1, u2):
+        assert np.allclose(np.array([a, b, n]) @ np.array([a, b, n]).T, np.eye(3), atol=1e-15)

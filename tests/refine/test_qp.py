@@ -213,3 +213,48 @@ def test_a_node_no_solver_resolves_is_never_pruned_as_infeasible(monkeypatch):
     assert "not certified:" in got.backend_report["message"]
     assert "node QP(s) are feasible (by an LP) but quadprog, DAQP and HiGHS returned no optimum" in \
         got.backend_report["message"]
+
+
+def test_problems_of_one_structure_share_a_workspace_and_each_gets_its_own_optimum():
+    """The DAQP workspace is kept per structure and handed from problem to problem (their data swapped in);
+    alternating between two layouts of one structure gives each the optimum a private solver gives it."""
+    from sdm_core.refine.problem import StructureCache
+    from sdm_core.refine.qp import ExactQP
+
+    cache = StructureCache()
+    first = perturb(make_table_layout(1, base="legs", stretchers="none"), 0)
+    grown = first.half_sizes.copy()
+    grown[first.names.index("top")] *= [1.05, 0.9, 1.1]  # other data, the same structure
+    layouts = (first, first.with_boxes(first.centers, grown))
+    a, b = (build_problem(layout, cache=cache) for layout in layouts)
+    assert a.structure is b.structure
+    qa, qb = ExactQP(a), ExactQP(b)
+    alone_a, alone_b = (ExactQP(build_problem(layout, cache=None)) for layout in layouts)
+    rng = np.random.default_rng(3)
+    for _ in range(6):
+        branches = rng.integers(-1, 2, a.n_edges)
+        for shared, alone in ((qa, alone_a), (qb, alone_b)):
+            got, want = shared.solve(branches), alone.solve(branches)
+            assert got.feasible == want.feasible
+            if want.feasible:
+                assert got.objective == pytest.approx(want.objective, rel=1e-9, abs=1e-14)
+    root = np.full(a.n_edges, -1)
+    assert abs(qa.solve(root).objective - qb.solve(root).objective) > 1e-4  # a stale workspace would show
+    assert len(a.structure["qp"][a.alpha]["workspaces"]) == 1  # one workspace served both
+    assert qa.fallbacks == qb.fallbacks == 0
+
+
+def test_a_warm_start_from_another_node_gives_the_cold_answer():
+    """Children start from their parent's active set; any active set (here: another branch choice's) must
+    lead to the same optimum as a cold start."""
+    problem = build_problem(perturb(make_chair_layout(4, base="legs", arms=True, stretchers="h"), 4))
+    qp = exact_qp(problem)
+    rng = np.random.default_rng(0)
+    previous = qp.solve(np.full(problem.n_edges, -1))
+    for _ in range(10):
+        branches = rng.integers(-1, 2, problem.n_edges)
+        warm, cold = qp.solve(branches, start=previous), qp.solve(branches)
+        assert warm.feasible == cold.feasible
+        if cold.feasible:
+            assert warm.objective == pytest.approx(cold.objective, rel=1e-9, abs=1e-14)
+            previous = warm

@@ -33,3 +33,17 @@ def test_fixed_is_measured_against_the_reference():
     moved = layout.with_boxes(layout.centers + [[0.0, 0.01, 0.0]] * layout.n_parts, layout.half_sizes)
     assert compute_violations(moved, reference=layout)["fixed"] == pytest.approx(0.01)
     assert compute_violations(moved)["fixed"] == 0.0
+
+
+@pytest.mark.parametrize("formulation", ["paper", "contact"])
+def test_several_sets_of_boxes_in_one_pass_match_one_at_a_time(formulation):
+    """violations_of_boxes (the refinement checks its input and its result this way) gives, for each set of
+    boxes, what compute_violations gives for that set against the same reference."""
+    from sdm_core.refine.violations import violations_of_boxes
+
+    reference = make_chair_layout(3).replace(fixed={"seat": ["center", "half_size"]})
+    sets = [perturb(reference, seed, strength=2.0) for seed in range(3)]
+    together = violations_of_boxes(reference, [(s.centers, s.half_sizes) for s in sets], formulation=formulation)
+    for layout, got in zip(sets, together):
+        assert got == compute_violations(layout, reference=reference, formulation=formulation)
+    assert max(together[0].values()) > 0 and together[0]["fixed"] > 0
