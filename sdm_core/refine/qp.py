@@ -25,7 +25,7 @@ import scipy.linalg as la
 from .problem import RefinementProblem
 from .tolerances import TOL
 
-__all__ = ["ExactQP", "SparseQP", "QPSolution", "highs_qp", "reduce_equalities", "DENSE_MAX_VARIABLES"]
+__all__ = ["ExactQP", "SparseQP", "QPSolution", "highs_qp", "node_lp_feasible", "reduce_equalities", "DENSE_MAX_VARIABLES"]
 
 _RANK_TOL = TOL.rank
 _FEAS_TOL = TOL.feasibility  # normalized units
@@ -270,37 +270,8 @@ class ExactQP:
         return None, flag
 
     def _lp_feasible_sparse(self, branches) -> bool:
-        """Whether the node's rows hold within 1e-9 for some point inside the bounds, by a HiGHS LP over the
-        original sparse rows (equalities, inequalities, the chosen branches; bounds as column bounds)."""
-        import highspy
-        import scipy.sparse as sp
-
-        from ._silence import silenced
-
-        problem = self.problem
-        rows = problem.decided_rows(branches)
-        blocks = [problem.A_eq, problem.A_ub] + ([problem.A_cont[rows]] if len(rows) else [])
-        A = sp.vstack(blocks, format="csc")
-        m_eq, m_ub = problem.A_eq.shape[0], problem.A_ub.shape[0]
-        inf = highspy.kHighsInf
-        upper = np.concatenate([problem.b_eq, problem.b_ub, np.zeros(A.shape[0] - m_eq - m_ub)]) + _FEAS_TOL
-        lower = np.concatenate([problem.b_eq - _FEAS_TOL, np.full(A.shape[0] - m_eq, -inf)])
-        lp = highspy.HighsLp()
-        lp.num_col_, lp.num_row_ = A.shape[1], A.shape[0]
-        lp.col_cost_ = np.zeros(A.shape[1])
-        lp.col_lower_, lp.col_upper_ = problem.lb - _FEAS_TOL, problem.ub + _FEAS_TOL
-        lp.row_lower_, lp.row_upper_ = lower, upper
-        lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
-        lp.a_matrix_.start_, lp.a_matrix_.index_, lp.a_matrix_.value_ = A.indptr, A.indices, A.data
-        with silenced():
-            h = highspy.Highs()
-            h.setOptionValue("output_flag", False)
-            h.setOptionValue("time_limit", 5.0)
-            h.passModel(lp)
-            h.run()
-        status = h.getModelStatus()
-        # anything but a proof of infeasibility counts as feasible: the node is then never pruned on a guess
-        return status != highspy.HighsModelStatus.kInfeasible
+        """:func:`node_lp_feasible` of this problem."""
+        return node_lp_feasible(self.problem, branches)
 
     def _lp_feasible(self, C: np.ndarray, d: np.ndarray) -> bool:
         """Whether ``C z <= d`` holds within 1e-9 for some z: the smallest largest violation, by HiGHS."""
@@ -321,6 +292,38 @@ class ExactQP:
         z = highs_qp(sp.csc_array(np.tril(self.G)), -self.a, sp.csc_array(C), np.full(len(d), -np.inf), d,
                      -free, free, time_limit=time_limit)
         return z if z is not None and np.max(C @ z - d, initial=0.0) <= TOL.highs_accept else None
+
+
+def node_lp_feasible(problem: RefinementProblem, branches) -> bool:
+    """Whether a node's rows hold within 1e-9 for some point inside the bounds, by a HiGHS LP over the
+    original sparse rows (equalities, inequalities, the chosen branches; bounds as column bounds).
+    Anything but HiGHS's proof of infeasibility counts as feasible: a node is never pruned on a guess."""
+    import highspy
+    import scipy.sparse as sp
+
+    from ._silence import silenced
+
+    rows = problem.decided_rows(branches)
+    blocks = [problem.A_eq, problem.A_ub] + ([problem.A_cont[rows]] if len(rows) else [])
+    A = sp.vstack(blocks, format="csc")
+    m_eq, m_ub = problem.A_eq.shape[0], problem.A_ub.shape[0]
+    inf = highspy.kHighsInf
+    upper = np.concatenate([problem.b_eq, problem.b_ub, np.zeros(A.shape[0] - m_eq - m_ub)]) + _FEAS_TOL
+    lower = np.concatenate([problem.b_eq - _FEAS_TOL, np.full(A.shape[0] - m_eq, -inf)])
+    lp = highspy.HighsLp()
+    lp.num_col_, lp.num_row_ = A.shape[1], A.shape[0]
+    lp.col_cost_ = np.zeros(A.shape[1])
+    lp.col_lower_, lp.col_upper_ = problem.lb - _FEAS_TOL, problem.ub + _FEAS_TOL
+    lp.row_lower_, lp.row_upper_ = lower, upper
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+    lp.a_matrix_.start_, lp.a_matrix_.index_, lp.a_matrix_.value_ = A.indptr, A.indices, A.data
+    with silenced():
+        h = highspy.Highs()
+        h.setOptionValue("output_flag", False)
+        h.setOptionValue("time_limit", 5.0)
+        h.passModel(lp)
+        h.run()
+    return h.getModelStatus() != highspy.HighsModelStatus.kInfeasible
 
 
 DENSE_MAX_VARIABLES = 240
@@ -357,27 +360,78 @@ class SparseQP:
         self.n_solves = self.fallbacks = self.unresolved = self.lp_checks = 0
 
     def solve(self, branches, *, start=None) -> QPSolution:
-        """The optimum with the given branches (normalized units); `start` is ignored (interior point)."""
-        import piqp
+        """The optimum with the given branches (normalized units); `start` is ignored (interior point).
+
+        As for :class:`ExactQP`: a node PIQP certifies primal infeasible is infeasible; one it stops on
+        without a verdict (iteration limit, numerical trouble: degenerate real structures) is decided by
+        the LP of :func:`node_lp_feasible`, and a feasible one is solved again with its rows relaxed by the
+        LP's slack (the point accepted within twice it), then by HiGHS's QP (1 s); only a node none of them
+        decides is unresolved.
+        """
+        problem = self.problem
+        self.n_solves += 1
+        status, v = self._piqp(branches, 0.0)
+        if status == "solved":
+            return QPSolution(True, v, problem.normalized_objective(v))
+        if status == "infeasible":
+            return QPSolution(False, None, np.inf)
+        self.fallbacks += 1
+        self.lp_checks += 1
+        if not node_lp_feasible(problem, branches):
+            return QPSolution(False, None, np.inf)
+        status, v = self._piqp(branches, _FEAS_TOL)
+        if status != "solved":
+            v = self._highs(branches)
+        if v is not None and self._violation(branches, v) <= 2 * _FEAS_TOL:
+            return QPSolution(True, v, problem.normalized_objective(v))
+        self.unresolved += 1
+        return QPSolution(False, None, np.inf, resolved=False)
+
+    def _rows(self, branches):
         import scipy.sparse as sp
 
         problem = self.problem
-        self.n_solves += 1
         rows = problem.decided_rows(branches)
         G = sp.vstack([problem.A_ub] + ([problem.A_cont[rows]] if len(rows) else []), format="csc")
         h = np.concatenate([problem.b_ub, np.zeros(G.shape[0] - problem.A_ub.shape[0])])
+        return G, h
+
+    def _piqp(self, branches, slack: float):
+        """PIQP on the node's rows, inequalities and bounds relaxed by `slack`: ("solved", v), ("infeasible",
+        None) or ("stopped", None)."""
+        import piqp
+
+        problem = self.problem
+        G, h = self._rows(branches)
         solver = piqp.SparseSolver()
         solver.settings.verbose = False
         solver.settings.eps_abs = solver.settings.eps_rel = self.TOLERANCE
-        solver.setup(self.P, self.c, self.A_eq, problem.b_eq, G, np.full(len(h), -np.inf), h, problem.lb, problem.ub)
+        solver.setup(self.P, self.c, self.A_eq, problem.b_eq, G, np.full(len(h), -np.inf), h + slack,
+                     problem.lb - slack, problem.ub + slack)
         status = solver.solve()
         if status == piqp.PIQP_SOLVED:
-            v = np.clip(np.array(solver.result.x), problem.lb, problem.ub)
-            return QPSolution(True, v, problem.normalized_objective(v))
-        if status == piqp.PIQP_PRIMAL_INFEASIBLE:
-            return QPSolution(False, None, np.inf)
-        self.unresolved += 1
-        return QPSolution(False, None, np.inf, resolved=False)
+            return "solved", np.clip(np.array(solver.result.x), problem.lb, problem.ub)
+        if status == piqp.PIQP_PRIMAL_INFEASIBLE and not slack:
+            return "infeasible", None
+        return "stopped", None
+
+    def _highs(self, branches) -> np.ndarray | None:
+        import scipy.sparse as sp
+
+        problem = self.problem
+        G, h = self._rows(branches)
+        A = sp.vstack([self.A_eq, G], format="csc")
+        lower = np.concatenate([problem.b_eq, np.full(len(h), -np.inf)])
+        upper = np.concatenate([problem.b_eq, h])
+        v = highs_qp(sp.diags_array(2.0 * problem.weights, format="csc"), self.c, A, lower, upper, problem.lb,
+                     problem.ub, time_limit=1.0)
+        return None if v is None else np.clip(v, problem.lb, problem.ub)
+
+    def _violation(self, branches, v: np.ndarray) -> float:
+        """Largest violation of the node's rows at `v` (equalities both ways)."""
+        G, h = self._rows(branches)
+        eq = np.abs(self.A_eq @ v - self.problem.b_eq)
+        return float(max(np.max(G @ v - h, initial=0.0), np.max(eq, initial=0.0)))
 
 
 def _factorize(problem: RefinementProblem) -> dict:

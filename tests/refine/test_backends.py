@@ -14,6 +14,7 @@ from sdm_core.refine.backends.base import _REGISTRY, PREFERENCE, SolverBackend, 
 from sdm_core.refine.backends.testing import check_backend
 from sdm_core.refine.conflict import is_feasible
 from tests.datasets.constraint_oracle import violations as oracle
+from tests.deps import need
 from tests.refine.conftest import backend_or_skip, small_layouts
 
 # these tests are about the paper's MIQP (formulation="paper"); the contact formulation is tested in test_contact.py
@@ -205,3 +206,49 @@ def test_milp_reports_optimal_when_its_master_repeats_an_assignment(monkeypatch)
     assert got.status is Status.OPTIMAL, got.message
     assert got.backend_report["message"].startswith("converged: the master repeated its assignment with relative gap")
     assert got.objective == pytest.approx(refine(layout, backend="disjunctive").objective, rel=1e-9)
+
+
+@pytest.mark.parametrize("native, expected", [("SUCCESS", "optimal"), ("INFEASIBLE", "infeasible"),
+                                              ("LIMIT_EXCEEDED", "time_limit"), ("USER_INTERRUPT", "time_limit"),
+                                              ("MINLP_ERROR", "error"), ("CONTINUOUS_UNBOUNDED", "error"),
+                                              ("SOMETHING_NEW", "error")])
+def test_bonmin_statuses_map_through_its_table(native, expected, monkeypatch):
+    """Bonmin's return status becomes ours through one table; a status the table does not know is an error."""
+    casadi = need("casadi")
+    from sdm_core.refine.backends.bonmin import BonminBackend
+
+    problem = sdm_core.refine.build_problem(perturb(make_chair_layout(0), 0), formulation="paper")
+    point = np.concatenate([problem.x0, np.zeros(problem.n_binary)])
+
+    class FakeSolver:
+        def __call__(self, **kwargs):
+            return {"x": casadi.DM(point), "f": casadi.DM(0.0)}
+
+        def stats(self):
+            return {"return_status": native, "success": native == "SUCCESS"}
+
+    monkeypatch.setattr(casadi, "nlpsol", lambda *args, **kwargs: FakeSolver())
+    outcome = BonminBackend()._solve_here(problem, 5.0, {})
+    assert outcome.status.value == expected and outcome.native == native
+    assert (outcome.v is not None) == (expected in ("optimal", "time_limit"))
+
+
+@pytest.mark.parametrize("status, expected", [(2, "infeasible"), (3, "error"), (4, "error")])
+def test_milp_master_statuses_map_through_its_table(status, expected, monkeypatch):
+    """The milp backend's master problems: HiGHS's infeasible verdict before any assignment is infeasible;
+    unbounded or failed masters are errors with HiGHS's message, never a time limit."""
+    import scipy.optimize
+
+    from sdm_core.refine.backends.milp import MASTER_STATUS
+
+    assert MASTER_STATUS[0].value == "optimal" and MASTER_STATUS[1].value == "time_limit"
+
+    class Failed:
+        x, fun, mip_dual_bound, message = None, np.nan, None, "fake master"
+
+    Failed.status = status
+    monkeypatch.setattr(scipy.optimize, "milp", lambda *args, **kwargs: Failed())
+    result = sdm_core.refine.refine(perturb(make_chair_layout(1), 1), backend="milp", formulation="paper")
+    assert result.status.value == expected
+    if expected == "error":
+        assert f"HiGHS's master failed (scipy milp status {status}: fake master)" in result.message

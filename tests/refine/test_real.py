@@ -35,3 +35,18 @@ def test_a_real_structure_certifies_optimal_with_the_default_backend(path):
     other = refine(layout, backend="milp", time_limit=60.0)
     assert other.status is Status.OPTIMAL
     assert got.objective == pytest.approx(other.objective, rel=1e-8, abs=1e-12 * layout.size**2)
+
+
+@pytest.mark.parametrize("name", ["Table13", "ChairArms4"])
+def test_the_sparse_node_solver_certifies_the_degenerate_real_structures(name, monkeypatch):
+    """PIQP (the node solver of layouts above 40 parts) forced onto the real structures with most containment
+    edges: it stops without a verdict on hundreds of their degenerate infeasible nodes, which the LP then
+    refutes; both certify optimal with the dense solver's optimum (within PIQP's accuracy)."""
+    import sdm_core.refine.formulation as formulation
+
+    layout = read_layout(Path(__file__).parent / "data" / "real" / f"{name}.json")
+    dense = refine(layout)
+    monkeypatch.setattr(formulation, "DENSE_MAX_VARIABLES", 0)
+    sparse = refine(layout)
+    assert dense.status is sparse.status is Status.OPTIMAL, sparse.message
+    assert sparse.objective == pytest.approx(dense.objective, rel=1e-7)

@@ -32,6 +32,12 @@ def _has_bonmin() -> bool:
         return bool(casadi.has_nlpsol("bonmin"))
 
 
+STATUS = {"SUCCESS": Status.OPTIMAL, "INFEASIBLE": Status.INFEASIBLE, "LIMIT_EXCEEDED": Status.TIME_LIMIT,
+          "USER_INTERRUPT": Status.TIME_LIMIT, "CONTINUOUS_UNBOUNDED": Status.ERROR, "MINLP_ERROR": Status.ERROR}
+"""Bonmin's TMINLP status (CasADi's ``return_status``) -> ours (one table; anything else is ``error``). A
+stop on ``bonmin.time_limit`` is LIMIT_EXCEEDED."""
+
+
 @register_backend("bonmin")
 class BonminBackend(SolverBackend):
     requires, extra = ("casadi",), "bonmin"
@@ -97,14 +103,7 @@ class BonminBackend(SolverBackend):
             objective = float(sol["f"]) / OBJECTIVE_SCALE
             del solver, sol  # Bonmin's message handlers write when destroyed: keep that inside the silence
         native = str(stats.get("return_status", ""))
-        if native == "SUCCESS" or stats.get("success"):
-            status = Status.OPTIMAL
-        elif "INFEASIBLE" in native.upper():
-            status = Status.INFEASIBLE
-        elif "LIMIT" in native.upper() or "TIME" in native.upper():
-            status = Status.TIME_LIMIT
-        else:
-            status = Status.ERROR
+        status = STATUS.get(native, Status.ERROR)
         has_point = status in (Status.OPTIMAL, Status.TIME_LIMIT) and np.all(np.isfinite(v))
         branches = decode_branches(problem, v) if has_point else None
         return BackendOutcome(status, v=v[:n] if has_point else None, objective=objective if has_point else np.inf,

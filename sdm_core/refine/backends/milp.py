@@ -30,6 +30,12 @@ CONVERGED = TOL.milp_converged
 1e-7 absolute on an objective scaled to about 100, so its bound is exact only to about 1e-9 relative)."""
 
 
+MASTER_STATUS = {0: Status.OPTIMAL, 1: Status.TIME_LIMIT, 2: Status.INFEASIBLE, 3: Status.ERROR, 4: Status.ERROR}
+"""scipy.optimize.milp's status of a master problem -> ours (one table; anything else is ``error``): 0 solved,
+1 iteration or time limit, 2 infeasible, 3 unbounded, 4 other (HiGHS failed). The loop's own verdict
+(``optimal`` when the gap closes or the master repeats an assignment) is decided from the bounds."""
+
+
 @register_backend("milp")
 class MilpBackend(SolverBackend):
     requires = ("scipy", "quadprog")
@@ -90,6 +96,7 @@ class MilpBackend(SolverBackend):
         lower = relaxation.objective
         rounds = 0
         converged = False
+        failure = ""
         seen: set[bytes] = set()
         while rounds < max_rounds:
             remaining = time_limit - (time.perf_counter() - start)
@@ -103,9 +110,13 @@ class MilpBackend(SolverBackend):
             with silenced():  # HiGHS inside scipy prints some diagnostics directly
                 master = milp(cost, constraints=constraints, integrality=integrality, bounds=Bounds(lb_all, ub_all),
                               options={"time_limit": remaining, "mip_rel_gap": 1e-12, "presolve": True})
-            if master.status == 2 and best_v is None:
+            verdict = MASTER_STATUS.get(master.status, Status.ERROR)
+            if verdict is Status.INFEASIBLE and best_v is None:
                 return BackendOutcome(Status.INFEASIBLE, nodes=rounds, native="master infeasible",
                                       solve_time=time.perf_counter() - start)
+            if verdict is Status.ERROR:
+                failure = f"HiGHS's master failed (scipy milp status {master.status}: {master.message})"
+                break
             if master.x is None:
                 break
             bound = getattr(master, "mip_dual_bound", None)
@@ -129,10 +140,17 @@ class MilpBackend(SolverBackend):
             add_cuts(master.x[:n])
         elapsed = time.perf_counter() - start
         if best_v is None:
+            if failure:
+                return BackendOutcome(Status.ERROR, nodes=rounds, bound=lower, native="master failed", message=failure,
+                                      solve_time=elapsed)
             return BackendOutcome(Status.TIME_LIMIT, nodes=rounds, bound=lower, native="no assignment solved",
                                   solve_time=elapsed)
         gap_ok = best - lower <= GAP * max(abs(best), 1e-12) or best - lower <= TOL.zero_gap or converged
         status = Status.OPTIMAL if gap_ok else Status.TIME_LIMIT
+        if failure and not gap_ok:
+            return BackendOutcome(Status.TIME_LIMIT, v=best_v, objective=best, bound=min(lower, best), nodes=rounds,
+                                  branches=best_b, native="master failed", solve_time=elapsed,
+                                  message=f"{failure}; the best assignment so far is returned, not certified")
         message = "" if gap_ok and not converged else (
             f"converged: the master repeated its assignment with relative gap {(best - lower) / max(best, 1e-12):.2g} "
             "(HiGHS's tolerance)" if converged else f"stopped after {rounds} masters with gap {best - lower:.3g}")
