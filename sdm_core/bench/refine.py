@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..datasets import make_chair_layout, make_stack_layout, make_table_layout, perturb
+from ..datasets import make_bookcase_layout, make_chair_layout, make_stack_layout, make_table_layout, perturb
 from ..exceptions import BackendCapabilityError, BackendUnavailableError, InvalidInputError
 from ..refine.api import refine
 from ..refine.backends import get_backend, registered_backends
@@ -31,9 +31,11 @@ __all__ = ["FAMILIES", "make_instances", "run_benchmark", "relaxation_baseline",
 
 _CHAIR = {6: ("legs", False, "none"), 8: ("legs", True, "none"), 10: ("legs", False, "box")}
 _TABLE = {5: ("legs", False, "none"), 8: ("legs", False, "h")}
-FAMILIES = {"chair": tuple(_CHAIR), "table": tuple(_TABLE), "stack": (6, 10, 14, 20, 30), "airplane": (8,)}
+FAMILIES = {"chair": tuple(_CHAIR), "table": tuple(_TABLE), "stack": (6, 10, 14, 20, 30), "airplane": (8,),
+            "bookcase": (7, 10)}
 """Family -> part counts. ``airplane`` (about 8 parts; its engines hang from the wings: ``above`` supports)
-varies its part count with the seed; its size is nominal. A folder of sdm-layout files (e.g. analyzed real
+varies its part count with the seed; its size is nominal. ``bookcase``: side panels, a top, shelves and a
+back panel (shelves and back held from the side by both panels): 3 and 6 shelves. A folder of sdm-layout files (e.g. analyzed real
 shapes) is a further family through ``run_benchmark(real=...)``."""
 
 
@@ -49,6 +51,8 @@ def make_instances(family: str, size: int, seeds: Iterable[int], perturbed: bool
             layout = make_table_layout(seed, base=base, shelf=shelf, stretchers=st)
         elif family == "stack":
             layout = make_stack_layout(size, seed)
+        elif family == "bookcase":
+            layout = make_bookcase_layout(seed, shelves=size - 4, back=True)
         elif family == "airplane":
             from ..datasets import make_layout
 

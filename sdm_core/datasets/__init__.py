@@ -12,6 +12,7 @@ from .preparation import (
 from .procedural_layouts import (
     CHAIR_VARIANTS,
     TABLE_VARIANTS,
+    make_bookcase_layout,
     make_chair_layout,
     make_layout,
     make_layouts,
@@ -52,6 +53,7 @@ __all__ = [
     "make_mug_layout",
     "make_shape",
     "make_shapes",
+    "make_bookcase_layout",
     "make_stack_layout",
     "make_table_layout",
     "perturb",

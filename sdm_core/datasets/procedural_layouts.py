@@ -18,7 +18,7 @@ from ..exceptions import InvalidInputError
 from ..structures import GROUND, Box, Layout, Part, Support, Symmetry
 
 __all__ = ["CHAIR_VARIANTS", "TABLE_VARIANTS", "make_chair_layout", "make_table_layout", "make_stack_layout",
-           "make_layout", "make_layouts", "perturb"]
+           "make_bookcase_layout", "make_layout", "make_layouts", "perturb"]
 
 CHAIR_BASES = ("legs", "swivel")
 STRETCHERS = ("none", "h", "box")
@@ -305,6 +305,55 @@ def make_stack_layout(n_parts: int, seed: int = 0, *, eps: float = 0.1) -> Layou
         remaining -= len(names) + 1
         top, below, level = slab.center[1] + slab.half_size[1], slab, level + 1
     return b.layout("stack", {"n_parts": n_parts, "seed": int(seed)})
+
+
+def make_bookcase_layout(seed: int = 0, *, shelves: int | None = None, back: bool | None = None,
+                         eps: float = 0.1) -> Layout:
+    """A clean bookcase (a benchmark family of side-held parts): two side panels on the floor, a top board
+    resting on them, ``shelves`` boards (2 to 6; default drawn from the seed) and optionally a back panel,
+    each held from the side by both panels (``side`` supports along x, reaching 1.5 eps of their half
+    width into each panel). The panels mirror across x = 0. Labels ``side``, ``top``, ``shelf``, ``back``;
+    category ``"bookcase"`` (not a built-in category).
+
+    >>> layout = make_bookcase_layout(0, shelves=3, back=True)
+    >>> layout.n_parts, sorted({e.kind.value for e in layout.support})
+    (7, ['below', 'side'])
+    """
+    rng = np.random.default_rng(seed)
+    if shelves is None:
+        shelves = int(rng.integers(2, 7))
+    if isinstance(shelves, bool) or not isinstance(shelves, (int, np.integer)) or not 2 <= shelves <= 6:
+        raise InvalidInputError(f"`shelves` must be an integer in [2, 6]; got {shelves!r}")
+    if back is None:
+        back = bool(rng.integers(2))
+    eps = check_open_interval(eps, "eps", 0.0, 0.5)
+    b = _Builder(eps)
+    width, depth, height = rng.uniform(0.35, 0.6), rng.uniform(0.15, 0.3), rng.uniform(0.6, 1.0)
+    # half thickness of the side panels: thick enough to take a board's band (1.5 eps of its half width)
+    panel = rng.uniform(1.1, 1.4) * 0.75 * eps * width / (1 - 1.5 * eps)
+    x_side = width - panel
+    for name, sx in (("side_left", -1), ("side_right", 1)):
+        b.add(name, "side", [sx * x_side, height, 0.0], [panel, height, depth])
+        b.edge(GROUND, name)
+    b.mirror("side_left", "side_right")
+    inner = x_side - panel  # the panels' inner faces are at +-inner
+    reach = inner / (1 - 1.5 * eps)  # half width of a board held by both panels
+    board = rng.uniform(0.008, 0.015)
+    top = b.add("top", "top", [0.0, b.above(2.0 * height, board), 0.0], [width, board, depth])
+    b.edge("side_left", top.name)
+    b.edge("side_right", top.name)
+    gaps = np.sort(rng.uniform(0.1, 0.9, shelves - 1))
+    levels = np.concatenate([[board / (2.0 * height) + 0.02], gaps]) * 2.0 * height
+    for k, y in enumerate(levels):
+        name = f"shelf_{k}"
+        b.add(name, "shelf", [0.0, float(y), 0.0], [reach, board, depth * rng.uniform(0.85, 0.95)])
+        b.edge("side_left", name, "side", "x")
+        b.edge("side_right", name, "side", "x")
+    if back:
+        b.add("back", "back", [0.0, height, -depth + board], [reach, height * 0.95, board])
+        b.edge("side_left", "back", "side", "x")
+        b.edge("side_right", "back", "side", "x")
+    return b.layout("bookcase", {"seed": int(seed), "shelves": int(shelves), "back": bool(back)})
 
 
 _ORDER = {

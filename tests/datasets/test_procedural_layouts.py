@@ -5,6 +5,7 @@ from sdm_core.categories import get_category
 from sdm_core.datasets import (
     CHAIR_VARIANTS,
     TABLE_VARIANTS,
+    make_bookcase_layout,
     make_chair_layout,
     make_layout,
     make_layouts,
@@ -132,3 +133,29 @@ def test_stacks_are_clean_and_sized(n):
 def test_stack_errors():
     with pytest.raises(InvalidInputError, match=r"`n_parts` must be an integer >= 2; got 1"):
         make_stack_layout(1)
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_bookcases_are_clean_under_both_formulations_and_refine_to_themselves(seed):
+    from sdm_core.refine import refine
+
+    layout = make_bookcase_layout(seed)
+    shelves = sum(p.label == "shelf" for p in layout.parts)
+    assert 2 <= shelves <= 6 and layout.n_parts == 3 + shelves + layout.extra["procedural"]["back"]
+    for formulation in ("paper", "contact"):
+        assert max(violations(layout, formulation=formulation).values()) < 1e-12
+        result = refine(layout, formulation=formulation)
+        assert result.status.value == "optimal" and result.objective < 1e-20
+    held = [e for e in layout.support if e.kind.value == "side"]
+    assert len(held) == 2 * (shelves + layout.extra["procedural"]["back"]) and {e.axis for e in held} == {"x"}
+    assert [s.parts for s in layout.symmetry] == [("side_left", "side_right")]
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(shelves=1), r"`shelves` must be an integer in \[2, 6\]; got 1"),
+    (dict(shelves=7), r"`shelves` must be an integer in \[2, 6\]; got 7"),
+    (dict(shelves=True), r"`shelves` must be an integer in \[2, 6\]; got True"),
+    (dict(eps=0.6), r"`eps`")])
+def test_bookcase_errors(kwargs, match):
+    with pytest.raises(InvalidInputError, match=match):
+        make_bookcase_layout(0, **kwargs)
