@@ -27,6 +27,15 @@ RESULTS = Path(__file__).with_name("RESULTS.md")
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def calibration_ms() -> float:
+    """A fixed pure-Python loop (3M additions), timed: this machine's speed drifts by up to 2.5x within an
+    hour, and this says which phase a table was measured in (about 170 ms in a fast phase)."""
+    start, total = time.perf_counter(), 0
+    for i in range(3_000_000):
+        total += i
+    return 1e3 * (time.perf_counter() - start)
+
+
 def targets(seeds: int, many: int) -> str:
     """The refinement issue's targets: cold (no cached structure) and cached medians, refine_many rates."""
     from sdm_core.refine.problem import STRUCTURES
@@ -67,7 +76,9 @@ def targets(seeds: int, many: int) -> str:
                      f"{rates[workers]:.0f} layouts/s ({n_opt} optimal) | "
                      f"{'>= 500 layouts/s' if workers == 2 else '-'} |")
     lines.append(f"| refine_many speed-up, 2 workers over 1 | {rates[2] / rates[1]:.2f}x | - |")
-    return "\n".join(lines)
+    return (f"Machine phase: the calibration loop (`calibration_ms`) took {calibration_ms():.0f} ms after this table "
+            "(about 170 ms when the machine is fast; compare changes with `benchmarks/refine_ab.py`, which "
+            "interleaves two checkouts in one process).\n\n" + "\n".join(lines))
 
 
 def write_section(title: str, body: str) -> None:

@@ -149,18 +149,48 @@ class ExactQP:
         self.n_solves += 1
         branches = np.asarray(branches, dtype=np.int64)
         active = None
-        got, flag = self._solve_warm(branches, None if start is None else start.active)
-        if got is not None:
-            z, active = got
+        fact = self._fact
+        if not self.problem.n_edges and not fact.get("seen"):
+            # a QP without containment edges is solved once per layout: for a structure met the first time a
+            # plain DAQP call with the bounds added lazily costs less than setting a workspace up over every
+            # row; the next layout of the structure sets the workspace up and shares it (measured side by
+            # side, benchmarks/refine_ab.py: cold contact refinements 10-20% faster, cached ones as fast)
+            fact["seen"] = True
+            z = self._solve_lazy(branches)
         else:
-            C, d = self.rows_for(branches)
-            z = self._solve(C, d, branches=branches, daqp_flag=flag)
+            got, flag = self._solve_warm(branches, None if start is None else start.active)
+            if got is not None:
+                z, active = got
+            else:
+                C, d = self.rows_for(branches)
+                z = self._solve(C, d, branches=branches, daqp_flag=flag)
         if z is _UNRESOLVED:
             return QPSolution(False, None, np.inf, resolved=False)
         if z is None:
             return QPSolution(False, None, np.inf)
         v = self.vp + self.N @ z
         return QPSolution(True, v, self.problem.normalized_objective(v), z=z, active=active)
+
+    def _solve_lazy(self, branches: np.ndarray):
+        """z (or None / _UNRESOLVED) with only the bound rows the solution needs: a relaxation whose solution
+        keeps the other bounds is the optimum with all of them; one that leaves a bound is solved again with
+        it (an infeasible relaxation is infeasible with every bound)."""
+        rows = self.problem.decided_rows(branches)
+        C0, d0 = np.vstack([self.ub_C, self.cont_C[rows]]), np.concatenate([self.ub_d, self.cont_d[rows]])
+        carried = np.zeros(0, dtype=np.int64)
+        lb, ub = self.problem.lb, self.problem.ub
+        while True:
+            C = np.vstack([C0, self.bound_C[carried]]) if len(carried) else C0
+            d = np.concatenate([d0, self.bound_d[carried]]) if len(carried) else d0
+            z = self._solve(C, d, branches=branches)
+            if z is None or z is _UNRESOLVED:
+                return z
+            v = self.vp + self.N @ z
+            outside = np.flatnonzero(np.concatenate([v - ub, lb - v]) > _FEAS_TOL)
+            outside = outside[~np.isin(outside, carried)]  # carried ones hold within the solve's tolerance
+            if not len(outside):
+                return z
+            carried = np.union1d(carried, outside)
 
     def _solve_warm(self, branches: np.ndarray, active) -> tuple[tuple[np.ndarray, np.ndarray] | None, int | None]:
         """((z, active rows), 1) from the pooled DAQP workspace of this structure, or (None, DAQP's exit flag)
