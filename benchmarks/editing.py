@@ -19,7 +19,7 @@ from pathlib import Path
 from refine_solvers import write_section
 
 from sdm_core.datasets import make_shape
-from sdm_core.geometry.editing import ShapeEditor, StructuredShape
+from sdm_core.editing import ShapeEditor, StructuredShape
 from sdm_core.geometry.watertight import watertight_union
 from sdm_core.io.preview import render_meshes_png
 

@@ -2,6 +2,14 @@
 
 Structure analysis, exact mixed-integer refinement of part boxes, and structured deformable mesh
 generation. Importing this package loads neither torch nor any solver; heavier subpackages load on use.
+
+Layers, lowest first (a package imports only packages before it; tests/test_layers.py checks every
+import of every module against this line):
+
+    structures < categories < refine < support < geometry < io < metrics < datasets < bench < nets < editing < cli
+
+The modules at the top (``exceptions``, ``_validation``, ``_json``, ``_extras``) are below every layer;
+this file re-exports from the layers and is above them.
 """
 
 from .categories import builtin_categories, get_category, load_category

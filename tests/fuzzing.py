@@ -282,7 +282,7 @@ class Case:
             analyze_layout(load_labeled_mesh(self.path))
         elif self.kind == "edit":
             from sdm_core._json import read_json_file
-            from sdm_core.geometry.editing import ShapeEditor, StructuredShape
+            from sdm_core.editing import ShapeEditor, StructuredShape
 
             script = read_json_file(self.script, what="edit script")
             editor = ShapeEditor(StructuredShape.read(self.path))

@@ -2,7 +2,7 @@
 
 SHAPE_DIR is a shape folder (``layout.json`` + ``parts/``, as `sdm generate` writes it); a folder of
 labeled part meshes without ``layout.json`` (or a labeled mesh file) is analyzed first. Operations run in
-this order: the ``--script`` file (a JSON list of operations, see :mod:`sdm_core.geometry.editing`),
+this order: the ``--script`` file (a JSON list of operations, see :mod:`sdm_core.editing`),
 then every ``--remove``, ``--resize`` and ``--move`` in the order given on the command line. Each edit
 is refined exactly with the edited values held; OUT_DIR is the edited shape folder, with ``edits.png``
 (the shape before and after every edit) and ``edits.json`` (each edit's refinement report).
@@ -66,7 +66,7 @@ def run(args) -> int:
 
     from .._json import strict_json_loads
     from ..exceptions import InvalidInputError
-    from ..geometry.editing import ShapeEditor, StructuredShape
+    from ..editing import ShapeEditor, StructuredShape
     from ..io import atomic_write_text
 
     operations = []

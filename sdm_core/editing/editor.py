@@ -33,7 +33,7 @@ import numpy as np
 from .._extras import require
 from .._validation import MAX_COORDINATE, _short
 from ..exceptions import InvalidInputError
-from .reconstruction import carry_mesh
+from ..geometry.reconstruction import carry_mesh
 
 __all__ = ["EditResult", "ShapeEditor", "StructuredShape"]
 

@@ -1,0 +1,85 @@
+"""Imports go one way: every import of every module of sdm_core (top-level and inside functions) names a
+package below its own in the layer order the package docstring declares (issue: "One direction of
+imports"). Read from the source with ast, so an import that only runs on some path is checked too."""
+
+import ast
+import re
+import sys
+from pathlib import Path
+
+import pytest
+
+import sdm_core
+
+ROOT = Path(sdm_core.__file__).parent
+
+
+def declared_layers() -> list[str]:
+    line = next(line for line in sdm_core.__doc__.splitlines() if " < " in line)
+    return [name.strip() for name in line.split("<")]
+
+
+def package_edges():
+    """(importing package, imported package, file, line) for every cross-package import inside sdm_core."""
+    packages = {p.name for p in ROOT.iterdir() if p.is_dir() and (p / "__init__.py").exists()}
+    for path in sorted(ROOT.rglob("*.py")):
+        rel = path.relative_to(ROOT)
+        if len(rel.parts) == 1:
+            continue  # the root modules: below every layer (checked separately) or, __init__, above them
+        own = rel.parts[0]
+        module = ["sdm_core", *rel.with_suffix("").parts]
+        if module[-1] == "__init__":
+            module = module[:-1]
+            package_of = module
+        else:
+            package_of = module[:-1]
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.ImportFrom):
+                if node.level:
+                    base = package_of[: len(package_of) - node.level + 1]
+                    names = [base + node.module.split(".")] if node.module else [base + [a.name] for a in node.names]
+                else:
+                    names = [node.module.split(".")] if node.module else []
+            elif isinstance(node, ast.Import):
+                names = [a.name.split(".") for a in node.names]
+            else:
+                continue
+            for name in names:
+                if name[0] == "sdm_core" and len(name) > 1 and name[1] in packages and name[1] != own:
+                    yield own, name[1], rel, node.lineno
+
+
+def test_the_layer_order_names_every_package_once():
+    layers = declared_layers()
+    packages = sorted(p.name for p in ROOT.iterdir() if p.is_dir() and (p / "__init__.py").exists())
+    assert sorted(layers) == packages and len(set(layers)) == len(layers)
+
+
+def test_no_import_goes_up_or_sideways_in_a_cycle():
+    rank = {name: k for k, name in enumerate(declared_layers())}
+    upward = [f"{own} -> {other} ({path}:{line})" for own, other, path, line in package_edges()
+              if rank[other] >= rank[own]]
+    assert not upward, "imports against the layer order:\n" + "\n".join(upward)
+
+
+def test_the_root_modules_import_no_layer():
+    packages = set(declared_layers())
+    for path in ROOT.glob("*.py"):
+        if path.name == "__init__.py":
+            continue
+        text = path.read_text()
+        found = set(re.findall(r"from \.(\w+)", text)) | set(re.findall(r"sdm_core\.(\w+)", text))
+        assert not found & packages, f"{path.name} imports {sorted(found & packages)}"
+
+
+@pytest.mark.parametrize("source, upward", [("geometry", "io"), ("refine", "datasets")])
+def test_the_checker_sees_an_upward_import(source, upward, tmp_path, monkeypatch):
+    """The check itself: a module that imports a higher layer (inside a function) is reported."""
+    fake = tmp_path / "sdm_core"
+    for name in declared_layers():
+        (fake / name).mkdir(parents=True)
+        (fake / name / "__init__.py").write_text("")
+    (fake / source / "bad.py").write_text(f"def f():\n    from ..{upward} import thing\n")
+    monkeypatch.setattr(sys.modules[__name__], "ROOT", fake)
+    edges = list(package_edges())
+    assert (source, upward, Path(source) / "bad.py", 2) in edges
