@@ -65,8 +65,8 @@ def run(args) -> int:
     from pathlib import Path
 
     from .._json import strict_json_loads
-    from ..exceptions import InvalidInputError
     from ..editing import ShapeEditor, StructuredShape
+    from ..exceptions import InvalidInputError
     from ..io import atomic_write_text
 
     operations = []

@@ -8,8 +8,8 @@ import trimesh
 
 from sdm_core.cli.main import main
 from sdm_core.datasets import make_shape
-from sdm_core.exceptions import InvalidInputError, MeshError
 from sdm_core.editing import ShapeEditor, StructuredShape
+from sdm_core.exceptions import InvalidInputError, MeshError
 from sdm_core.geometry.watertight import watertight_union
 from sdm_core.io.shape_folder import read_shape_folder, write_shape_folder
 from tests.deps import need
