@@ -14,12 +14,19 @@ Operations (each a method of :class:`ShapeEditor` and a JSON object for scripted
   ``"vertices"``) move by ``offset``, the anchor vertices stay, the rest follows; the part's box becomes
   the deformed mesh's.
 
+- ``{"op": "release", "part": "leg_front_left"}``: the part's coordinates that earlier edits hold are let
+  go (the shape does not change); later edits may move them again.
+
 After every operation the whole shape is refined exactly (:func:`sdm_core.refine`) with the edited
-values as hard constraints (``fixed``: the edited part's half size, center or both; ``"fix": [names]``
-on an operation also holds other parts in place), and every part mesh is carried from its box to its
-refined box. An edit the relations cannot accommodate is rejected: the result is infeasible and names
-the conflicting relations, and the shape stays as it was. Accepted edits form the history that
-:meth:`ShapeEditor.undo` walks back.
+values as hard constraints (``fixed``: the coordinates the edit set, e.g. ``center.x`` of a move along x,
+``half_size.y`` of a resize, the whole box of a deformed part; ``"fix": [names]`` on an operation also
+holds other parts in place for that edit), and every part mesh is carried from its box to its refined
+box. **Edits stay made**: every coordinate an accepted edit set stays a hard constraint of every later
+edit until that edit is undone or its part released, so a later edit never moves an earlier edit's
+part. An edit the relations (or earlier edits) cannot accommodate is rejected: the result is
+infeasible, names the conflicting relations and the earlier edits among them ("contradicts edit 1 (move
+leg_front_left ...) through symmetry leg_front_left <-> leg_front_right"), and the shape stays as it was.
+Accepted edits form the history that :meth:`ShapeEditor.undo` walks back.
 """
 
 from __future__ import annotations
@@ -38,7 +45,7 @@ from ..geometry.reconstruction import carry_mesh
 __all__ = ["EditResult", "ShapeEditor", "StructuredShape"]
 
 _AXES = {"x": 0, "y": 1, "z": 2}
-_OPS = ("remove", "resize", "move", "deform")
+_OPS = ("remove", "resize", "move", "deform", "release")
 
 
 @dataclass(frozen=True)
@@ -95,22 +102,44 @@ class EditResult:
     operation: dict
     accepted: bool
     shape: StructuredShape
-    refinement: object
+    refinement: object  # the RefineResult (None for a release)
     removed: tuple = field(default_factory=tuple)
+    contradicts: tuple = field(default_factory=tuple)  # (edit number, its description) an infeasible edit meets
+    released: tuple = field(default_factory=tuple)  # "part.center.x" coordinates a release let go
 
     @property
     def message(self) -> str:
         r = self.refinement
+        if r is None:
+            what = ", ".join(self.released) if self.released else "nothing (no earlier edit holds it)"
+            return f"{_describe(self.operation)}: released {what}"
         if self.accepted:
             return f"{_describe(self.operation)}: {r.status.value}, objective {r.objective:.4g}"
         lines = [f"{_describe(self.operation)}: rejected ({r.status.value}: {r.message})"]
+        if self.contradicts:
+            others = [rel.describe() for rel in (r.conflict or ()) if rel.family != "fixed"]
+            through = f" through {', '.join(others)}" if others else ""
+            earlier = "; ".join(f"edit {k} ({text})" for k, text in self.contradicts)
+            parts = sorted({text.split()[1] for _, text in self.contradicts})
+            lines.append(f"  it contradicts {earlier}{through}; undo it or release "
+                         f"{' and '.join(parts)} to let it go")
         lines += [f"  {relation.describe()}" for relation in (r.conflict or ())]
         return "\n".join(lines)
 
 
 def _describe(op: dict) -> str:
-    rest = {k: v for k, v in op.items() if k not in ("op", "part")}
-    return f"{op.get('op')} {op.get('part')}" + (f" {rest}" if rest else "")
+    """One line for an operation: ``move leg_front_left center x=-0.2``, ``resize leg y=0.3 (fix seat)``."""
+    kind, part = op.get("op"), op.get("part")
+    text = f"{kind} {part}"
+    if kind == "move" and isinstance(op.get("center"), dict):
+        text += " center " + ",".join(f"{a}={v:g}" for a, v in op["center"].items())
+    elif kind == "resize" and isinstance(op.get("half_size"), dict):
+        text += " half size " + ",".join(f"{a}={v:g}" for a, v in op["half_size"].items())
+    elif kind == "deform":
+        text += f" by {tuple(op.get('offset', ()))}"
+    if op.get("fix"):
+        text += f" (fix {', '.join(op['fix'])})"
+    return text
 
 
 class ShapeEditor:
@@ -124,15 +153,25 @@ class ShapeEditor:
     ground_y : float, optional
         The floor; by default the lowest face of the shape before each edit (so that a lengthened leg
         lifts the shape instead of reaching below the floor).
+    bound_pad : float, default=1.0
+        The refinement's variable box, in D beyond the edited layout's bounding box (refine's default
+        0.25 would refuse a move whose symmetric partner must follow past it).
+
+    Attributes
+    ----------
+    held : dict of str to dict of str to int
+        Per part, the coordinates earlier edits set (``"center.x"``, ``"half_size.y"``, ...) and the number
+        (1-based, in :attr:`history`) of the edit that set each: hard constraints of every later edit.
     """
 
     def __init__(self, shape: StructuredShape, *, backend: str = "auto", time_limit: float = 30.0,
-                 alpha: float = 10.0, eps: float = 0.1, ground_y: float | None = None):
+                 alpha: float = 10.0, eps: float = 0.1, ground_y: float | None = None, bound_pad: float = 1.0):
         self.shape = shape
         self.history: list[EditResult] = []
-        self._states: list[StructuredShape] = []
+        self.held: dict[str, dict[str, int]] = {}  # part -> {"center.x": number of the edit that set it}
+        self._states: list[tuple[StructuredShape, dict]] = []
         self._options = {"backend": backend, "time_limit": time_limit, "alpha": alpha, "eps": eps,
-                         "ground_y": ground_y}
+                         "ground_y": ground_y, "bound_pad": bound_pad}
 
     # -- operations -------------------------------------------------------------------------------
 
@@ -151,6 +190,10 @@ class ShapeEditor:
             op["anchor"] = anchor
         return self.apply(op)
 
+    def release(self, part: str) -> EditResult:
+        """Let go of the coordinates of `part` that earlier edits hold (see the module docstring)."""
+        return self.apply({"op": "release", "part": part})
+
     def run(self, operations) -> list[EditResult]:
         """Apply a sequence of operations (JSON objects); stops at the first rejected one."""
         results = []
@@ -164,7 +207,7 @@ class ShapeEditor:
         """Go back one accepted edit; returns the restored shape."""
         if not self._states:
             raise InvalidInputError("nothing to undo: no edit has been accepted")
-        self.shape = self._states.pop()
+        self.shape, self.held = self._states.pop()
         self.history.pop()
         return self.shape
 
@@ -178,9 +221,16 @@ class ShapeEditor:
         layout = self.shape.layout
         meshes = {name: mesh for name, _, mesh in self.shape.parts}
         boxes = {p.name: (p.center.copy(), p.half_size.copy()) for p in layout.parts}  # before the edit
-        fixed = {name: ["center", "half_size"] for name in op.get("fix", [])}
         removed: tuple = ()
         kind, name = op["op"], op["part"]
+        if kind == "release":
+            released = tuple(f"{name}.{coord}" for coord in sorted(self.held.get(name, {})))
+            self._states.append((self.shape, self.held))
+            self.held = {part: coords for part, coords in self.held.items() if part != name}
+            done = EditResult(op, True, self.shape, None, released=released)
+            self.history.append(done)
+            return done
+        sets: dict[str, set] = {}  # the coordinates this edit sets: held from now on
         if kind == "remove":
             partner = _partner(layout, name)
             removed = tuple(n for n in (name, partner) if n is not None)
@@ -196,14 +246,14 @@ class ShapeEditor:
                 for member in members:
                     halves[layout.names.index(member), a] = value
             layout = layout.with_boxes(centers, halves)
-            fixed[name] = sorted(set(fixed.get(name, [])) | {"half_size"})
+            sets[name] = {f"half_size.{axis}" for axis in op["half_size"]}
         elif kind == "move":
             centers = layout.centers.copy()
             k = layout.names.index(name)
             for axis, value in op["center"].items():
                 centers[k, _AXES[axis]] = value
             layout = layout.with_boxes(centers, layout.half_sizes)
-            fixed[name] = sorted(set(fixed.get(name, [])) | {"center"})
+            sets[name] = {f"center.{axis}" for axis in op["center"]}
         else:  # deform
             mesh = meshes[name]
             moved = _arap(mesh, op, layout.part(name))
@@ -214,15 +264,24 @@ class ShapeEditor:
             k = layout.names.index(name)
             centers[k], halves[k] = boxes[name]
             layout = layout.with_boxes(centers, halves)
-            fixed[name] = ["center", "half_size"]
-        layout = layout.replace(fixed={**{k: v for k, v in layout.fixed.items() if k in layout.names}, **fixed})
+            sets[name] = {f"{what}.{axis}" for what in ("center", "half_size") for axis in "xyz"}
+        # hard constraints: what earlier edits set, what this one sets, and the parts the edit's "fix" names
+        holding: dict[str, set] = {part: set(coords) for part, coords in self.held.items() if part in layout.names}
+        for part, coords in sets.items():
+            holding.setdefault(part, set()).update(coords)
+        for part in op.get("fix", []):
+            if part in layout.names:
+                holding.setdefault(part, set()).update(f"{w}.{a}" for w in ("center", "half_size") for a in "xyz")
+        fixed = {k: list(v) for k, v in layout.fixed.items() if k in layout.names and k not in holding}
+        fixed.update({part: _compact(coords) for part, coords in holding.items()})
+        layout = layout.replace(fixed=fixed)
         # the floor stays where it was before the edit (a lengthened leg must lift the chair, not sink)
         ground = self._options.get("ground_y")
         if ground is None:
             ground = float(self.shape.layout.bounds[0][1])
         result = refine(layout, **{**self._options, "ground_y": ground})
         if result.layout is None or result.status.value != "optimal":
-            return EditResult(op, False, self.shape, result, removed)
+            return EditResult(op, False, self.shape, result, removed, contradicts=self._contradicted(result))
         refined = result.layout.replace(fixed={})
         parts = []
         for part_name, label, _ in self.shape.parts:
@@ -232,11 +291,28 @@ class ShapeEditor:
             dst = refined.part(part_name)
             parts.append((part_name, label, carry_mesh(meshes[part_name], src, dst)))
         new = StructuredShape(refined, tuple(parts))
-        self._states.append(self.shape)
-        self.shape = new
+        self._states.append((self.shape, self.held))
+        number = len(self.history) + 1
+        held = {part: dict(coords) for part, coords in self.held.items() if part not in removed}
+        for part, coords in sets.items():
+            held.setdefault(part, {}).update(dict.fromkeys(coords, number))
+        self.shape, self.held = new, held
         accepted = EditResult(op, True, new, result, removed)
         self.history.append(accepted)
         return accepted
+
+    def _contradicted(self, result) -> tuple:
+        """(number, description) of the earlier edits whose held coordinates are in the conflict."""
+        numbers = set()
+        for relation in result.conflict or ():
+            if relation.family != "fixed":
+                continue
+            part = relation.parts[0]
+            what, _, axis = relation.key[1].partition(".")
+            for coord, number in self.held.get(part, {}).items():
+                if coord.partition(".")[0] == what and (not axis or coord.endswith("." + axis)):
+                    numbers.add(number)
+        return tuple((k, _describe(self.history[k - 1].operation)) for k in sorted(numbers))
 
     def _check(self, op) -> dict:
         if not isinstance(op, dict):
@@ -248,6 +324,10 @@ class ShapeEditor:
         if not isinstance(op.get("part"), str) or op.get("part") not in names:
             raise InvalidInputError(f"`part` of the {kind} edit must be one of the shape's parts {list(names)}; "
                                     f"got {_short(op.get('part'))}")
+        if kind == "release":
+            if set(op) - {"op", "part"}:
+                raise InvalidInputError(f"the release edit takes only `part`; got {sorted(set(op) - {'op', 'part'})}")
+            return dict(op)
         fix = op.get("fix", [])
         if fix is None:
             fix = []
@@ -283,6 +363,15 @@ class ShapeEditor:
                 raise InvalidInputError("the deform edit needs `handle`: {\"axis\": \"y\", \"above\": 0.8} or "
                                         "{\"vertices\": [indices]}")
         return dict(op)
+
+
+def _compact(coords: set) -> list[str]:
+    """FIXABLE entries for a set of "center.x"-style coordinates (a whole attribute where all three are)."""
+    out = []
+    for what in ("center", "half_size"):
+        axes = [a for a in "xyz" if f"{what}.{a}" in coords]
+        out += [what] if len(axes) == 3 else [f"{what}.{a}" for a in axes]
+    return out
 
 
 @dataclass(frozen=True)

@@ -113,7 +113,7 @@ def refine_boxes(centers, half_sizes, *, supports: Sequence = (), symmetries: Se
         ``plane`` = (a, b, c, d).
     equal_length : sequence of (indices, axis), optional
         Replaces the groups derived from the support graph.
-    fixed : dict of int to sequence of {"center", "half_size"}, optional
+    fixed : dict of int to sequence of FIXABLE ({"center", "half_size"} or one axis: "center.x", ...), optional
     labels : sequence of str, optional
         Part labels (default ``part_<i>``).
     **kwargs

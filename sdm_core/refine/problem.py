@@ -33,7 +33,7 @@ import scipy.sparse as sp
 
 from .._validation import check_nonnegative, check_open_interval, check_positive
 from ..exceptions import InvalidInputError, LayoutError
-from ..structures import GROUND, Layout, SupportKind
+from ..structures import GROUND, Layout, SupportKind, fixed_axes
 from .contact import DEFAULT_FORMULATION, NEST_MODES, check_formulation, nesting, stable_bounds
 from .tolerances import TOL
 
@@ -553,9 +553,10 @@ def _assemble(layout: Layout, centers, origin, scale, x0, eps, ground_rhs, formu
         for name, attrs in layout.fixed.items():
             i = index[name]
             for attr in attrs:
-                rel.extend([len(relations)] * 3)
+                what, axes = fixed_axes(attr)
+                rel.extend([len(relations)] * len(axes))
                 relations.append(Relation("fixed", (i, attr), (name,)))
-                cols.extend(6 * i + a + (0 if attr == "center" else 3) for a in range(3))
+                cols.extend(6 * i + a + (0 if what == "center" else 3) for a in axes)
         cols = np.array(cols, dtype=np.int64)
         eq.add(base + np.arange(len(cols)), cols[:, None], 1.0, x0[cols], rel, np.stack([np.full(len(cols), _FIXED), cols],
                                                                                        axis=1))

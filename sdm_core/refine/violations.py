@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..structures import GROUND, Layout
+from ..structures import GROUND, Layout, fixed_axes
 from .contact import DEFAULT_FORMULATION, check_formulation, nesting, stable_bounds
 
 __all__ = ["compute_violations", "violations_of_boxes", "max_violation"]
@@ -110,9 +110,9 @@ def violations_of_boxes(reference: Layout, boxes, *, eps: float = 0.1, ground_y:
     else:
         out["stable"] = zero
     if len(plan["fixed_part"]):
-        k, is_center = plan["fixed_part"], plan["fixed_center"]
-        now = np.where(is_center[:, None], c[:, k], h[:, k])
-        out["fixed"] = np.abs(now - plan["fixed_was"]).max(axis=(1, 2))
+        k, is_center, axis = plan["fixed_part"], plan["fixed_center"], plan["fixed_axis"]
+        now = np.where(is_center, c[:, k, axis], h[:, k, axis])
+        out["fixed"] = np.abs(now - plan["fixed_was"]).max(axis=1)
     else:
         out["fixed"] = zero
     order = ("symmetry", "equal_length", "support", "ground", "containment", "stable", "fixed")
@@ -173,10 +173,12 @@ def _plan(ref: Layout, formulation: str) -> dict:
             sj.append(j), sa.append(low), sb.append(high), sx.append(axis)
     plan["stable_j"], plan["stable_a"] = np.array(sj, dtype=np.int64), np.array(sa, dtype=np.int64)
     plan["stable_b"], plan["stable_axis"] = np.array(sb, dtype=np.int64), np.array(sx, dtype=np.int64)
-    fixed = [(idx[name], attr == "center") for name, attrs in ref.fixed.items() for attr in attrs]
-    plan["fixed_part"] = np.array([k for k, _ in fixed], dtype=np.int64)
-    plan["fixed_center"] = np.array([center for _, center in fixed], dtype=bool)
-    plan["fixed_was"] = np.array([rc[k] if center else rh[k] for k, center in fixed]).reshape(-1, 3)
+    fixed = [(idx[name], what == "center", axis) for name, attrs in ref.fixed.items() for attr in attrs
+             for what, axes in (fixed_axes(attr),) for axis in axes]  # one entry per held coordinate
+    plan["fixed_part"] = np.array([k for k, _, _ in fixed], dtype=np.int64)
+    plan["fixed_center"] = np.array([center for _, center, _ in fixed], dtype=bool)
+    plan["fixed_axis"] = np.array([axis for _, _, axis in fixed], dtype=np.int64)
+    plan["fixed_was"] = np.array([(rc if center else rh)[k, axis] for k, center, axis in fixed], dtype=float)
     object.__setattr__(ref, f"_violation_plan_{formulation}", plan)
     return plan
 

@@ -14,9 +14,21 @@ from ..exceptions import LayoutError
 from .box import GROUND, Box, FrozenDict, Part, _frozen_mapping
 from .relations import EqualLength, Support, SupportKind, Symmetry, axis_index
 
-__all__ = ["Layout", "FIXABLE"]
+__all__ = ["Layout", "FIXABLE", "fixed_axes"]
 
-FIXABLE = ("center", "half_size")
+FIXABLE = ("center", "half_size", "center.x", "center.y", "center.z", "half_size.x", "half_size.y", "half_size.z")
+"""What ``fixed`` may hold of a part: a whole attribute, or one axis of it (an edit that sets x only)."""
+
+
+def fixed_axes(attr: str) -> tuple[str, tuple[int, ...]]:
+    """(attribute, axis indices) of a FIXABLE entry: ``"center"`` -> ("center", (0, 1, 2)), ``"half_size.y"``
+    -> ("half_size", (1,)).
+
+    >>> fixed_axes("center.z")
+    ('center', (2,))
+    """
+    name, _, axis = attr.partition(".")
+    return name, ((0, 1, 2) if not axis else ("xyz".index(axis),))
 """Box attributes that a layout's `fixed` entry may pin."""
 
 
@@ -45,8 +57,9 @@ class Layout:
     equal_length : sequence of EqualLength or None
         None (the default) means "derive the groups from the support graph" (docs/refinement.md); an empty
         sequence means "no groups".
-    fixed : mapping of str to sequence of {"center", "half_size"}
-        Box attributes kept exactly by refinement (hard constraints from editing).
+    fixed : mapping of str to sequence of FIXABLE
+        Box attributes kept exactly by refinement (hard constraints from editing): ``"center"``,
+        ``"half_size"``, or one axis of either (``"center.x"``, ``"half_size.y"``, ...).
     category : str or None
     up_axis : {"y"}
     extra : mapping
@@ -187,6 +200,10 @@ class Layout:
                     raise LayoutError(f"`fixed.{name}[{m}]` must be one of {list(FIXABLE)}; got {attr!r}")
             if len(set(attrs)) != len(attrs):
                 raise LayoutError(f"`fixed.{name}` must not repeat an attribute; got {list(attrs)!r}")
+            for attr in attrs:
+                if "." in attr and attr.partition(".")[0] in attrs:
+                    raise LayoutError(f"`fixed.{name}` lists {attr.partition('.')[0]!r} and {attr!r}: "
+                                      f"{attr.partition('.')[0]!r} already holds every axis; keep one")
             clean[name] = tuple(attrs)
         return FrozenDict(clean)
 

@@ -102,6 +102,58 @@ def test_move_keeps_the_symmetric_partner_mirrored():
     assert right.center[0] == pytest.approx(-left.center[0], abs=1e-9)
 
 
+def test_an_edit_that_contradicts_an_earlier_one_is_refused_naming_it_until_released():
+    """The issue's two-move sequence: the second move of the other front leg contradicts the first through
+    their symmetry and is refused, naming the first move; after release(leg_front_left) it is applied."""
+    editor = ShapeEditor(_chair(), backend="disjunctive")
+    first = editor.move("leg_front_left", x=-0.2)
+    assert first.accepted and editor.held == {"leg_front_left": {"center.x": 1}}
+    left = editor.shape.layout.part("leg_front_left").center.copy()
+    second = editor.move("leg_front_right", x=0.5)
+    assert not second.accepted and second.contradicts == ((1, "move leg_front_left center x=-0.2"),)
+    assert ("it contradicts edit 1 (move leg_front_left center x=-0.2) through symmetry leg_front_left <-> "
+            "leg_front_right; undo it or release leg_front_left to let it go") in second.message
+    assert np.array_equal(editor.shape.layout.part("leg_front_left").center, left) and len(editor.history) == 1
+    released = editor.release("leg_front_left")
+    assert released.accepted and released.released == ("leg_front_left.center.x",) and editor.held == {}
+    assert released.shape is editor.shape and "released leg_front_left.center.x" in released.message
+    third = editor.move("leg_front_right", x=0.5)
+    assert third.accepted, third.message
+    layout = editor.shape.layout
+    assert layout.part("leg_front_right").center[0] == pytest.approx(0.5, abs=1e-9)
+    assert layout.part("leg_front_left").center[0] == pytest.approx(-0.5, abs=1e-9)
+    assert editor.held == {"leg_front_right": {"center.x": 3}}
+    editor.undo()  # the move: the release's state comes back (nothing held)
+    assert editor.held == {} and editor.shape.layout.part("leg_front_left").center[0] == pytest.approx(-0.2)
+    editor.undo()  # the release: edit 1 holds again
+    assert editor.held == {"leg_front_left": {"center.x": 1}}
+    assert "nothing (no earlier edit holds it)" in editor.release("seat").message
+
+
+def test_a_later_edit_never_moves_what_an_earlier_edit_set():
+    """A sequence of moves and resizes on different parts: after every accepted edit, every coordinate an
+    earlier accepted edit set has its value still; only the coordinates the edit sets are held (a moved
+    leg may still lengthen: its center's y follows)."""
+    editor = ShapeEditor(_chair(), backend="disjunctive")
+    layout = editor.shape.layout
+    edits = [("move", "arm_left", {"z": layout.part("arm_left").center[2] - 0.02}),
+             ("resize", "leg_back_left", {"y": 1.1 * layout.part("leg_back_left").half_size[1]}),
+             ("move", "back", {"z": layout.part("back").center[2] - 0.01}),
+             ("resize", "seat", {"x": 0.95 * layout.part("seat").half_size[0]}),
+             ("move", "leg_front_left", {"z": layout.part("leg_front_left").center[2] + 0.01})]
+    expected = {}  # (part, attribute, axis) -> value set by an accepted edit
+    for kind, part, values in edits:
+        result = editor.resize(part, **values) if kind == "resize" else editor.move(part, **values)
+        if result.accepted:
+            attr = "half_size" if kind == "resize" else "center"
+            expected.update({(part, attr, axis): value for axis, value in values.items()})
+        now = editor.shape.layout
+        for (name, attr, axis), value in expected.items():
+            assert getattr(now.part(name), attr)["xyz".index(axis)] == pytest.approx(value, abs=1e-9), (kind, part)
+    assert len(expected) >= 4
+    assert editor.held["leg_back_left"] == {"half_size.y": 2}
+
+
 @pytest.mark.parametrize(("op", "message"), [
     ("nope", "an edit must be a JSON object"),
     ({"op": "bend", "part": "seat"}, "`op` must be one of"),
@@ -118,6 +170,8 @@ def test_move_keeps_the_symmetric_partner_mirrored():
      "selects no vertex of the part"),
     ({"op": "deform", "part": "back", "offset": [0, 0, 1], "handle": {"vertices": [10 ** 9]}},
      r"`handle.vertices` must be indices in \[0, "),
+    ({"op": "release", "part": "nope"}, "must be one of the shape's parts"),
+    ({"op": "release", "part": "seat", "center": {"x": 1}}, r"the release edit takes only `part`; got \['center'\]"),
 ])
 def test_edit_errors_name_the_field(op, message):
     editor = ShapeEditor(_chair())
@@ -225,3 +279,32 @@ def test_cli_edit_analyzes_a_part_folder_without_a_layout(tmp_path, capsys):
                  "--remove", "arm_left", "--no-png"]) == 0
     layout, _ = read_shape_folder(tmp_path / "out")
     assert {"arm_left", "arm_right"}.isdisjoint(layout.names) and "seat" in layout.names
+
+
+def test_cli_edit_release_and_deform(tmp_path, capsys):
+    """--move, --release and --deform in command-line order: the contradicting move is refused (exit 3,
+    naming the first move), and applied after --release; --deform moves the back's top vertices."""
+    need("igl")
+    shape = _chair()
+    write_shape_folder(tmp_path / "in", shape.layout, shape.parts)
+    assert main(["edit", str(tmp_path / "in"), "-o", str(tmp_path / "bad"), "--move", "leg_front_left", "x=-0.2",
+                 "--move", "leg_front_right", "x=0.5", "--no-png"]) == 3
+    out = capsys.readouterr().out
+    assert "it contradicts edit 1 (move leg_front_left center x=-0.2)" in out and not (tmp_path / "bad").exists()
+    assert main(["edit", str(tmp_path / "in"), "-o", str(tmp_path / "out"), "--move", "leg_front_left", "x=-0.2",
+                 "--release", "leg_front_left", "--move", "leg_front_right", "x=0.5",
+                 "--deform", "back", "handle=y>0.8", "offset=0,0,-0.03", "anchor=y<0.2"]) == 0
+    layout, _ = read_shape_folder(tmp_path / "out")
+    assert layout.part("leg_front_left").center[0] == pytest.approx(-0.5, abs=1e-9)
+    reports = json.loads((tmp_path / "out" / "edits.json").read_text())
+    assert [r["operation"]["op"] for r in reports] == ["move", "release", "move", "deform"]
+    assert reports[1]["refinement"] is None and reports[1]["released"] == ["leg_front_left.center.x"]
+    assert reports[3]["operation"]["handle"] == {"axis": "y", "above": 0.8}
+    assert reports[3]["operation"]["anchor"] == {"axis": "y", "below": 0.2}
+    for args, message in [(["--deform", "back", "offset=0,0,1", "anchor=y<0.2"], "--deform back needs handle="),
+                          (["--deform", "back", "handle=y>0.8", "offset=0,1"], "offset must be three numbers"),
+                          (["--deform", "back", "handle=y=0.8", "offset=0,0,1"], "--deform handle must look like y>0.8"),
+                          (["--deform", "back", "size=1", "offset=0,0,1"], "takes handle=..., offset=... and anchor="),
+                          (["--deform", "back"], "--deform needs PART handle=")]:
+        assert main(["edit", str(tmp_path / "in"), "-o", str(tmp_path / "bad2")] + args) == 1, args
+        assert message in capsys.readouterr().err, args

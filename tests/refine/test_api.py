@@ -365,3 +365,24 @@ def test_refine_runs_with_one_blas_thread_and_restores_the_setting(monkeypatch):
         assert refine(perturb(make_chair_layout(1), 1)).status is Status.OPTIMAL
         assert blas_threads() == before
     assert seen[-1] and set(seen[-1].values()) == {1}
+
+
+@pytest.mark.parametrize("formulation", ["paper", "contact"])
+def test_one_fixed_axis_holds_that_coordinate_only(formulation):
+    """`fixed` may hold one axis of an attribute ("center.x"): that coordinate keeps its input value, the
+    other two may move, and the optimum is no worse than with the whole attribute held."""
+    from sdm_core.refine.violations import compute_violations
+
+    layout = perturb(make_chair_layout(2), 2, strength=2.0)
+    k = layout.names.index("seat")
+    one = refine(layout.replace(fixed={"seat": ["center.x", "half_size.y"]}), formulation=formulation)
+    whole = refine(layout.replace(fixed={"seat": ["center", "half_size"]}), formulation=formulation)
+    free = refine(layout, formulation=formulation)
+    assert one.status is whole.status is Status.OPTIMAL
+    assert one.layout.centers[k, 0] == pytest.approx(layout.centers[k, 0], abs=1e-12)
+    assert one.layout.half_sizes[k, 1] == pytest.approx(layout.half_sizes[k, 1], abs=1e-12)
+    assert not np.allclose(one.layout.centers[k, 1:], layout.centers[k, 1:], atol=1e-6)  # y, z were free
+    assert free.objective - 1e-12 <= one.objective <= whole.objective + 1e-12
+    assert compute_violations(one.layout, reference=one.input_layout, formulation=formulation)["fixed"] < 1e-12
+    described = {r.describe() for r in sdm_core.refine.build_problem(one.input_layout).relations}
+    assert {"fixed seat.center.x", "fixed seat.half_size.y"} <= described
