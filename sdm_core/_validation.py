@@ -28,7 +28,7 @@ __all__ = [
 ]
 
 
-def _short(value, limit: int = 80) -> str:
+def short_repr(value, limit: int = 80) -> str:
     text = repr(value.tolist() if isinstance(value, np.ndarray) else value)
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
@@ -48,18 +48,18 @@ def check_array(value, name: str, *, shape: tuple[int, ...], error=InvalidInputE
     """
     if not _numbers_only(value):
         raise error(f"`{name}` must be an array of numbers with shape {_shape_text(shape)}; "
-                    f"got {_short(value)}") from None
+                    f"got {short_repr(value)}") from None
     try:
         arr = np.array(value, dtype=np.float64)
     except (TypeError, ValueError, OverflowError):
         raise error(f"`{name}` must be an array of numbers with shape {_shape_text(shape)}; "
-                    f"got {_short(value)}") from None
+                    f"got {short_repr(value)}") from None
     if arr.ndim != len(shape) or any(s not in (-1, a) for s, a in zip(shape, arr.shape)):
-        raise error(f"`{name}` must have shape {_shape_text(shape)}; got {arr.shape} from {_short(value)}")
+        raise error(f"`{name}` must have shape {_shape_text(shape)}; got {arr.shape} from {short_repr(value)}")
     if not np.isfinite(arr).all():
-        raise error(f"`{name}` must be finite; got {_short(value)}. Replace NaN/inf by real numbers")
+        raise error(f"`{name}` must be finite; got {short_repr(value)}. Replace NaN/inf by real numbers")
     if limit is not None and arr.size and np.abs(arr).max() > limit:
-        raise error(f"`{name}` must hold numbers within +-{limit:g} (the user's units); got {_short(value)}. "
+        raise error(f"`{name}` must hold numbers within +-{limit:g} (the user's units); got {short_repr(value)}. "
                     "Rescale the data (a shape in metres or millimetres fits)")
     arr.flags.writeable = False
     return arr
@@ -101,7 +101,7 @@ def _shape_text(shape) -> str:
 
 def _real(value, name: str, error) -> float:
     if isinstance(value, bool) or not isinstance(value, Real):
-        raise error(f"`{name}` must be a real number; got {_short(value)}")
+        raise error(f"`{name}` must be a real number; got {short_repr(value)}")
     value = float(value)
     if not math.isfinite(value):
         raise error(f"`{name}` must be finite; got {value}")
@@ -153,7 +153,7 @@ def check_in(value, name: str, *, options: Iterable, error=InvalidInputError):
         ok = False
     if not ok:
         listed = ", ".join(repr(o) for o in options)
-        raise error(f"`{name}` must be one of {listed}; got {_short(value)}")
+        raise error(f"`{name}` must be one of {listed}; got {short_repr(value)}")
     return value
 
 
@@ -197,9 +197,9 @@ def check_name(value, name: str, *, error=InvalidInputError) -> str:
 '../../x', which contains '/' (names become file names: no / \\ : * ? " < > |). Rename it
     """
     if not isinstance(value, str) or not value or value != value.strip():
-        raise error(f"`{name}` must be a non-empty string without surrounding spaces; got {_short(value)}")
+        raise error(f"`{name}` must be a non-empty string without surrounding spaces; got {short_repr(value)}")
     reason = _unsafe_reason(value)
     if reason is not None:
-        raise error(f"`{name}` must be a name that is safe as a file name; got {_short(value)}, which {reason}. "
+        raise error(f"`{name}` must be a name that is safe as a file name; got {short_repr(value)}, which {reason}. "
                     "Rename it")
     return value

@@ -83,3 +83,62 @@ def test_the_checker_sees_an_upward_import(source, upward, tmp_path, monkeypatch
     monkeypatch.setattr(sys.modules[__name__], "ROOT", fake)
     edges = list(package_edges())
     assert (source, upward, Path(source) / "bad.py", 2) in edges
+
+
+def private_uses():
+    """(file, line, what) for every use of a private name of another module inside sdm_core: an import of
+    ``_name`` (a function, class or constant; private modules of a package may be imported by it), and an
+    attribute ``x._name`` that the using module does not define itself but another module does."""
+    trees = {path: ast.parse(path.read_text(), str(path)) for path in sorted(ROOT.rglob("*.py"))}
+    defined = {}
+    for path, tree in trees.items():
+        names = set()
+        for node in ast.walk(tree):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+                names.add(node.name)
+            elif isinstance(node, ast.Attribute) and isinstance(node.ctx, ast.Store):
+                names.add(node.attr)
+            elif isinstance(node, ast.Name) and isinstance(node.ctx, ast.Store):
+                names.add(node.id)
+            elif isinstance(node, ast.Call) and getattr(node.func, "id", getattr(node.func, "attr", "")) in (
+                    "setattr", "__setattr__", "put") and len(node.args) >= 2 and isinstance(node.args[1], ast.Constant):
+                names.add(node.args[1].value)  # object.__setattr__(self, "_x", ...)
+        defined[path] = {n for n in names if isinstance(n, str) and n.startswith("_") and not n.startswith("__")}
+    anywhere = set().union(*defined.values())
+    for path, tree in trees.items():
+        rel = path.relative_to(ROOT)
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom) and (node.level or (node.module or "").startswith("sdm_core")):
+                for alias in node.names:
+                    name = alias.name
+                    if not name.startswith("_") or name.startswith("__"):
+                        continue
+                    base = path.parent
+                    for _ in range(max(node.level - 1, 0)):
+                        base = base.parent
+                    target = base.joinpath(*(node.module or "").split(".")) if node.level else None
+                    is_module = target is not None and ((target / f"{name}.py").exists() or (target / name).is_dir())
+                    if not is_module:
+                        yield rel, node.lineno, f"imports {name} from {'.' * node.level}{node.module or ''}"
+            elif (isinstance(node, ast.Attribute) and node.attr.startswith("_") and not node.attr.startswith("__")
+                  and isinstance(node.value, ast.Name) and node.value.id not in ("self", "cls")
+                  and node.attr in anywhere and node.attr not in defined[path]):
+                yield rel, node.lineno, f"uses {node.value.id}.{node.attr}"
+
+
+def test_no_module_uses_another_modules_private_names():
+    found = [f"{path}:{line}: {what}" for path, line, what in private_uses()]
+    assert not found, "private names used outside their module (make them public and documented):\n" + "\n".join(found)
+
+
+def test_the_private_name_checker_sees_both_kinds(tmp_path, monkeypatch):
+    fake = tmp_path / "sdm_core"
+    (fake / "a").mkdir(parents=True)
+    (fake / "a" / "__init__.py").write_text("")
+    (fake / "a" / "_helpers.py").write_text("def _secret():\n    pass\n")
+    (fake / "a" / "one.py").write_text("class Thing:\n    def __init__(self):\n        self._cache = {}\n")
+    (fake / "a" / "two.py").write_text("from . import _helpers\nfrom ._helpers import _secret\n\n\n"
+                                        "def f(thing):\n    return thing._cache\n")
+    monkeypatch.setattr(sys.modules[__name__], "ROOT", fake)
+    found = {(str(path), what) for path, _, what in private_uses()}
+    assert found == {("a/two.py", "imports _secret from ._helpers"), ("a/two.py", "uses thing._cache")}

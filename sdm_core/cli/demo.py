@@ -97,11 +97,11 @@ def run(args) -> int:
 
     _stage(4, total, "generating 8 shapes and an interpolation", started)
     t = time.perf_counter()
-    generated = _export(net.generate(8, seed=args.seed), out / "generated", "shape")
+    generated = export_shapes(net.generate(8, seed=args.seed), out / "generated", "shape")
     ends = [dataset.arrays(i) for i in dataset.test.ids[:2]] if len(dataset.test) >= 2 else \
         [dataset.arrays(i) for i in dataset.train.ids[:2]]
     z = net.encode_arrays(ends)
-    lerp = _export(net.interpolate(z[0], z[1], 8), out / "interpolation", "step")
+    lerp = export_shapes(net.interpolate(z[0], z[1], 8), out / "interpolation", "step")
     timings["generate"] = time.perf_counter() - t
 
     _stage(5, total, "reconstructing the held-out shapes", started)
@@ -114,15 +114,15 @@ def run(args) -> int:
     timings["evaluate"] = time.perf_counter() - t
 
     if not args.no_png:
-        _sheets(out, dataset, net, generated, lerp, split)
+        contact_sheets(out, dataset, net, generated, lerp, split)
     timings["total"] = time.perf_counter() - started
     summary = {
         "category": args.category, "resolution": args.resolution, "seed": args.seed,
         "prepared": report.n_ok, "failed": report.failed, "train_shapes": len(dataset.train),
         "held_out_shapes": len(dataset.test), "schedule": asdict(schedule),
         "reconstruction": {"split": split, **figures, "per_shape": rows},
-        "generated": [_describe(name, shape, net.spec) for name, shape in generated],
-        "interpolation": [_describe(name, shape, net.spec) for name, shape in lerp],
+        "generated": [describe_shape(name, shape, net.spec) for name, shape in generated],
+        "interpolation": [describe_shape(name, shape, net.spec) for name, shape in lerp],
         "layouts": layout_figures, "seconds": {k: round(v, 1) for k, v in timings.items()},
     }
     valid = sum(g["status"] == "ok" and not g["violations"] for g in summary["generated"])
@@ -181,7 +181,7 @@ def _layouts(args) -> dict:
             "max_violation_after": worst_after}
 
 
-def _export(shapes, folder: Path, prefix: str) -> list:
+def export_shapes(shapes, folder: Path, prefix: str) -> list:
     from ..io.shape_folder import write_shape_folder
 
     named = []
@@ -193,7 +193,7 @@ def _export(shapes, folder: Path, prefix: str) -> list:
     return named
 
 
-def _describe(name: str, shape, spec=None) -> dict:
+def describe_shape(name: str, shape, spec=None) -> dict:
     row = {"name": name, "status": shape.status}
     if shape.status == "ok":
         row["parts"] = [n for n, _, _ in shape.parts]
@@ -208,7 +208,7 @@ def _describe(name: str, shape, spec=None) -> dict:
     return row
 
 
-def _sheets(out: Path, dataset, net, generated, lerp, split: str) -> None:
+def contact_sheets(out: Path, dataset, net, generated, lerp, split: str) -> None:
     from ..io.preview import render_meshes_png
 
     panels, titles = [], []

@@ -148,19 +148,19 @@ def run(args) -> int:
     stage += 1
     _stage(stage, total, f"generating {args.generate} shapes and reconstructing the held-out ones", started)
     from ..nets.evaluation import reconstruction_errors, summarize_reconstruction
-    from .demo import _describe, _export, _sheets
+    from .demo import contact_sheets, describe_shape, export_shapes
 
     t = time.perf_counter()
-    generated = _export(net.generate(args.generate, seed=args.seed), out / "generated", "shape") if args.generate else []
+    generated = export_shapes(net.generate(args.generate, seed=args.seed), out / "generated", "shape") if args.generate else []
     split = "test" if len(dataset.test) else "train"
     rows = reconstruction_errors(net, dataset, split=split)
     if not args.no_png:
-        _sheets(out, dataset, net, generated, [], split)
+        contact_sheets(out, dataset, net, generated, [], split)
     seconds["generate_and_evaluate"] = time.perf_counter() - t
     seconds["total"] = time.perf_counter() - started
     figures = summarize_reconstruction(rows)
     summary.update(category=spec.name, reconstruction={"split": split, **figures, "per_shape": rows},
-                   generated=[_describe(name, shape, net.spec) for name, shape in generated],
+                   generated=[describe_shape(name, shape, net.spec) for name, shape in generated],
                    seconds={k: round(v, 1) for k, v in seconds.items()})
     atomic_write_text(out / "fit_summary.json", json.dumps(summary, indent=1, default=float) + "\n")
     _print(summary, out)

@@ -92,9 +92,9 @@ class Dataset:
             raise InvalidInputError(f"shape {shape_id!r} is not prepared in {str(self.path)!r} (no {path.name})")
         with np.load(path) as data:
             out = {k: data[k] for k in data.files}
-        return {**out, **self._structure(shape_id)}
+        return {**out, **self.slot_structure(shape_id)}
 
-    def _structure(self, shape_id: str) -> dict:
+    def slot_structure(self, shape_id: str) -> dict:
         if not hasattr(self, "_structures"):
             path = self.path / "structure.npz"
             if not path.is_file():
@@ -201,10 +201,12 @@ def load(path: str | PathLike) -> Dataset:
 
 
 def _split(ds: Dataset, ids: list) -> Split:
+    from ..support.representation import vector_blocks
+
     n_slots = len(ds.slots)
     structures, feats, owners = [], {}, {}
     for index, sid in enumerate(ids):
-        slot_arrays = ds._structure(sid)
+        slot_arrays = ds.slot_structure(sid)
         structures.append(slot_arrays["structure"])
         with np.load(ds.path / "shapes" / f"{sid}.npz") as data:
             for f, label, slot in zip(data["features"], data["part_labels"], slot_arrays["slots"]):
@@ -213,6 +215,7 @@ def _split(ds: Dataset, ids: list) -> Split:
                     continue
                 feats.setdefault(label, []).append(ds.normalize(label, f))
                 owners.setdefault(label, []).append((index, int(slot)))
-    structure = np.stack(structures) if structures else np.zeros((0, n_slots, 2 * n_slots + 9), np.float32)
-    return Split(list(ids), structure, structure[:, :, 0] > 0.5,
+    blocks = vector_blocks(n_slots)
+    structure = np.stack(structures) if structures else np.zeros((0, n_slots, blocks.structure_width), np.float32)
+    return Split(list(ids), structure, structure[:, :, blocks.existence] > 0.5,
                  {k: np.stack(v) for k, v in feats.items()}, {k: np.array(v) for k, v in owners.items()})

@@ -250,7 +250,7 @@ def prepare_shape(source: ShapeSource, config: PrepareConfig, out_dir: str) -> d
             pass  # a damaged record or array file is prepared again
     started = time.perf_counter()
     try:
-        record, arrays = _prepare(source, config)
+        record, arrays = prepare_source(source, config)
     except (SdmError, ValueError, OSError) as err:
         return {"id": source.id, "status": "failed", "reason": f"{type(err).__name__}: {err}"}
     except Exception as err:  # a bug must not stop the collection; keep the traceback for the report
@@ -278,7 +278,7 @@ def _entry(record: dict) -> dict:
             "labels": record["labels"], "source": record["source"], "merged": record.get("merged", [])}
 
 
-def _prepare(source: ShapeSource, config: PrepareConfig):
+def prepare_source(source: ShapeSource, config: PrepareConfig):
     from ..geometry import extract_features, get_template, register_part
     from ..io import layout_to_dict
     from ..io.meshes import load_shape
@@ -331,11 +331,11 @@ def shape_structure(record: dict, spec) -> dict:
     """The slot-dependent arrays of a prepared shape under `spec`'s slots: ``structure`` (n_slots,
     2 n_slots + 9) float32 and ``slots`` (P,) int, from the analyzed layout of its record."""
     from ..io import layout_from_dict
-    from ..support import encode_layout
+    from ..support import encode_layout, vector_blocks
     from ..support.representation import slot_of_parts
 
     layout = layout_from_dict(record["layout"])
-    return {"structure": encode_layout(layout, spec)[:, : 2 * spec.n_slots + 9].astype(np.float32),
+    return {"structure": encode_layout(layout, spec)[:, : vector_blocks(spec).structure_width].astype(np.float32),
             "slots": np.array(slot_of_parts(layout, spec))}
 
 

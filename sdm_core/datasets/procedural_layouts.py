@@ -35,7 +35,7 @@ _X_PLANE = (1.0, 0.0, 0.0, 0.0)
 _LEGS = ("leg_front_left", "leg_front_right", "leg_back_left", "leg_back_right")
 
 
-class _Builder:
+class LayoutBuilder:
     """Accumulates parts and relations; `rest_on` places a part so that its support band is centred."""
 
     def __init__(self, eps: float):
@@ -158,7 +158,7 @@ def make_chair_layout(seed: int = 0, *, base: str | None = None, arms: bool | No
     check_in(stretchers, "stretchers", options=STRETCHERS)
     if base == "swivel" and stretchers != "none":
         raise InvalidInputError(f"`stretchers` must be 'none' for a swivel chair; got {stretchers!r}")
-    b = _Builder(eps)
+    b = LayoutBuilder(eps)
     hw, hd, ht = rng.uniform(0.2, 0.28), rng.uniform(0.2, 0.27), rng.uniform(0.02, 0.035)
     leg_height = rng.uniform(0.36, 0.48)
     if base == "legs":
@@ -222,7 +222,7 @@ def make_table_layout(seed: int = 0, *, base: str | None = None, shelf: bool | N
                                 f"stretchers={stretchers!r}")
     if base != "legs" and stretchers != "none":
         raise InvalidInputError(f"`stretchers` must be 'none' for a {base} table; got {stretchers!r}")
-    b = _Builder(eps)
+    b = LayoutBuilder(eps)
     hw, hd, ht = rng.uniform(0.4, 0.7), rng.uniform(0.3, 0.45), rng.uniform(0.015, 0.035)
     height = rng.uniform(0.62, 0.74)
     if base == "legs":
@@ -272,7 +272,7 @@ def make_stack_layout(n_parts: int, seed: int = 0, *, eps: float = 0.1) -> Layou
         raise InvalidInputError(f"`n_parts` must be an integer >= 2; got {n_parts!r}")
     eps = check_open_interval(eps, "eps", 0.0, 0.5)
     rng = np.random.default_rng(seed)
-    b = _Builder(eps)
+    b = LayoutBuilder(eps)
     top, below, remaining, level = 0.0, None, n_parts, 0
     while remaining > 0:
         n_posts = 4 if remaining >= 5 else max(1, min(2, remaining - 1))
@@ -327,7 +327,7 @@ def make_bookcase_layout(seed: int = 0, *, shelves: int | None = None, back: boo
     if back is None:
         back = bool(rng.integers(2))
     eps = check_open_interval(eps, "eps", 0.0, 0.5)
-    b = _Builder(eps)
+    b = LayoutBuilder(eps)
     width, depth, height = rng.uniform(0.35, 0.6), rng.uniform(0.15, 0.3), rng.uniform(0.6, 1.0)
     # half thickness of the side panels: thick enough to take a board's band (1.5 eps of its half width)
     panel = rng.uniform(1.1, 1.4) * 0.75 * eps * width / (1 - 1.5 * eps)

@@ -13,7 +13,7 @@ import numpy as np
 from .._validation import check_open_interval
 from ..exceptions import InvalidInputError
 from ..structures import GROUND, Layout
-from .procedural_layouts import _Builder
+from .procedural_layouts import LayoutBuilder
 
 __all__ = ["OBJECT_VARIANTS", "make_airplane_layout", "make_car_layout", "make_guitar_layout",
            "make_monitor_layout", "make_mug_layout"]
@@ -41,7 +41,7 @@ def _pick(rng, category: str, variant):
     return variant
 
 
-def _finish(b: _Builder, category: str, order: tuple, variant: str, seed: int) -> Layout:
+def _finish(b: LayoutBuilder, category: str, order: tuple, variant: str, seed: int) -> Layout:
     b.parts.sort(key=lambda p: (order.index(p.label), p.name))
     return b.layout(category, {"variant": variant, "seed": int(seed)})
 
@@ -60,7 +60,7 @@ def make_airplane_layout(seed: int = 0, *, variant: str | None = None, eps: floa
     rng = np.random.default_rng(seed)
     eps = check_open_interval(eps, "eps", 0.0, 0.5)
     variant = _pick(rng, "airplane", variant)
-    b = _Builder(eps)
+    b = LayoutBuilder(eps)
     fw, fh, fl = rng.uniform(0.08, 0.12), rng.uniform(0.08, 0.12), rng.uniform(0.8, 1.1)
     geared = variant != "glider"
     gear_h = rng.uniform(0.06, 0.1) if geared else 0.0
@@ -139,7 +139,7 @@ def make_car_layout(seed: int = 0, *, variant: str | None = None, eps: float = 0
     rng = np.random.default_rng(seed)
     eps = check_open_interval(eps, "eps", 0.0, 0.5)
     variant = _pick(rng, "car", variant)
-    b = _Builder(eps)
+    b = LayoutBuilder(eps)
     hw, hl, hh = rng.uniform(0.8, 0.95), rng.uniform(1.9, 2.4), rng.uniform(0.55, 0.8)
     radius, tire = rng.uniform(0.3, 0.38), rng.uniform(0.1, 0.14)
     axle = hl - radius * rng.uniform(1.3, 1.8)
@@ -173,7 +173,7 @@ def make_mug_layout(seed: int = 0, *, variant: str | None = None, eps: float = 0
     rng = np.random.default_rng(seed)
     eps = check_open_interval(eps, "eps", 0.0, 0.5)
     variant = _pick(rng, "mug", variant)
-    b = _Builder(eps)
+    b = LayoutBuilder(eps)
     r, h = rng.uniform(0.035, 0.05), rng.uniform(0.04, 0.065)
     b.add("body", "body", [0, h, 0], [r, h, r])
     b.edge(GROUND, "body")
@@ -190,7 +190,7 @@ def make_monitor_layout(seed: int = 0, *, variant: str | None = None, eps: float
     rng = np.random.default_rng(seed)
     eps = check_open_interval(eps, "eps", 0.0, 0.5)
     variant = _pick(rng, "monitor", variant)
-    b = _Builder(eps)
+    b = LayoutBuilder(eps)
     sw, sh, sd = rng.uniform(0.22, 0.32), rng.uniform(0.14, 0.2), rng.uniform(0.01, 0.03)
     if variant == "panel":
         b.add("screen", "screen", [0, sh, 0], [sw, sh, sd])
@@ -223,7 +223,7 @@ def make_guitar_layout(seed: int = 0, *, variant: str | None = None, eps: float 
     rng = np.random.default_rng(seed)
     eps = check_open_interval(eps, "eps", 0.0, 0.5)
     variant = _pick(rng, "guitar", variant)
-    b = _Builder(eps)
+    b = LayoutBuilder(eps)
     bw, bh, bd = rng.uniform(0.16, 0.21), rng.uniform(0.2, 0.26), rng.uniform(0.02, 0.06)
     b.add("body", "body", [0, bh, 0], [bw, bh, bd])
     b.edge(GROUND, "body")

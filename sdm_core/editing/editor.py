@@ -38,7 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from .._extras import require
-from .._validation import MAX_COORDINATE, _short
+from .._validation import MAX_COORDINATE, short_repr
 from ..exceptions import InvalidInputError
 from ..geometry.reconstruction import carry_mesh
 
@@ -323,7 +323,7 @@ class ShapeEditor:
         names = self.shape.layout.names
         if not isinstance(op.get("part"), str) or op.get("part") not in names:
             raise InvalidInputError(f"`part` of the {kind} edit must be one of the shape's parts {list(names)}; "
-                                    f"got {_short(op.get('part'))}")
+                                    f"got {short_repr(op.get('part'))}")
         if kind == "release":
             if set(op) - {"op", "part"}:
                 raise InvalidInputError(f"the release edit takes only `part`; got {sorted(set(op) - {'op', 'part'})}")
@@ -332,11 +332,11 @@ class ShapeEditor:
         if fix is None:
             fix = []
         if not isinstance(fix, (list, tuple)):
-            raise InvalidInputError(f"`fix` must be a list of part names; got {_short(fix)}"
+            raise InvalidInputError(f"`fix` must be a list of part names; got {short_repr(fix)}"
                                     + (f" (write [{fix!r}])" if isinstance(fix, str) else ""))
         for other in fix:
             if not isinstance(other, str) or other not in names:
-                raise InvalidInputError(f"`fix` names {_short(other)}, which is not a part of the shape {list(names)}")
+                raise InvalidInputError(f"`fix` names {short_repr(other)}, which is not a part of the shape {list(names)}")
         key = {"resize": "half_size", "move": "center"}.get(kind)
         if key is not None:
             values = op.get(key)
@@ -349,7 +349,7 @@ class ShapeEditor:
                 if (not isinstance(value, (int, float)) or isinstance(value, bool) or not np.isfinite(value)
                         or abs(value) > MAX_COORDINATE):
                     raise InvalidInputError(f"`{key}.{axis}` must be a finite number within +-{MAX_COORDINATE:g}; "
-                                            f"got {_short(value)}")
+                                            f"got {short_repr(value)}")
                 if key == "half_size" and value <= 0:
                     raise InvalidInputError(f"`half_size.{axis}` must be > 0; got {value} (remove the part instead)")
         if kind == "deform":
@@ -358,7 +358,7 @@ class ShapeEditor:
                     isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v)
                     and abs(v) <= MAX_COORDINATE for v in offset)):
                 raise InvalidInputError(f"`offset` of the deform edit must be 3 finite numbers within "
-                                        f"+-{MAX_COORDINATE:g}; got {_short(offset)}")
+                                        f"+-{MAX_COORDINATE:g}; got {short_repr(offset)}")
             if "handle" not in op:
                 raise InvalidInputError("the deform edit needs `handle`: {\"axis\": \"y\", \"above\": 0.8} or "
                                         "{\"vertices\": [indices]}")

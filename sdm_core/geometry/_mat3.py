@@ -32,7 +32,7 @@ def cofactor_det(m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 #: columns per block: keeps the working set of the iteration in cache
-_BLOCK = 4096
+BLOCK = 4096
 
 
 def polar(t: np.ndarray, *, tol: float = 1e-13, max_iter: int = 50) -> tuple[np.ndarray, np.ndarray]:
@@ -43,11 +43,11 @@ def polar(t: np.ndarray, *, tol: float = 1e-13, max_iter: int = 50) -> tuple[np.
     singular value changes sign so that ``r`` stays proper. Works in blocks of columns.
     """
     n = t.shape[2]
-    if n > _BLOCK:
+    if n > BLOCK:
         r, s = np.empty_like(t), np.empty_like(t)
-        for start in range(0, n, _BLOCK):
-            r[:, :, start:start + _BLOCK], s[:, :, start:start + _BLOCK] = polar(
-                t[:, :, start:start + _BLOCK], tol=tol, max_iter=max_iter)
+        for start in range(0, n, BLOCK):
+            r[:, :, start:start + BLOCK], s[:, :, start:start + BLOCK] = polar(
+                t[:, :, start:start + BLOCK], tol=tol, max_iter=max_iter)
         return r, s
     r = np.empty_like(t)
     _, det0 = cofactor_det(t)

@@ -184,11 +184,11 @@ def _consistent(omega: np.ndarray, ops: TemplateOperators) -> np.ndarray:
 
 def features_to_gradients(features) -> np.ndarray:
     """Deformation gradients ``R S`` (..., V, 3, 3) from (..., V, 9) features (inverse of the feature map)."""
-    f = _check_features(features)
+    f = check_features(features)
     return np.moveaxis(_gradients_soa(f), (0, 1), (-2, -1))
 
 
-def _check_features(features) -> np.ndarray:
+def check_features(features) -> np.ndarray:
     f = np.asarray(features, dtype=float)
     if f.ndim < 2 or f.shape[-1] != N_FEATURES:
         raise InvalidInputError(f"features must have shape (V, 9) or (B, V, 9); got {np.shape(features)}")
@@ -206,7 +206,7 @@ def _gradients_soa(f: np.ndarray) -> np.ndarray:
     return out.reshape(3, 3, *lead)
 
 
-def _gradient_columns(f: np.ndarray) -> np.ndarray:
+def gradient_columns(f: np.ndarray) -> np.ndarray:
     """(3V, 3B) array whose row ``3v + s``, column ``r B + b`` is ``T_b[v][r, s]``, from (B, V, 9) features.
 
     Columns are grouped by coordinate ``r`` so that, for each entry of ``T``, the parts of the batch are
@@ -215,7 +215,7 @@ def _gradient_columns(f: np.ndarray) -> np.ndarray:
     n_batch, v_count = f.shape[:2]
     comp = np.ascontiguousarray(f.transpose(2, 1, 0))  # (9, V, B)
     out = np.empty((v_count, 3, 3, n_batch))  # [v, s, r, b]
-    step = max(1, _mat3._BLOCK // n_batch)
+    step = max(1, _mat3.BLOCK // n_batch)
     for v0 in range(0, v_count, step):
         _rs_product(comp[:, v0:v0 + step], out[v0:v0 + step], lambda r, s: (slice(None), s, r))
     return out.reshape(3 * v_count, 3 * n_batch)

@@ -18,7 +18,7 @@ from .._extras import require
 from ..exceptions import InvalidInputError
 from ..structures.box import Box
 from ._operators import template_operators
-from .features import N_FEATURES, _check_features, _gradient_columns
+from .features import N_FEATURES, check_features, gradient_columns
 from .template import Template, get_template
 
 __all__ = ["carry_mesh", "map_between_boxes", "place_in_box", "reconstruct"]
@@ -74,13 +74,13 @@ def reconstruct(features, *, template="19.2k", boxes=None, fit: str = "center", 
     if f.ndim != 3 or f.shape[1:] != (v_count, N_FEATURES):
         raise InvalidInputError(f"features must have shape ({v_count}, 9) or (B, {v_count}, 9) for the "
                                 f"{tpl.name} template; got {np.shape(features)}")
-    _check_features(f)
+    check_features(f)
     n_batch = len(f)
     pos = np.empty((n_batch, v_count, 3))
 
     def solve(start: int) -> None:
         chunk = f[start:start + _CHUNK]
-        cols = _gradient_columns(chunk)  # row 3v + s, column r B + b: T_b[v][r, s]
+        cols = gradient_columns(chunk)  # row 3v + s, column r B + b: T_b[v][r, s]
         rhs = np.asfortranarray((ops.rhs_from_gradients @ cols)[1:])
         q = np.zeros((v_count, 3 * len(chunk)))
         q[1:] = ops.pinned_laplacian.solve(rhs)

@@ -20,7 +20,7 @@ import numpy as np
 
 from .._extras import require
 from .._json import strict_json_loads
-from .._validation import _short, check_name, check_vertices
+from .._validation import check_name, check_vertices, short_repr
 from ..exceptions import LayoutError, MeshError
 from ..structures import Shape
 
@@ -144,10 +144,10 @@ def load_part_folder(folder: str | PathLike, *, category=None) -> Shape:
         inside = folder.resolve()
         for k, row in enumerate(_manifest_rows(manifest)):
             if not isinstance(row, dict) or "file" not in row or "label" not in row:
-                raise MeshError(f"{manifest}: `parts[{k}]` needs \"file\" and \"label\"; got {_short(row)}")
+                raise MeshError(f"{manifest}: `parts[{k}]` needs \"file\" and \"label\"; got {short_repr(row)}")
             if not isinstance(row["file"], str) or not row["file"] or "\x00" in row["file"]:
                 raise MeshError(f"{manifest}: `parts[{k}].file` must be a file name (a string); got "
-                                f"{_short(row['file'])}")
+                                f"{short_repr(row['file'])}")
             path = folder / row["file"]
             try:
                 if not path.resolve().is_relative_to(inside):
@@ -155,7 +155,7 @@ def load_part_folder(folder: str | PathLike, *, category=None) -> Shape:
                                     f"{row['file']!r}")
                 present = path.is_file()
             except OSError as err:  # a name too long for the file system, say
-                raise MeshError(f"{manifest}: `parts[{k}].file` {_short(row['file'])} cannot be a file here: "
+                raise MeshError(f"{manifest}: `parts[{k}].file` {short_repr(row['file'])} cannot be a file here: "
                                 f"{err.strerror or err}") from None
             if not present:
                 raise MeshError(f"{manifest}: `parts[{k}].file` {row['file']!r} does not exist in {folder}")

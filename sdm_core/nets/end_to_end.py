@@ -33,7 +33,7 @@ from torch import nn
 from ..exceptions import InvalidInputError
 from .partvae import PartVAE, PartVAEConfig
 from .spvae import SPVAE, SPVAEConfig, kl_divergence, squared_error
-from .training import TrainConfig, _save, load_checkpoint, train_vae
+from .training import TrainConfig, load_checkpoint, save_checkpoint, train_vae
 
 __all__ = ["EndToEndConfig", "JointSDMNet", "train_end_to_end"]
 
@@ -149,9 +149,9 @@ def train_end_to_end(dataset, out_dir: str | PathLike, config: TrainConfig, *, j
                   desc="end-to-end")
     model.eval()
     for label, vae in model.partvaes.items():
-        _save(out / f"partvae_{label}.pt", {"model": vae.state_dict(), "step": steps, "mode": "end-to-end",
+        save_checkpoint(out / f"partvae_{label}.pt", {"model": vae.state_dict(), "step": steps, "mode": "end-to-end",
                                              "train_config": asdict(config), "model_config": asdict(vae.config)})
-    _save(out / "spvae.pt", {"model": model.spvae.state_dict(), "step": steps, "mode": "end-to-end",
+    save_checkpoint(out / "spvae.pt", {"model": model.spvae.state_dict(), "step": steps, "mode": "end-to-end",
                              "train_config": asdict(config), "model_config": asdict(sp_cfg)})
     return write_model(out, dataset, config, "end-to-end", {label: asdict(part_cfg) for label in partvaes}, sp_cfg,
                        extra={"end_to_end_config": asdict(joint)})

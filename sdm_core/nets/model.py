@@ -117,7 +117,7 @@ class SDMNet:
         :meth:`load` reads it back. The checkpoints hold the weights only (no optimizer state: training
         resumes from the directory `sdm train` wrote)."""
         from ..io._atomic import atomic_write_bytes, atomic_write_text
-        from .training import _save
+        from .training import save_checkpoint
 
         out = Path(path)
         if out.resolve() == self.path.resolve():
@@ -126,8 +126,8 @@ class SDMNet:
         files = self.doc.get("partvae_files") or {}
         for label, vae in self.partvaes.items():
             name = files.get(label, f"partvae_{label}.pt")
-            _save(out / name, {"model": vae.state_dict(), "step": self._step(name)})
-        _save(out / "spvae.pt", {"model": self.spvae.state_dict(), "step": self._step("spvae.pt")})
+            save_checkpoint(out / name, {"model": vae.state_dict(), "step": self._step(name)})
+        save_checkpoint(out / "spvae.pt", {"model": self.spvae.state_dict(), "step": self._step("spvae.pt")})
         buffer = io.BytesIO()
         np.savez(buffer, **{f"{k}.min": v for k, v in self.minimum.items()},
                  **{f"{k}.max": v for k, v in self.maximum.items()})
@@ -161,7 +161,7 @@ class SDMNet:
         labeled mesh file, prepared exactly as the training data was (canonical frame, analysis,
         registration with the training set's parameters, features, normalization)."""
         from ..categories import category_to_dict
-        from ..datasets.preparation import PrepareConfig, ShapeSource, _prepare, shape_structure
+        from ..datasets.preparation import PrepareConfig, ShapeSource, prepare_source, shape_structure
 
         path = Path(source)  # load_shape reads part folders, shape folders and labeled mesh files
         known = {f.name for f in fields(PrepareConfig)}
@@ -171,7 +171,7 @@ class SDMNet:
         # the model's category and slots; parts beyond its slots are merged by the stated rule
         cfg = PrepareConfig(**{**stored, "category": self.spec.name, "category_doc": category_to_dict(self.spec),
                                "slots": "merge", "resolution": self.doc["resolution"]})
-        record, arrays = _prepare(ShapeSource(path.stem, "path", path=str(path)), cfg)
+        record, arrays = prepare_source(ShapeSource(path.stem, "path", path=str(path)), cfg)
         return self.encode_arrays([{**arrays, **shape_structure(record, self.spec)}])[0]
 
     def encode_arrays(self, shapes) -> torch.Tensor:
@@ -234,12 +234,13 @@ class SDMNet:
         from ..geometry import place_in_box, reconstruct
         from ..refine import refine as refine_layout
         from ..structures import Box
-        from ..support import decode_layout
+        from ..support import decode_layout, vector_blocks
         from ..support.representation import slot_names
 
         n = self.spec.n_slots
         reps = np.asarray(reps, dtype=np.float32)
-        width = self.spvae.config.input_dim // n  # 2n + 9 structure numbers + the PartVAE latent
+        width = self.spvae.config.input_dim // n  # the structure numbers + the PartVAE latent
+        blocks = vector_blocks(n, width - vector_blocks(n).structure_width)
         if reps.ndim != 3 or reps.shape[1:] != (n, width):
             raise InvalidInputError(f"representation vectors must have shape (B, {n}, {width}); got {reps.shape}")
         if len(reps) > DECODE_BATCH:  # bounded memory: at 19.2K one shape's part vertices are about 2.5 MB
@@ -265,7 +266,7 @@ class SDMNet:
                 continue
             with torch.no_grad():
                 vae = self.partvaes[label]
-                feats = to_numpy(vae.decode(to_model(reps[rows, s, 2 * n + 9:], vae)))
+                feats = to_numpy(vae.decode(to_model(reps[rows, s, blocks.latent], vae)))
             blocks.append(denormalize_features(feats, self.minimum[label], self.maximum[label]))
             keys += [(b, s) for b in rows]
         meshes = dict(zip(keys, reconstruct(np.concatenate(blocks), template=self.template))) if blocks else {}
@@ -279,7 +280,7 @@ class SDMNet:
                 out.append(GeneratedShape(None, [], None, "no part exists in the decoded vector"))
                 continue
             rep = reps[b].copy()
-            rep[[s for s in range(n) if s not in present], 0] = 0.0  # slots without geometry do not exist
+            rep[[s for s in range(n) if s not in present], blocks.existence] = 0.0  # no geometry: no part
             half = np.ones((n, 3))
             for s in present:
                 v = meshes[(b, s)]

@@ -67,7 +67,7 @@ BENCH = TrainConfig("bench", partvae_steps=1500, spvae_steps=8000, checkpoint_ev
 BENCH_SHAPES = 120
 
 
-def _save(path: Path, state: dict) -> None:
+def save_checkpoint(path: Path, state: dict) -> None:
     buffer = io.BytesIO()
     torch.save(state, buffer)
     atomic_write_bytes(path, buffer.getvalue())
@@ -177,7 +177,7 @@ def train_vae(model, data: torch.Tensor, steps: int, config: TrainConfig, *, che
 
     def save(step: int) -> None:
         if path is not None:
-            _save(path, {"model": model.state_dict(), "optimizer": optimizer.state_dict(),
+            save_checkpoint(path, {"model": model.state_dict(), "optimizer": optimizer.state_dict(),
                          "scheduler": scheduler.state_dict(), "generator": generator.get_state(), "step": step,
                          "history": history, "train_config": asdict(config),
                          "model_config": asdict(model.config)})

@@ -60,7 +60,7 @@ def nesting(layout: Layout) -> tuple[tuple[tuple[int, str], ...], ...]:
     c, h = layout.centers, layout.half_sizes
     lo_all, hi_all = (c - h).min(axis=0), (c + h).max(axis=0)
     tol = NEST_TOLERANCE * float(np.max(hi_all - lo_all))
-    index = layout._index
+    index = layout.name_to_index
     out = []
     for edge in layout.support:
         if edge.supporter == GROUND:
@@ -108,7 +108,7 @@ def stable_bounds(layout: Layout, formulation: str) -> dict[int, tuple[tuple[int
     input already holds within :data:`NEST_TOLERANCE` (a back leaning behind its seat, glued, stays so).
     """
     c, h = layout.centers, layout.half_sizes
-    index = layout._index
+    index = layout.name_to_index
     keep = stable_parts(layout, formulation)
     below: dict[int, list[int]] = {}
     for edge in layout.support:

@@ -429,7 +429,7 @@ def _assemble(layout: Layout, centers, origin, scale, x0, eps, ground_rhs, formu
     under ``contact`` its four nesting rows), then the stable rows; containment rows (``paper``) are
     eight per edge: branch 0 then 1, each two axes of two rows.
     """
-    index = layout._index
+    index = layout.name_to_index
     names = layout.names
     relations: list[Relation] = []
     eq, ub_rows, cont = _RowBlocks(), _RowBlocks(), _RowBlocks()
@@ -570,7 +570,7 @@ def _structure_key(layout: Layout, centers, halves, eps: float, formulation: str
     Two layouts with the same key differ only in data (boxes, plane offsets, the floor), so their
     problems share every matrix (and the QP layer's factorization).
     """
-    index = layout._index
+    index = layout.name_to_index
     edges = []
     for edge in layout.support:
         s = 0

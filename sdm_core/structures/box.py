@@ -32,7 +32,7 @@ class FrozenDict(dict):
         return hash(tuple(sorted(self.items(), key=repr)))
 
 
-def _frozen_mapping(value, name: str, error) -> Mapping[str, Any]:
+def frozen_mapping(value, name: str, error) -> Mapping[str, Any]:
     if value is None:
         return FrozenDict()
     if not isinstance(value, Mapping):
@@ -157,7 +157,7 @@ class Part:
         check_name(self.label, "label")
         if not isinstance(self.box, Box):
             raise InvalidInputError(f"`box` must be a Box; got {type(self.box).__name__}")
-        object.__setattr__(self, "extra", _frozen_mapping(self.extra, "extra", InvalidInputError))
+        object.__setattr__(self, "extra", frozen_mapping(self.extra, "extra", InvalidInputError))
 
     @property
     def center(self) -> np.ndarray:

@@ -11,7 +11,7 @@ import numpy as np
 
 from .._validation import MAX_COORDINATE
 from ..exceptions import LayoutError
-from .box import GROUND, Box, FrozenDict, Part, _frozen_mapping
+from .box import GROUND, Box, FrozenDict, Part, frozen_mapping
 from .relations import EqualLength, Support, SupportKind, Symmetry, axis_index
 
 __all__ = ["Layout", "FIXABLE", "fixed_axes"]
@@ -99,7 +99,7 @@ class Layout:
         if self.up_axis != "y":
             raise LayoutError(f"`up_axis` must be 'y'; got {self.up_axis!r}. Rotate the layout so that y "
                               "points up (sdm_core's convention) before loading it")
-        put(self, "extra", _frozen_mapping(self.extra, "extra", LayoutError))
+        put(self, "extra", frozen_mapping(self.extra, "extra", LayoutError))
         index = self._check_parts()
         put(self, "_index", FrozenDict(index))
         self._check_support(index)
@@ -215,6 +215,11 @@ class Layout:
     @property
     def names(self) -> tuple[str, ...]:
         return tuple(p.name for p in self.parts)
+
+    @property
+    def name_to_index(self) -> Mapping[str, int]:
+        """Read-only mapping of part name -> position in `parts` (what :meth:`index` looks up)."""
+        return self._index
 
     def index(self, name: str) -> int:
         """Position of the part called `name` in `parts`."""

@@ -11,7 +11,7 @@ import numpy as np
 
 from .._validation import MAX_COORDINATE, check_array, check_in, check_name
 from ..exceptions import InvalidInputError
-from .box import _frozen_mapping
+from .box import frozen_mapping
 
 __all__ = ["AXES", "SupportKind", "Support", "Symmetry", "EqualLength", "axis_index"]
 
@@ -70,7 +70,7 @@ class Support:
             check_in(self.axis, f"{path}axis", options=("x", "z"), error=error)
         elif self.axis is not None:
             check_in(self.axis, f"{path}axis", options=("y",), error=error)
-        object.__setattr__(self, "extra", _frozen_mapping(self.extra, f"{path}extra", error))
+        object.__setattr__(self, "extra", frozen_mapping(self.extra, f"{path}extra", error))
 
     @classmethod
     def checked(cls, supporter, supported, kind, axis, extra, *, path: str, error) -> Support:
@@ -124,7 +124,7 @@ class Symmetry:
                         f"plane); got {plane[3]:g} from {self.plane!r}")
         plane.flags.writeable = False
         object.__setattr__(self, "plane", plane)
-        object.__setattr__(self, "extra", _frozen_mapping(self.extra, f"{path}extra", error))
+        object.__setattr__(self, "extra", frozen_mapping(self.extra, f"{path}extra", error))
 
     @classmethod
     def checked(cls, parts, plane, extra, *, path: str, error) -> Symmetry:
@@ -167,7 +167,7 @@ class EqualLength:
             raise error(f"`{path}parts` must not repeat a part; got {list(parts)!r}")
         object.__setattr__(self, "parts", parts)
         check_in(self.axis, f"{path}axis", options=AXES, error=error)
-        object.__setattr__(self, "extra", _frozen_mapping(self.extra, f"{path}extra", error))
+        object.__setattr__(self, "extra", frozen_mapping(self.extra, f"{path}extra", error))
 
     @classmethod
     def checked(cls, parts, axis, extra, *, path: str, error) -> EqualLength:

@@ -5,9 +5,18 @@ from .analysis import analyze_layout
 from .contacts import Contact, detect_contacts, sample_parts
 from .equal_length import equal_length_groups
 from .graph import SupportAnalysis, analyze_support
-from .representation import LATENT_DIM, decode_layout, encode_layout, slot_names, vector_length
+from .representation import (
+    LATENT_DIM,
+    VectorBlocks,
+    decode_layout,
+    encode_layout,
+    slot_names,
+    vector_blocks,
+    vector_length,
+)
 from .symmetry import detect_global_symmetry, detect_symmetric_pairs
 
 __all__ = ["LATENT_DIM", "Contact", "SupportAnalysis", "analyze_layout", "analyze_support", "decode_layout", "detect_contacts",
            "detect_global_symmetry", "detect_symmetric_pairs",
-           "encode_layout", "equal_length_groups", "sample_parts", "slot_names", "vector_length"]
+           "encode_layout", "equal_length_groups", "sample_parts", "slot_names", "VectorBlocks", "vector_blocks",
+           "vector_length"]

@@ -24,19 +24,79 @@ part across their plane (nearest reflected center, the partner table first).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from ..exceptions import InvalidInputError, LayoutError
 from ..structures import GROUND, Box, CategorySpec, Layout, Part, Support, Symmetry
 
-__all__ = ["LATENT_DIM", "vector_length", "encode_layout", "decode_layout", "slot_names", "slot_of_parts"]
+__all__ = ["LATENT_DIM", "VectorBlocks", "vector_blocks", "vector_length", "encode_layout", "decode_layout",
+           "slot_names", "slot_of_parts"]
 
 LATENT_DIM = 64
 
 
+@dataclass(frozen=True)
+class VectorBlocks:
+    """Where each block of the representation vector lies (the module table), for ``n_slots`` slots and a
+    ``latent_dim``-d PartVAE latent: the one place these offsets are written.
+
+    >>> b = VectorBlocks(n_slots=3)
+    >>> b.supports, b.center, b.has_partner, b.plane, b.structure_width, b.width
+    (slice(1, 4, None), slice(7, 10, None), 10, slice(11, 15, None), 15, 79)
+    """
+
+    n_slots: int
+    latent_dim: int = LATENT_DIM
+
+    existence = 0
+
+    @property
+    def supports(self) -> slice:
+        """Column ``1 + j``: this part supports slot ``j``."""
+        return slice(1, self.n_slots + 1)
+
+    @property
+    def supported_by(self) -> slice:
+        """Column ``n + 1 + i``: this part is supported by slot ``i`` (the diagonal: by the ground)."""
+        return slice(self.n_slots + 1, 2 * self.n_slots + 1)
+
+    @property
+    def center(self) -> slice:
+        return slice(2 * self.n_slots + 1, 2 * self.n_slots + 4)
+
+    @property
+    def has_partner(self) -> int:
+        return 2 * self.n_slots + 4
+
+    @property
+    def plane(self) -> slice:
+        return slice(2 * self.n_slots + 5, 2 * self.n_slots + 9)
+
+    @property
+    def structure_width(self) -> int:
+        """Columns before the latent (what datasets store as ``structure``)."""
+        return 2 * self.n_slots + 9
+
+    @property
+    def latent(self) -> slice:
+        return slice(self.structure_width, self.width)
+
+    @property
+    def width(self) -> int:
+        """``2n + 9 + latent_dim`` (the paper's ``2n + 73`` for a 64-d latent)."""
+        return self.structure_width + self.latent_dim
+
+
+def vector_blocks(spec: CategorySpec | int, latent_dim: int = LATENT_DIM) -> VectorBlocks:
+    """The :class:`VectorBlocks` of a category (or a slot count)."""
+    return VectorBlocks(spec if isinstance(spec, int) else spec.n_slots, latent_dim)
+
+
 def vector_length(spec: CategorySpec, latent_dim: int = LATENT_DIM) -> int:
     """``2n + 9 + latent_dim`` (the paper's ``2n + 73`` for a 64-d latent)."""
-    return 2 * spec.n_slots + 9 + latent_dim
+    return vector_blocks(spec, latent_dim).width
 
 
 def slot_names(spec: CategorySpec) -> tuple[str, ...]:
@@ -72,32 +132,33 @@ def encode_layout(layout: Layout, spec: CategorySpec, latents=None) -> np.ndarra
     Parts fill their label's slots in part order. `latents` is an ``(n_parts, d)`` array in part
     order (default: 64 zeros per part).
     """
-    n = spec.n_slots
     slots = _slots_of(layout, spec)
     if latents is None:
         latents = np.zeros((layout.n_parts, LATENT_DIM))
     latents = np.asarray(latents, dtype=float)
     if latents.ndim != 2 or latents.shape[0] != layout.n_parts:
         raise InvalidInputError(f"`latents` must have shape ({layout.n_parts}, d); got {latents.shape}")
-    out = np.zeros((n, 2 * n + 9 + latents.shape[1]))
+    b = vector_blocks(spec, latents.shape[1])
+    out = np.zeros((b.n_slots, b.width))
+    supports, supported_by = out[:, b.supports], out[:, b.supported_by]  # views
     of = dict(zip(layout.names, slots))
     for k, part in enumerate(layout.parts):
         s = slots[k]
-        out[s, 0] = 1.0
-        out[s, 2 * n + 1:2 * n + 4] = part.center
-        out[s, 2 * n + 9:] = latents[k]
+        out[s, b.existence] = 1.0
+        out[s, b.center] = part.center
+        out[s, b.latent] = latents[k]
     for edge in layout.support:
         j = of[edge.supported]
         if edge.supporter == GROUND:
-            out[j, n + 1 + j] = 1.0
+            supported_by[j, j] = 1.0
         else:
             i = of[edge.supporter]
-            out[i, 1 + j] = 1.0
-            out[j, n + 1 + i] = 1.0
+            supports[i, j] = 1.0
+            supported_by[j, i] = 1.0
     for sym in layout.symmetry:
         for name in sym.parts:
-            out[of[name], 2 * n + 4] = 1.0
-            out[of[name], 2 * n + 5:2 * n + 9] = sym.plane
+            out[of[name], b.has_partner] = 1.0
+            out[of[name], b.plane] = sym.plane
     return out
 
 
@@ -105,7 +166,7 @@ def decoded_existence(array, spec: CategorySpec, *, threshold: float = 0.5, vali
     """Which slots of a representation array exist: with `valid`, the most probable set the category's
     rules allow (:func:`~sdm_core.support.validity.valid_existence`, the flags read as probabilities),
     else every flag above `threshold`."""
-    flags = np.asarray(array, dtype=float)[:, 0]
+    flags = np.asarray(array, dtype=float)[:, VectorBlocks.existence]
     if not valid:
         return flags > threshold
     from .validity import valid_existence
@@ -133,9 +194,10 @@ def decode_layout(array, spec: CategorySpec, *, half_sizes, names=None, threshol
     threshold : float, default=0.5
     """
     n = spec.n_slots
+    b = vector_blocks(spec)
     array = np.asarray(array, dtype=float)
-    if array.ndim != 2 or array.shape[0] != n or array.shape[1] < 2 * n + 9:
-        raise InvalidInputError(f"`array` must have shape ({n}, {2 * n + 9} + latent); got {array.shape}")
+    if array.ndim != 2 or array.shape[0] != n or array.shape[1] < b.structure_width:
+        raise InvalidInputError(f"`array` must have shape ({n}, {b.structure_width} + latent); got {array.shape}")
     half_sizes = np.asarray(half_sizes, dtype=float)
     if half_sizes.shape != (n, 3):
         raise InvalidInputError(f"`half_sizes` must have shape ({n}, 3); got {half_sizes.shape}")
@@ -145,17 +207,17 @@ def decode_layout(array, spec: CategorySpec, *, half_sizes, names=None, threshol
     present = np.flatnonzero(np.asarray(exists, dtype=bool))
     if not len(present):
         raise LayoutError("no slot exists (every existence flag is <= threshold); nothing to decode")
-    centers = array[:, 2 * n + 1:2 * n + 4]
+    centers = array[:, b.center]
     parts = [Part(names[s], spec.slots[s][0], Box(centers[s], half_sizes[s])) for s in present]
     symmetry, mirror = _pairs(array, spec, present, centers, names, threshold)
     if valid:
         from .validity import valid_support
 
-        scores = np.maximum(array[:, 1:n + 1], array[:, n + 1:2 * n + 1].T)  # i holds j, or j held by i
-        holds = valid_support(scores, np.diag(array[:, n + 1:2 * n + 1]), present, spec, threshold, mirror=mirror)
+        scores = np.maximum(array[:, b.supports], array[:, b.supported_by].T)  # i holds j, or j held by i
+        holds = valid_support(scores, np.diag(array[:, b.supported_by]), present, spec, threshold, mirror=mirror)
         support = [Support(GROUND, names[j]) if i < 0 else _edge(spec, i, j, centers, names) for i, j in holds]
     else:
-        support = [Support(GROUND, names[j]) for j in present if array[j, n + 1 + j] > threshold]
+        support = [Support(GROUND, names[j]) for j in present if array[j, b.supported_by][j] > threshold]
         support += [_edge(spec, i, j, centers, names) for i, j in _acyclic_edges(array, present, threshold)]
     return Layout(parts, support, symmetry, category=spec.name)
 
@@ -166,12 +228,13 @@ def _acyclic_edges(array, present, threshold: float) -> list[tuple[int, int]]:
     by dropping its weakest edge (support flows from the ground up: a layout has no cycle). Slot order."""
     import networkx as nx
 
-    n = len(array)  # slots: column 1 + j is "supports slot j", column n + 1 + i "supported by slot i"
+    b = vector_blocks(len(array))
+    supports, supported_by = array[:, b.supports], array[:, b.supported_by]
     score = {}
     for i in present:
         for j in present:
             if i != j:
-                value = max(float(array[i, 1 + j]), float(array[j, n + 1 + i]))
+                value = max(float(supports[i, j]), float(supported_by[j, i]))
                 if value > threshold:
                     score[(int(i), int(j))] = value
     kept = {e: v for e, v in score.items() if not (e[::-1] in score and (score[e[::-1]], -e[1]) > (v, -e[0]))}
@@ -200,12 +263,12 @@ def _edge(spec, i, j, centers, names) -> Support:
 def _pairs(array, spec, present, centers, names, threshold) -> tuple[list[Symmetry], list[int]]:
     """The decoded symmetric pairs, and each slot's mirror image (its pair, else its partner label's slot,
     else itself)."""
-    n = spec.n_slots
-    from .validity import _mirror
+    b = vector_blocks(spec)
+    from .validity import mirror_slots
 
-    mirror = _mirror(spec)
-    flagged = [s for s in present if array[s, 2 * n + 4] > threshold]
-    planes = {s: array[s, 2 * n + 5:2 * n + 9] for s in flagged}
+    mirror = mirror_slots(spec)
+    flagged = [s for s in present if array[s, b.has_partner] > threshold]
+    planes = {s: array[s, b.plane] for s in flagged}
     free = set(flagged)
     out = []
 

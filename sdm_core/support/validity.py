@@ -51,7 +51,7 @@ def _allowed(spec: CategorySpec):
     return holds, grounded
 
 
-def _mirror(spec: CategorySpec) -> list[int]:
+def mirror_slots(spec: CategorySpec) -> list[int]:
     """The slot that mirrors each slot: the partner label's slot of the same index, else itself."""
     index = {slot: s for s, slot in enumerate(spec.slots)}
     out = []
@@ -198,7 +198,7 @@ def valid_support(supports, ground, present, spec: CategorySpec, threshold: floa
 
     labels = [label for label, _ in spec.slots]
     holds, grounded = _allowed(spec)
-    mirror = list(mirror) if mirror is not None else _mirror(spec)
+    mirror = list(mirror) if mirror is not None else mirror_slots(spec)
     present = [int(s) for s in present]
     alive = set(present)
     supports = np.asarray(supports, dtype=float)

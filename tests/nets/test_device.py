@@ -54,10 +54,10 @@ def _fake_numpy(expected):
 
 def test_separate_training_encodes_on_the_networks_device(tmp_path, monkeypatch, mug_data):  # noqa: F811
     import sdm_core.nets.separate as separate
-    from sdm_core.nets.training import TrainConfig, _save
+    from sdm_core.nets.training import TrainConfig, save_checkpoint
 
     def train_on_meta(model, data, steps, config, *, checkpoint, **kw):  # stands in for training on an accelerator
-        _save(checkpoint, {"model": model.state_dict(), "step": steps})
+        save_checkpoint(checkpoint, {"model": model.state_dict(), "step": steps})
         model.to(config.device)
 
     _checking_partvae(monkeypatch)

@@ -214,14 +214,14 @@ def test_a_diverging_run_stops_with_its_step_and_keeps_the_last_finite_checkpoin
 def _pin_existence(model_dir, n_slots, latent=64):
     """Make every slot of a barely trained SP-VAE decode as existing (existence output pinned to 1 by its
     bias), so that tests of the decoding path check decoded shapes for certain instead of skipping them."""
-    from sdm_core.nets.training import _save, load_checkpoint
+    from sdm_core.nets.training import load_checkpoint, save_checkpoint
 
     state = load_checkpoint(model_dir / "spvae.pt")
     width = 2 * n_slots + 9 + latent
     for slot in range(n_slots):
         state["model"]["out.weight"][slot * width] = 0.0
         state["model"]["out.bias"][slot * width] = 1.0
-    _save(model_dir / "spvae.pt", state)
+    save_checkpoint(model_dir / "spvae.pt", state)
 
 
 @pytest.fixture(scope="module")
@@ -556,11 +556,11 @@ def test_weight_decay_in_adam_is_the_l2_term_of_the_loss():
 
 def test_a_checkpoint_with_another_optimizer_layout_is_refused(tmp_path):
     from sdm_core.exceptions import CheckpointError
-    from sdm_core.nets.training import TrainConfig, _save, train_vae
+    from sdm_core.nets.training import TrainConfig, save_checkpoint, train_vae
 
     model = SPVAE(SPVAEConfig(input_dim=37, hidden=(16, 8), latent=4))
     opt = torch.optim.Adam(model.parameters())  # one group: how checkpoints were written before
-    _save(tmp_path / "old.pt", {"model": model.state_dict(), "optimizer": opt.state_dict(), "scheduler":
+    save_checkpoint(tmp_path / "old.pt", {"model": model.state_dict(), "optimizer": opt.state_dict(), "scheduler":
                                 torch.optim.lr_scheduler.StepLR(opt, 10).state_dict(),
                                 "generator": torch.Generator().get_state(), "step": 2, "history": []})
     with pytest.raises(CheckpointError, match="holds an optimizer state this version cannot continue .*train "

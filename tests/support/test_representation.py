@@ -150,3 +150,34 @@ def test_decoded_planes_near_an_axis_are_snapped_onto_it():
     array[arm, 2 * n + 5:2 * n + 9] = [np.cos(tilt), np.sin(tilt), 0.0, 0.0]
     pair = [s for s in decode_layout(array, spec, half_sizes=half).symmetry if "arm_left" in s.parts][0]
     assert np.allclose(pair.plane, [np.cos(tilt), np.sin(tilt), 0.0, 0.0])
+
+
+@pytest.mark.parametrize("n, d", [(1, 0), (3, 64), (17, 8)])
+def test_the_vector_blocks_tile_the_vector_in_the_documented_order(n, d):
+    """Every column belongs to exactly one block, in the module table's order: existence, supports,
+    supported-by, center, partner flag, plane, latent."""
+    from sdm_core.support import vector_blocks
+
+    b = vector_blocks(n, d)
+    columns = [[b.existence], range(b.width)[b.supports], range(b.width)[b.supported_by], range(b.width)[b.center],
+               [b.has_partner], range(b.width)[b.plane], range(b.width)[b.latent]]
+    flat = [c for block in columns for c in block]
+    assert flat == list(range(b.width)) and b.width == 2 * n + 9 + d and b.structure_width == 2 * n + 9
+    assert [len(c) for c in columns] == [1, n, n, 3, 1, 4, d]
+
+
+def test_encoded_blocks_hold_what_their_names_say():
+    from sdm_core.support import vector_blocks
+
+    spec = get_category("chair")
+    layout = make_chair_layout(1)
+    array = encode_layout(layout, spec)
+    b = vector_blocks(spec)
+    slots = dict(zip(layout.names, _slots_of(layout, spec)))
+    seat, back = slots["seat"], slots["back"]
+    assert array[seat, b.existence] == 1.0 and np.allclose(array[seat, b.center], layout.part("seat").center)
+    assert array[seat, b.supports][back] == 1.0 and array[back, b.supported_by][seat] == 1.0
+    left, right = slots["leg_front_left"], slots["leg_front_right"]
+    assert array[left, b.supported_by][left] == 1.0  # the diagonal: held by the ground
+    assert array[left, b.has_partner] == array[right, b.has_partner] == 1.0
+    assert np.allclose(array[left, b.plane], [1, 0, 0, 0]) and not array[:, b.latent].any()
