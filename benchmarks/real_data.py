@@ -70,7 +70,7 @@ def run(category: str, args) -> tuple[list, str]:
         panels.append([p.mesh for p in dataset.source_shape(sid).parts])
         titles.append(f"{sid[5:]} ({split})")
         panels.append([m for _, _, m in shape.parts] if shape.status == "ok" else [])
-        titles.append(f"reconstruction ({shape.status})")
+        titles.append(f"reconstruction ({shape.status.value})")
     keep = [(p, t) for p, t in zip(panels, titles) if p]
     png = HERE / f"real_data_{category}.png"
     render_meshes_png([p for p, _ in keep], png, titles=[t for _, t in keep], columns=6)

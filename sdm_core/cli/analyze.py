@@ -29,15 +29,15 @@ def run(args) -> int:
     from .._validation import check_open_interval
     from ..io import write_layout
     from ..io.meshes import load_shape
-    from ..support import analyze_layout
+    from ..support import analyze_shape
     from ._summary import summarize_layout
 
     check_open_interval(args.tolerance, "--tolerance", 0.0, 1.0)
     check_open_interval(args.length_tolerance, "--length-tolerance", 0.0, 1.0)
     spec = _args.category_of(args, args.input)
     shape = load_shape(args.input, category=spec)
-    layout, analysis = analyze_layout(shape, category=spec, tolerance=args.tolerance,
-                                      length_tolerance=args.length_tolerance, return_analysis=True)
+    layout, analysis = analyze_shape(shape, category=spec, tolerance=args.tolerance,
+                                     length_tolerance=args.length_tolerance)
     ambiguous = [{"supporter": i, "supported": j, "evidence": r.describe()}
                  for i, j, r in analysis.readings if len(r.ambiguous) > 1]
     report = {"contacts": len(analysis.contacts), "unexpressed": list(analysis.unexpressed),

@@ -194,7 +194,7 @@ def export_shapes(shapes, folder: Path, prefix: str) -> list:
 
 
 def describe_shape(name: str, shape, spec=None) -> dict:
-    row = {"name": name, "status": shape.status}
+    row = {"name": name, "status": shape.status.value, "message": shape.message}
     if shape.status == "ok":
         row["parts"] = [n for n, _, _ in shape.parts]
         if spec is not None:  # by the category's rules (sdm_core.support.validity)

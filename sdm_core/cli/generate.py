@@ -37,7 +37,7 @@ def run(args) -> int:
     panels, titles, written = [], [], 0
     for k, shape in enumerate(shapes):
         if shape.status != "ok":
-            print(f"shape_{k:03d}: skipped ({shape.status})")
+            print(f"shape_{k:03d}: skipped ({shape.message})")
             continue
         write_shape_folder(out / f"shape_{k:03d}", shape.layout, shape.parts, refinement=shape.refinement,
                            preview=True, watertight=args.watertight)

@@ -35,7 +35,7 @@ def _write(shape, folder, watertight: bool = False) -> bool:
     from ..io.shape_folder import write_shape_folder
 
     if shape.status != "ok":
-        print(f"{folder}: skipped ({shape.status})")
+        print(f"{folder}: skipped ({shape.message})")
         return False
     write_shape_folder(folder, shape.layout, shape.parts, refinement=shape.refinement, watertight=watertight)
     return True

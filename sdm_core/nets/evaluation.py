@@ -48,7 +48,7 @@ def reconstruction_errors(net, dataset, *, split: str = "test", points: int = 40
         slot_of = {str(n): names[int(s)] for n, s in zip(arr["part_names"], arr["slots"]) if s >= 0}
         inputs = {slot_of[p.name]: p.mesh for p in source.parts if p.name in slot_of}
         registered = _union(net.template.mesh(v.astype(float)) for v in arr["vertices"])
-        row = {"id": sid, "status": shape.status, "parts_in": sorted(inputs),
+        row = {"id": sid, "status": shape.status.value, "message": shape.message, "parts_in": sorted(inputs),
                "registration_chamfer": chamfer_distance(registered, _union(inputs.values()), points=points,
                                                         seed=seed)}
         if shape.status == "ok":

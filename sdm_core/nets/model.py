@@ -13,6 +13,7 @@ from __future__ import annotations
 import io
 import json
 from dataclasses import dataclass, fields
+from enum import Enum
 from os import PathLike
 from pathlib import Path
 
@@ -27,24 +28,34 @@ from .partvae import PartVAE, PartVAEConfig
 from .spvae import SPVAE, SPVAEConfig
 from .training import load_checkpoint
 
-__all__ = ["GeneratedShape", "SDMNet"]
+__all__ = ["GeneratedShape", "GenerationStatus", "SDMNet"]
 
 
 DECODE_BATCH = 64
 """Shapes decoded together; larger requests are decoded in batches of this size (the same results)."""
 
 
+class GenerationStatus(str, Enum):
+    """Whether a decoded vector became a shape (a str: ``status == "ok"`` holds)."""
+
+    OK = "ok"
+    INVALID_STRUCTURE = "invalid_structure"  # the category's rules allow no structure for the decoded numbers
+    NO_PARTS = "no_parts"  # no slot exists (or none has geometry)
+
+
 @dataclass
 class GeneratedShape:
     """One decoded shape: its layout (refined when asked), part meshes, and the refinement report.
 
-    ``status`` is "ok", or the reason the decoded structure could not be made a layout.
+    ``status`` is a :class:`GenerationStatus` (as refine's results have a ``Status``); ``message`` says why
+    a shape that is not ``ok`` could not be made a layout.
     """
 
     layout: object | None
     parts: list  # (name, label, trimesh.Trimesh)
     refinement: object | None
-    status: str = "ok"
+    status: GenerationStatus = GenerationStatus.OK
+    message: str = ""
 
 
 class SDMNet:
@@ -273,11 +284,13 @@ class SDMNet:
         out = []
         for b in range(len(reps)):
             if b in invalid:
-                out.append(GeneratedShape(None, [], None, f"invalid decoded structure: {invalid[b]}"))
+                out.append(GeneratedShape(None, [], None, GenerationStatus.INVALID_STRUCTURE,
+                                          f"invalid decoded structure: {invalid[b]}"))
                 continue
             present = [s for s in range(n) if (b, s) in meshes]
             if not present:
-                out.append(GeneratedShape(None, [], None, "no part exists in the decoded vector"))
+                out.append(GeneratedShape(None, [], None, GenerationStatus.NO_PARTS,
+                                          "no part exists in the decoded vector"))
                 continue
             rep = reps[b].copy()
             rep[[s for s in range(n) if s not in present], blocks.existence] = 0.0  # no geometry: no part
@@ -289,7 +302,8 @@ class SDMNet:
                 layout = decode_layout(rep, self.spec, half_sizes=half, threshold=threshold, valid=valid,
                                        exists=np.isin(np.arange(n), present))
             except LayoutError as err:
-                out.append(GeneratedShape(None, [], None, f"invalid decoded structure: {err}"))
+                out.append(GeneratedShape(None, [], None, GenerationStatus.INVALID_STRUCTURE,
+                                          f"invalid decoded structure: {err}"))
                 continue
             result = refine_layout(layout, formulation=formulation) if refine else None
             final = result.layout if result is not None and result.layout is not None else layout

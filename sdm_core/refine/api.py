@@ -147,7 +147,7 @@ def refine_boxes(centers, half_sizes, *, supports: Sequence = (), symmetries: Se
         return names[int(i)]
 
     parts = [Part(names[k], labels[k] if labels is not None else f"part_{k}",
-                  Box.checked(centers[k], half_sizes[k], path=f"parts[{k}]", error=InvalidInputError))
+                  Box.checked(centers[k], half_sizes[k], path=f"parts[{k}]"))
              for k in range(n)]
     support = []
     for k, row in enumerate(supports):

@@ -54,9 +54,10 @@ def nesting(layout: Layout) -> tuple[tuple[tuple[int, str], ...], ...]:
     >>> [m for m in nesting(layout) if m][0]
     ((0, 'supporter_inside'), (2, 'supporter_inside'))
     """
-    cached = layout.__dict__.get("_nesting")
-    if cached is not None:
-        return cached
+    return layout.derived("refine.nesting", lambda: _nesting(layout))
+
+
+def _nesting(layout: Layout):
     c, h = layout.centers, layout.half_sizes
     lo_all, hi_all = (c - h).min(axis=0), (c + h).max(axis=0)
     tol = NEST_TOLERANCE * float(np.max(hi_all - lo_all))
@@ -80,9 +81,7 @@ def nesting(layout: Layout) -> tuple[tuple[tuple[int, str], ...], ...]:
             else:
                 modes.append((a, "supported_inside" if j_in_i <= i_in_j else "supporter_inside"))
         out.append(tuple(modes))
-    out = tuple(out)
-    object.__setattr__(layout, "_nesting", out)
-    return out
+    return tuple(out)
 
 
 def stable_parts(layout: Layout, formulation: str) -> set[str]:

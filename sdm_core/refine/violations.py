@@ -134,10 +134,11 @@ def _nest_violation(c, h, nest, batch: int) -> np.ndarray:
 
 
 def _plan(ref: Layout, formulation: str) -> dict:
-    """Index arrays of every relation of the reference layout (cached on it: layouts are frozen)."""
-    cached = ref.__dict__.get(f"_violation_plan_{formulation}")
-    if cached is not None:
-        return cached
+    """Index arrays of every relation of the reference layout (kept with it: layouts are frozen)."""
+    return ref.derived(("refine.violation_plan", formulation), lambda: _make_plan(ref, formulation))
+
+
+def _make_plan(ref: Layout, formulation: str) -> dict:
     rc, rh = ref.centers, ref.half_sizes
     idx = {name: k for k, name in enumerate(ref.names)}
     plan: dict = {"ground_y": float(np.min(rc[:, 1] - rh[:, 1]))}
@@ -179,7 +180,6 @@ def _plan(ref: Layout, formulation: str) -> dict:
     plan["fixed_center"] = np.array([center for _, center, _ in fixed], dtype=bool)
     plan["fixed_axis"] = np.array([axis for _, _, axis in fixed], dtype=np.int64)
     plan["fixed_was"] = np.array([(rc if center else rh)[k, axis] for k, center, axis in fixed], dtype=float)
-    object.__setattr__(ref, f"_violation_plan_{formulation}", plan)
     return plan
 
 

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from .._validation import MAX_COORDINATE, check_array, check_name
-from ..exceptions import InvalidInputError
+from ..exceptions import InvalidInputError, LayoutError
 
 __all__ = ["Box", "Part", "GROUND"]
 
@@ -63,7 +63,7 @@ class Box:
     half_size: np.ndarray
 
     def __post_init__(self):
-        self._check("center", "half_size", InvalidInputError)
+        self._check("center", "half_size", LayoutError)
 
     def _check(self, center_name: str, half_name: str, error, allow_zero=False) -> None:
         object.__setattr__(self, "center", check_array(self.center, center_name, shape=(3,), error=error,
@@ -80,8 +80,9 @@ class Box:
         object.__setattr__(self, "half_size", half)
 
     @classmethod
-    def checked(cls, center, half_size, *, path: str, error=InvalidInputError, allow_zero=False) -> Box:
-        """Build a box whose errors name `path` (``parts[2]``) and raise `error`.
+    def checked(cls, center, half_size, *, path: str, error=None, allow_zero=False) -> Box:
+        """Build a box whose errors name `path` (``parts[2]``) and raise `error` (default LayoutError: a bad
+        box is the same error wherever it is built).
 
         ``allow_zero`` admits zero half sizes (True: on every axis; a collection of axis indices: on
         those): only refinement results use it, for parts that the relations collapse (reported; a
@@ -90,7 +91,7 @@ class Box:
         box = object.__new__(cls)
         object.__setattr__(box, "center", center)
         object.__setattr__(box, "half_size", half_size)
-        box._check(f"{path}.center", f"{path}.half_size", error, allow_zero)
+        box._check(f"{path}.center", f"{path}.half_size", error or LayoutError, allow_zero)
         return box
 
     @classmethod

@@ -102,6 +102,7 @@ class Layout:
         put(self, "extra", frozen_mapping(self.extra, "extra", LayoutError))
         index = self._check_parts()
         put(self, "_index", FrozenDict(index))
+        put(self, "_derived", {})
         self._check_support(index)
         self._check_symmetry(index)
         self._check_equal_length(index)
@@ -221,6 +222,15 @@ class Layout:
         """Read-only mapping of part name -> position in `parts` (what :meth:`index` looks up)."""
         return self._index
 
+    def derived(self, key, compute):
+        """``compute()`` once per layout and `key`: data other layers derive from this (frozen) layout, such
+        as the refinement's nesting modes, kept with it and never part of its value (not compared, not
+        written, not carried by :meth:`with_boxes` or :meth:`replace`)."""
+        cache = self._derived
+        if key not in cache:
+            cache[key] = compute()
+        return cache[key]
+
     def index(self, name: str) -> int:
         """Position of the part called `name` in `parts`."""
         try:
@@ -293,12 +303,7 @@ class Layout:
         """
         if self.equal_length is not None:
             return self.equal_length
-        cached = self.__dict__.get("_derived_groups")
-        if cached is not None:
-            return cached
-        groups = self._derive_groups()
-        object.__setattr__(self, "_derived_groups", groups)
-        return groups
+        return self.derived("equal_length_groups", self._derive_groups)
 
     def _derive_groups(self) -> tuple[EqualLength, ...]:
         incoming: dict[str, list[Support]] = {}
@@ -352,8 +357,10 @@ class Layout:
             return self.replace(parts=parts)  # the one box-dependent check fails: raise its error
         # only boxes changed and no relation depends on them: copy without re-running the graph checks
         clone = object.__new__(Layout)
-        clone.__dict__.update({k: v for k, v in self.__dict__.items() if not k.startswith("_") or k == "_index"})
-        object.__setattr__(clone, "parts", parts)
+        for f in dataclasses.fields(Layout):  # every field as it is (validated), the parts new
+            object.__setattr__(clone, f.name, parts if f.name == "parts" else getattr(self, f.name))
+        object.__setattr__(clone, "_index", self._index)  # names and order are unchanged
+        object.__setattr__(clone, "_derived", {})  # derived data may depend on the boxes
         return clone
 
     def __repr__(self) -> str:

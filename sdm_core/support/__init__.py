@@ -1,9 +1,9 @@
 """Structure analysis of part meshes: contacts, the support graph, symmetry (global plane and mirrored
 pairs), equal-length groups and the representation vector."""
 
-from .analysis import analyze_layout
+from .analysis import analyze_layout, analyze_shape
 from .contacts import Contact, detect_contacts, sample_parts
-from .equal_length import equal_length_groups
+from .equal_length import measured_equal_length_groups
 from .graph import SupportAnalysis, analyze_support
 from .representation import (
     LATENT_DIM,
@@ -16,7 +16,7 @@ from .representation import (
 )
 from .symmetry import detect_global_symmetry, detect_symmetric_pairs
 
-__all__ = ["LATENT_DIM", "Contact", "SupportAnalysis", "analyze_layout", "analyze_support", "decode_layout", "detect_contacts",
+__all__ = ["LATENT_DIM", "Contact", "SupportAnalysis", "analyze_layout", "analyze_shape", "analyze_support", "decode_layout", "detect_contacts",
            "detect_global_symmetry", "detect_symmetric_pairs",
-           "encode_layout", "equal_length_groups", "sample_parts", "slot_names", "VectorBlocks", "vector_blocks",
+           "encode_layout", "measured_equal_length_groups", "sample_parts", "slot_names", "VectorBlocks", "vector_blocks",
            "vector_length"]

@@ -5,13 +5,20 @@ from __future__ import annotations
 
 from ..structures import Box, Layout, Part, Shape
 
-__all__ = ["analyze_layout"]
+__all__ = ["analyze_layout", "analyze_shape"]
 
 
 def analyze_layout(shape: Shape, *, category=None, tolerance: float = 0.005,
-                   length_tolerance: float = 0.05, return_analysis: bool = False):
-    """The layout of `shape`: the parts' bounding boxes, the support relations, the mirrored pairs and the
-    equal-length groups.
+                   length_tolerance: float = 0.05) -> Layout:
+    """The layout of `shape` (:func:`analyze_shape`'s layout): the parts' bounding boxes, the support
+    relations, the mirrored pairs and the equal-length groups."""
+    return analyze_shape(shape, category=category, tolerance=tolerance, length_tolerance=length_tolerance)[0]
+
+
+def analyze_shape(shape: Shape, *, category=None, tolerance: float = 0.005,
+                  length_tolerance: float = 0.05):
+    """(layout, support analysis) of `shape`: the layout as :func:`analyze_layout` gives it and the
+    :class:`~sdm_core.support.SupportAnalysis` behind it (contacts, broken relations). Always a pair.
 
     Parameters
     ----------
@@ -22,13 +29,11 @@ def analyze_layout(shape: Shape, *, category=None, tolerance: float = 0.005,
         Contact gap in units of the shape's diagonal.
     length_tolerance : float, default 0.05
         Relative length difference that splits an equal-length group.
-    return_analysis : bool, default False
-        Also return the :class:`SupportAnalysis` (contacts, broken relations).
     """
     from .._validation import check_open_interval
     from ..categories import as_category
-    from .contacts import sample_counts, sample_parts, subsample
-    from .equal_length import equal_length_groups
+    from .contacts import CONTACT_SAMPLES, SYMMETRY_SAMPLES, sample_counts, sample_parts, subsample
+    from .equal_length import measured_equal_length_groups
     from .graph import analyze_support
     from .symmetry import detect_symmetric_pairs
 
@@ -39,14 +44,14 @@ def analyze_layout(shape: Shape, *, category=None, tolerance: float = 0.005,
 
         check_layout_labels(Layout(parts), category, counts=False)
     length_tolerance = check_open_interval(length_tolerance, "length_tolerance", 0.0, 1.0)
-    # one sampling: the symmetry scores need it dense, the contacts take the first 8000 of it
-    samples = sample_parts(shape, budget=20000)
+    # one sampling: the symmetry scores need it dense, the contacts take the first CONTACT_SAMPLES of it
+    samples = sample_parts(shape, budget=SYMMETRY_SAMPLES)
     anchors = category.anchors if category is not None else ("ground",)
     analysis = analyze_support(shape, category=category, tolerance=tolerance,
                                ground="auto" if "ground" in anchors else None,
                                ceiling="auto" if "ceiling" in anchors else None,
-                               samples=subsample(samples, sample_counts(shape, 8000)))
+                               samples=subsample(samples, sample_counts(shape, CONTACT_SAMPLES)))
     layout = Layout(parts, analysis.support, detect_symmetric_pairs(shape, category=category, samples=samples),
                     category=category.name if category is not None else None)
-    layout = layout.replace(equal_length=equal_length_groups(layout, tolerance=length_tolerance))
-    return (layout, analysis) if return_analysis else layout
+    layout = layout.replace(equal_length=measured_equal_length_groups(layout, tolerance=length_tolerance))
+    return layout, analysis

@@ -28,7 +28,15 @@ from .._validation import check_open_interval
 from ..exceptions import MeshError
 from ..structures import Shape
 
-__all__ = ["Contact", "detect_contacts", "sample_parts", "sample_counts", "subsample"]
+__all__ = ["Contact", "CONTACT_SAMPLES", "SYMMETRY_SAMPLES", "detect_contacts", "sample_parts", "sample_counts",
+           "subsample"]
+
+CONTACT_SAMPLES = 8000
+"""Surface samples over a whole shape for contact detection (each part gets at least 300)."""
+SYMMETRY_SAMPLES = 20000
+"""Surface samples over a whole shape for the symmetry scores: nearest-sample distances of reflected
+samples, so denser than the contacts need (the analysis draws these once and gives the contacts the first
+CONTACT_SAMPLES of them)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -84,8 +92,8 @@ def subsample(samples, counts):
     return [(points[:count], normals[:count]) for (points, normals), count in zip(samples, counts)]
 
 
-def sample_parts(shape: Shape, *, budget: int = 20000, minimum: int = 300, seed: int = 0):
-    """Area-weighted surface samples per part: list of ((m, 3) points, (m, 3) normals)."""
+def sample_parts(shape: Shape, *, budget: int = SYMMETRY_SAMPLES, minimum: int = 300, seed: int = 0):
+    """Area-weighted surface samples per part: list of ((m, 3) points, (m, 3) normals); `budget` in all."""
     trimesh = require("trimesh")
 
     counts = sample_counts(shape, budget, minimum)
@@ -96,7 +104,7 @@ def sample_parts(shape: Shape, *, budget: int = 20000, minimum: int = 300, seed:
     return out
 
 
-def detect_contacts(shape: Shape, *, tolerance: float = 0.005, min_extent: float = 0.01, budget: int = 8000,
+def detect_contacts(shape: Shape, *, tolerance: float = 0.005, min_extent: float = 0.01, budget: int = CONTACT_SAMPLES,
                     seed: int = 0, samples=None) -> list[Contact]:
     """All contacts of `shape` (see the module docstring), in shape order of the pairs.
 
@@ -107,7 +115,7 @@ def detect_contacts(shape: Shape, *, tolerance: float = 0.005, min_extent: float
         Largest surface gap of a contact, in units of the shape's diagonal.
     min_extent : float, default=0.01
         Smallest extent of a contact region, in units of the diagonal.
-    budget : int, default=8000
+    budget : int, default=CONTACT_SAMPLES (8000)
         Surface samples over the whole shape (each part gets at least 300).
     seed : int, default=0
     samples : list, optional

@@ -7,11 +7,15 @@ import numpy as np
 from .._validation import check_open_interval
 from ..structures import EqualLength, Layout
 
-__all__ = ["equal_length_groups"]
+__all__ = ["measured_equal_length_groups"]
 
 
-def equal_length_groups(layout: Layout, *, tolerance: float = 0.05) -> tuple[EqualLength, ...]:
+def measured_equal_length_groups(layout: Layout, *, tolerance: float = 0.05) -> tuple[EqualLength, ...]:
     """docs/refinement.md's derived groups, split where the members' lengths along the axis disagree.
+
+    Not :meth:`Layout.equal_length_groups` (the groups the refinement uses: the explicit ones, else the
+    rule's): this measures the boxes and keeps only groups whose lengths agree; the analysis stores its
+    result as the layout's explicit groups.
 
     The rule's groups (parts sharing a supporter and a supported part in the same direction, ground
     included) are sorted by half size along their axis and cut wherever two neighbours differ by more
@@ -27,7 +31,7 @@ def equal_length_groups(layout: Layout, *, tolerance: float = 0.05) -> tuple[Equ
     Examples
     --------
     >>> from sdm_core.datasets import make_table_layout
-    >>> [g.parts for g in equal_length_groups(make_table_layout(0, base="legs", stretchers="none"))]
+    >>> [g.parts for g in measured_equal_length_groups(make_table_layout(0, base="legs", stretchers="none"))]
     [('leg_front_left', 'leg_front_right', 'leg_back_left', 'leg_back_right')]
     """
     tolerance = check_open_interval(tolerance, "tolerance", 0.0, 1.0)

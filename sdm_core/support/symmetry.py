@@ -34,7 +34,7 @@ import numpy as np
 from .._validation import check_open_interval
 from ..exceptions import MeshError
 from ..structures import CategorySpec, Shape, Symmetry
-from .contacts import sample_parts
+from .contacts import SYMMETRY_SAMPLES, sample_parts
 
 __all__ = ["detect_global_symmetry", "detect_symmetric_pairs"]
 
@@ -92,7 +92,7 @@ def detect_global_symmetry(shape: Shape, *, tolerance: float = 0.01, samples=Non
     if not isinstance(shape, Shape):
         raise MeshError(f"`shape` must be a Shape; got {type(shape).__name__}")
     tolerance = check_open_interval(tolerance, "tolerance", 0.0, 1.0)
-    samples = samples or sample_parts(shape, seed=seed)
+    samples = samples or sample_parts(shape, budget=SYMMETRY_SAMPLES, seed=seed)
     points = np.vstack([p for p, _ in samples])
     tree = cKDTree(points)
     queries = points
@@ -127,7 +127,7 @@ def detect_symmetric_pairs(shape: Shape, *, plane=None, tolerance: float = 0.02,
                            category: CategorySpec | None = None, seed: int = 0, samples=None) -> list[Symmetry]:
     """Mirrored part pairs (see the module docstring); the global plane is detected unless given.
 
-    `samples` are per-part ``(points, normals)`` from ``sample_parts`` (default: drawn here, 20000 in all:
+    `samples` are per-part ``(points, normals)`` from ``sample_parts`` (default: drawn here, SYMMETRY_SAMPLES in all:
     the pair and plane scores are nearest-sample distances, so they need a dense sampling).
     """
     from scipy.spatial import cKDTree
@@ -138,7 +138,7 @@ def detect_symmetric_pairs(shape: Shape, *, plane=None, tolerance: float = 0.02,
     size_tolerance = check_open_interval(size_tolerance, "size_tolerance", 0.0, 1.0)
     if plane is not None:
         plane = _check_plane(plane)
-    samples = samples or sample_parts(shape, seed=seed)
+    samples = samples or sample_parts(shape, budget=SYMMETRY_SAMPLES, seed=seed)
     if plane is None:
         plane = detect_global_symmetry(shape, samples=samples, seed=seed)
     rng = np.random.default_rng(seed)

@@ -38,7 +38,7 @@ def test_demo_runs_every_stage_on_a_tiny_collection(tmp_path, capsys):
                 assert row["violation_after"] < 1e-9
                 decoded += 1
             else:
-                assert row["status"] == "no part exists in the decoded vector"
+                assert row["status"] == "no_parts" and row["message"] == "no part exists in the decoded vector"
                 assert not (out / folder / row["name"]).exists()
     # a 4-step SP-VAE decodes nothing from the prior yet, but the interpolation between two encoded mugs
     # decodes: the files of at least those shapes are checked (seeded, so the count is fixed)

@@ -148,3 +148,39 @@ def test_fixed_is_read_only(table_layout):
     assert lay.fixed["top"] == ("center",)
     with pytest.raises(TypeError, match="this mapping is read-only; build a new object with the changed values"):
         lay.fixed["top"] = ("half_size",)
+
+
+def test_the_same_bad_box_is_the_same_error_wherever_it_is_built(tmp_path):
+    """A zero half size raises LayoutError (an InvalidInputError) from Box, a Layout's with_boxes, an
+    sdm-layout file and refine_boxes alike, each naming where the box is."""
+    from sdm_core.datasets import make_table_layout
+    from sdm_core.io import read_layout, write_layout
+    from sdm_core.refine import refine_boxes
+
+    with pytest.raises(LayoutError, match=r"`half_size` must be > 0 on every axis; got \[1.0, 0.0, 1.0\]"):
+        Box([0, 0, 0], [1, 0, 1])
+    layout = make_table_layout(0)
+    halves = layout.half_sizes.copy()
+    halves[1, 1] = 0.0
+    with pytest.raises(LayoutError, match=r"`parts\[1\].half_size` must be > 0 on every axis"):
+        layout.with_boxes(layout.centers, halves)
+    with pytest.raises(LayoutError, match=r"`parts\[0\].half_size` must be > 0 on every axis"):
+        refine_boxes([[0, 0, 0]], [[1, 0, 1]])
+    write_layout(layout, tmp_path / "t.json")
+    text = (tmp_path / "t.json").read_text().replace('"half_size": [', '"half_size": [0, 0, 0, ', 1)
+    (tmp_path / "bad.json").write_text(text)
+    with pytest.raises(LayoutError, match=r"parts\[0\].half_size"):
+        read_layout(tmp_path / "bad.json")
+
+
+def test_derived_data_is_computed_once_kept_out_of_the_value_and_not_carried_to_new_boxes():
+    from sdm_core.datasets import make_table_layout
+
+    layout = make_table_layout(0)
+    calls = []
+    first = layout.derived("k", lambda: calls.append(1) or len(calls))
+    assert first == layout.derived("k", lambda: calls.append(1) or len(calls)) == 1 and calls == [1]
+    moved = layout.with_boxes(layout.centers + 0.01, layout.half_sizes)
+    assert moved.derived("k", lambda: 7) == 7 and layout.replace(category="x").derived("k", lambda: 8) == 8
+    assert layout == make_table_layout(0)  # derived data is no part of the value
+    assert moved.name_to_index == layout.name_to_index and moved.equal_length_groups() == layout.equal_length_groups()

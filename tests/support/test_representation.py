@@ -5,7 +5,13 @@ from sdm_core.categories import get_category
 from sdm_core.datasets import CHAIR_VARIANTS, TABLE_VARIANTS, make_chair_layout, make_table_layout, perturb
 from sdm_core.exceptions import InvalidInputError, LayoutError
 from sdm_core.structures import Box, Layout, Part, Support
-from sdm_core.support import decode_layout, encode_layout, equal_length_groups, slot_names, vector_length
+from sdm_core.support import (
+    decode_layout,
+    encode_layout,
+    measured_equal_length_groups,
+    slot_names,
+    vector_length,
+)
 from sdm_core.support.representation import _slots_of
 
 CASES = ([("chair", make_chair_layout, dict(zip(("base", "arms", "stretchers"), v))) for v in CHAIR_VARIANTS]
@@ -121,16 +127,16 @@ def test_representation_errors():
 def test_equal_length_groups_keep_only_agreeing_lengths():
     layout = make_table_layout(0, base="legs", stretchers="none")
     legs = ("leg_front_left", "leg_front_right", "leg_back_left", "leg_back_right")
-    assert [g.parts for g in equal_length_groups(layout)] == [legs]
+    assert [g.parts for g in measured_equal_length_groups(layout)] == [legs]
     h = layout.half_sizes.copy()
     short = [layout.index("leg_back_left"), layout.index("leg_back_right")]
     h[short, 1] *= 0.8  # two shorter legs (a drawer above them)
     uneven = layout.with_boxes(layout.centers, h)
-    groups = {g.parts for g in equal_length_groups(uneven)}
+    groups = {g.parts for g in measured_equal_length_groups(uneven)}
     assert groups == {("leg_front_left", "leg_front_right"), ("leg_back_left", "leg_back_right")}
-    assert {g.parts for g in equal_length_groups(uneven, tolerance=0.3)} == {legs}
+    assert {g.parts for g in measured_equal_length_groups(uneven, tolerance=0.3)} == {legs}
     with pytest.raises(InvalidInputError, match=r"`tolerance` must be a float in the range \(0.0, 1.0\)"):
-        equal_length_groups(layout, tolerance=0)
+        measured_equal_length_groups(layout, tolerance=0)
 
 
 def test_decoded_planes_near_an_axis_are_snapped_onto_it():
