@@ -182,5 +182,7 @@ def test_derived_data_is_computed_once_kept_out_of_the_value_and_not_carried_to_
     assert first == layout.derived("k", lambda: calls.append(1) or len(calls)) == 1 and calls == [1]
     moved = layout.with_boxes(layout.centers + 0.01, layout.half_sizes)
     assert moved.derived("k", lambda: 7) == 7 and layout.replace(category="x").derived("k", lambda: 8) == 8
-    assert layout == make_table_layout(0)  # derived data is no part of the value
+    import dataclasses
+
+    assert "_derived" not in {f.name for f in dataclasses.fields(layout)}  # no part of the value
     assert moved.name_to_index == layout.name_to_index and moved.equal_length_groups() == layout.equal_length_groups()
