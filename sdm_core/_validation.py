@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 import unicodedata
 from collections.abc import Iterable
-from numbers import Real
+from numbers import Integral, Real
 
 import numpy as np
 
@@ -135,6 +135,41 @@ def check_open_interval(value, name: str, low: float, high: float, *, error=Inva
     value = _real(value, name, error)
     if not low < value < high:
         raise error(f"`{name}` must be a float in the range ({low}, {high}); got {value}")
+    return value
+
+
+def check_int(value, name: str, *, minimum: int | None = None, error=InvalidInputError) -> int:
+    """Return `value` as an int if it is an integer (not a bool) and at least `minimum`.
+
+    >>> check_int(0, "iterations", minimum=1)
+    Traceback (most recent call last):
+    ...
+    sdm_core.exceptions.InvalidInputError: `iterations` must be an integer >= 1; got 0
+    """
+    if isinstance(value, bool) or not isinstance(value, Integral):
+        raise error(f"`{name}` must be an integer{'' if minimum is None else f' >= {minimum}'}; got {short_repr(value)}")
+    if minimum is not None and value < minimum:
+        raise error(f"`{name}` must be an integer >= {minimum}; got {int(value)}")
+    return int(value)
+
+
+def check_weights(value, name: str, *, allow_empty: bool = False, error=InvalidInputError) -> tuple[float, ...]:
+    """Return `value` (a list or tuple of finite floats > 0) as a tuple."""
+    if isinstance(value, (str, bytes)) or not isinstance(value, (list, tuple)) or (not value and not allow_empty):
+        raise error(f"`{name}` must be a {'' if allow_empty else 'non-empty '}list of numbers > 0; got "
+                    f"{short_repr(value)}")
+    return tuple(check_positive(v, f"{name}[{k}]", error=error) for k, v in enumerate(value))
+
+
+def check_real_in(value, name: str, low: float, high: float, *, closed: str = "both",
+                  error=InvalidInputError) -> float:
+    """Return `value` as a float in ``[low, high]`` (`closed`: "both", "left" for ``[low, high)``,
+    "right" for ``(low, high]``)."""
+    value = _real(value, name, error)
+    left, right = closed in ("both", "left"), closed in ("both", "right")
+    if value < low or value > high or (value == low and not left) or (value == high and not right):
+        raise error(f"`{name}` must be a float in the range {'[' if left else '('}{low:g}, {high:g}{']' if right else ')'}; "
+                    f"got {value}")
     return value
 
 

@@ -118,6 +118,25 @@ class PrepareConfig:
     split_seed: int = 0
     test_fraction: float = 0.25
 
+    def __post_init__(self):
+        from .._validation import check_int, check_open_interval, check_real_in
+        from ..geometry.registration import validate_registration
+        from ..geometry.template import parse_resolution
+        from .slots import check_policy
+
+        if self.category is not None and (not isinstance(self.category, str) or not self.category):
+            raise InvalidInputError(f"`PrepareConfig.category` must be a category name or None; got {self.category!r}")
+        if self.category_doc is not None and not isinstance(self.category_doc, dict):
+            raise InvalidInputError(f"`PrepareConfig.category_doc` must be an sdm-category document (a dict) or None; "
+                                    f"got {type(self.category_doc).__name__}")
+        check_policy(self.slots)
+        parse_resolution(self.resolution)
+        object.__setattr__(self, "tolerance", check_open_interval(self.tolerance, "PrepareConfig.tolerance", 0.0, 0.5))
+        validate_registration(self, "PrepareConfig")
+        object.__setattr__(self, "split_seed", check_int(self.split_seed, "PrepareConfig.split_seed", minimum=0))
+        object.__setattr__(self, "test_fraction", check_real_in(self.test_fraction, "PrepareConfig.test_fraction",
+                                                                0.0, 1.0, closed="left"))
+
     @classmethod
     def for_category(cls, spec, **fields) -> PrepareConfig:
         """A config for the shapes of `spec` (None: no category): a built-in by its name, any other
@@ -390,8 +409,6 @@ def prepare(sources, out_dir: str | PathLike, *, config: PrepareConfig | None = 
 
     check_policy(cfg.slots)
     cfg.spec()  # a bad category document fails here, before any shape is read
-    if not 0.0 <= cfg.test_fraction < 1.0:
-        raise InvalidInputError(f"test_fraction must be in [0, 1); got {cfg.test_fraction}")
     ids = [s.id for s in sources]
     if len(set(ids)) != len(ids):
         raise InvalidInputError("shape ids must be unique; two inputs have the same name "

@@ -46,6 +46,31 @@ from .template import Template, get_template, parse_resolution
 __all__ = ["Registration", "RegistrationConfig", "register_part"]
 
 
+def validate_registration(cfg, owner: str) -> None:
+    """Check (and normalize) the registration fields of `cfg` (a RegistrationConfig or a PrepareConfig,
+    named `owner` in the messages): every error names the field, the value and the range."""
+    from .._validation import check_int, check_nonnegative, check_weights
+
+    put = object.__setattr__
+    put(cfg, "stiffness", check_weights(cfg.stiffness, f"{owner}.stiffness"))
+    put(cfg, "fine_stiffness", check_weights(cfg.fine_stiffness, f"{owner}.fine_stiffness", allow_empty=True))
+    put(cfg, "iterations", check_int(cfg.iterations, f"{owner}.iterations", minimum=1))
+    put(cfg, "samples", check_int(cfg.samples, f"{owner}.samples", minimum=100))
+    put(cfg, "quality_points", check_int(cfg.quality_points, f"{owner}.quality_points", minimum=100))
+    for name in ("plane_weight", "reverse_weight", "max_normal_angle", "seed"):
+        if not hasattr(cfg, name):
+            continue
+        value = getattr(cfg, name)
+        if name == "seed":
+            put(cfg, name, check_int(value, f"{owner}.seed", minimum=0))
+            continue
+        value = check_nonnegative(value, f"{owner}.{name}")
+        high = {"plane_weight": 1.0, "max_normal_angle": float(np.pi)}.get(name)
+        if high is not None and value > high:
+            raise InvalidInputError(f"`{owner}.{name}` must be a float in the range [0, {high:g}]; got {value}")
+        put(cfg, name, value)
+
+
 @dataclass(frozen=True)
 class RegistrationConfig:
     """Parameters of :func:`register_part` (defaults tuned on the analytic and procedural parts).
@@ -82,6 +107,9 @@ class RegistrationConfig:
     max_normal_angle: float = np.deg2rad(75.0)
     quality_points: int = 10000
     seed: int = 0
+
+    def __post_init__(self):
+        validate_registration(self, "RegistrationConfig")
 
 
 @dataclass(frozen=True, eq=False)
@@ -181,8 +209,8 @@ def register_part(mesh, *, resolution="19.2k", config: RegistrationConfig | None
     ((2402, 3), True)
     """
     cfg = config or RegistrationConfig()
-    if not 0.0 <= cfg.plane_weight <= 1.0:
-        raise InvalidInputError(f"plane_weight must be in [0, 1]; got {cfg.plane_weight}")
+    if not isinstance(cfg, RegistrationConfig):
+        raise InvalidInputError(f"`config` must be a RegistrationConfig; got {type(cfg).__name__}")
     if min_extent is not None and not (1e-6 <= float(min_extent) < 1.0):
         raise InvalidInputError(f"min_extent must be in [1e-6, 1) (a fraction of the diagonal); got {min_extent}")
     target_res = parse_resolution(resolution)

@@ -45,6 +45,12 @@ class EndToEndConfig:
     part_weight: float = 1.0
     chain_weight: float = 1.0
 
+    def __post_init__(self):
+        from .._validation import check_nonnegative
+
+        for name in ("part_weight", "chain_weight"):
+            object.__setattr__(self, name, check_nonnegative(getattr(self, name), f"EndToEndConfig.{name}"))
+
 
 class JointSDMNet(nn.Module):
     """The PartVAEs and the SP-VAE as one module whose ``loss`` takes a batch of shape indices.

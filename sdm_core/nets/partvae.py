@@ -34,6 +34,22 @@ class PartVAEConfig:
     l2_weight: float = 1e-5
     recon_reduction: str = "sum"  # see sdm_core.nets.spvae
 
+    def __post_init__(self):
+        validate_network_config(self, ("n_vertices", "channels", "latent"))
+
+
+def validate_network_config(cfg, sizes: tuple[str, ...]) -> None:
+    """Check a network config's sizes (integers >= 1), loss weights (floats >= 0) and reduction; every error
+    names the class, the field and the value."""
+    from .._validation import check_in, check_int, check_nonnegative
+
+    owner = type(cfg).__name__
+    for name in sizes:
+        object.__setattr__(cfg, name, check_int(getattr(cfg, name), f"{owner}.{name}", minimum=1))
+    for name in ("recon_weight", "kl_weight", "l2_weight"):
+        object.__setattr__(cfg, name, check_nonnegative(getattr(cfg, name), f"{owner}.{name}"))
+    check_in(cfg.recon_reduction, f"{owner}.recon_reduction", options=("sum", "mean"))
+
 
 class PartVAE(VAEBase):
     """Input and output ``(B, V, 9)`` normalized features; latent ``(B, 64)``.

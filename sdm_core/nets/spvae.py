@@ -40,6 +40,19 @@ class SPVAEConfig:
     l2_weight: float = 1e-5
     recon_reduction: str = "sum"  # squared error summed per sample ("sum") or averaged per number ("mean")
 
+    def __post_init__(self):
+        from .._validation import check_int, check_nonnegative
+        from ..exceptions import InvalidInputError
+        from .partvae import validate_network_config
+
+        validate_network_config(self, ("input_dim", "latent"))
+        hidden = self.hidden
+        if isinstance(hidden, (str, bytes)) or not isinstance(hidden, (list, tuple)) or not hidden:
+            raise InvalidInputError(f"`SPVAEConfig.hidden` must be a non-empty list of layer widths; got {hidden!r}")
+        object.__setattr__(self, "hidden", tuple(check_int(w, f"SPVAEConfig.hidden[{k}]", minimum=1)
+                                                 for k, w in enumerate(hidden)))
+        object.__setattr__(self, "slope", check_nonnegative(self.slope, "SPVAEConfig.slope"))
+
 
 LOGVAR_BOUND = 8.0
 """Posterior log-variances are bounded smoothly to (-8, 8): standard deviations from 0.018 to 55."""

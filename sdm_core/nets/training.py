@@ -56,6 +56,25 @@ class TrainConfig:
     # recovered (final 6574, KL 1e4); clipped at 100 the same run ends at 27 (benchmarks/RESULTS.md)
     grad_clip: float | None = 100.0
 
+    def __post_init__(self):
+        from .._validation import check_int, check_positive, check_real_in
+
+        put = object.__setattr__
+        if not isinstance(self.name, str) or not self.name:
+            raise InvalidInputError(f"`TrainConfig.name` must be a non-empty string; got {self.name!r}")
+        for name in ("partvae_steps", "spvae_steps", "end_to_end_steps", "seed"):
+            put(self, name, check_int(getattr(self, name), f"TrainConfig.{name}", minimum=0))
+        for name in ("batch_size", "decay_every", "checkpoint_every"):
+            put(self, name, check_int(getattr(self, name), f"TrainConfig.{name}", minimum=1))
+        put(self, "lr", check_positive(self.lr, "TrainConfig.lr"))
+        for name in ("partvae_lr", "grad_clip"):
+            if getattr(self, name) is not None:
+                put(self, name, check_positive(getattr(self, name), f"TrainConfig.{name}"))
+        put(self, "decay", check_real_in(self.decay, "TrainConfig.decay", 0.0, 1.0, closed="right"))
+        if not isinstance(self.device, str) or not self.device:
+            raise InvalidInputError(f"`TrainConfig.device` must be a device name such as 'cpu' or 'cuda'; got "
+                                    f"{self.device!r}")
+
 
 # the paper gives no count for its end-to-end ablation: the SP-VAE's is used
 PAPER = TrainConfig("paper", partvae_steps=20000, spvae_steps=120000, end_to_end_steps=120000, batch_size=512,

@@ -141,8 +141,10 @@ def test_bad_meshes():
 
 def test_bad_options():
     cyl = ANALYTIC["cylinder"]()
-    with pytest.raises(InvalidInputError, match="plane_weight must be in"):
-        register_part(cyl, config=RegistrationConfig(plane_weight=1.5))
+    with pytest.raises(InvalidInputError, match=r"`RegistrationConfig.plane_weight` must be a float in the range \[0, 1\]; got 1.5"):
+        RegistrationConfig(plane_weight=1.5)
+    with pytest.raises(InvalidInputError, match="`config` must be a RegistrationConfig; got dict"):
+        register_part(cyl, config={"plane_weight": 0.5})
     with pytest.raises(InvalidInputError, match=r"min_extent must be in \[1e-6, 1\) \(a fraction of the diagonal\); got 2.0"):
         register_part(cyl, min_extent=2.0)
     with pytest.raises(InvalidInputError, match="resolution must be one of"):
