@@ -118,6 +118,25 @@ class PrepareConfig:
     split_seed: int = 0
     test_fraction: float = 0.25
 
+    def __post_init__(self):
+        from .._validation import check_int, check_open_interval, check_real_in
+        from ..geometry.registration import validate_registration
+        from ..geometry.template import parse_resolution
+        from .slots import check_policy
+
+        if self.category is not None and (not isinstance(self.category, str) or not self.category):
+            raise InvalidInputError(f"`PrepareConfig.category` must be a category name or None; got {self.category!r}")
+        if self.category_doc is not None and not isinstance(self.category_doc, dict):
+            raise InvalidInputError(f"`PrepareConfig.category_doc` must be an sdm-category document (a dict) or None; "
+                                    f"got {type(self.category_doc).__name__}")
+        check_policy(self.slots)
+        parse_resolution(self.resolution)
+        object.__setattr__(self, "tolerance", check_open_interval(self.tolerance, "PrepareConfig.tolerance", 0.0, 0.5))
+        validate_registration(self, "PrepareConfig")
+        object.__setattr__(self, "split_seed", check_int(self.split_seed, "PrepareConfig.split_seed", minimum=0))
+        object.__setattr__(self, "test_fraction", check_real_in(self.test_fraction, "PrepareConfig.test_fraction",
+                                                                0.0, 1.0, closed="left"))
+
     @classmethod
     def for_category(cls, spec, **fields) -> PrepareConfig:
         """A config for the shapes of `spec` (None: no category): a built-in by its name, any other
@@ -250,7 +269,7 @@ def prepare_shape(source: ShapeSource, config: PrepareConfig, out_dir: str) -> d
             pass  # a damaged record or array file is prepared again
     started = time.perf_counter()
     try:
-        record, arrays = _prepare(source, config)
+        record, arrays = prepare_source(source, config)
     except (SdmError, ValueError, OSError) as err:
         return {"id": source.id, "status": "failed", "reason": f"{type(err).__name__}: {err}"}
     except Exception as err:  # a bug must not stop the collection; keep the traceback for the report
@@ -278,7 +297,7 @@ def _entry(record: dict) -> dict:
             "labels": record["labels"], "source": record["source"], "merged": record.get("merged", [])}
 
 
-def _prepare(source: ShapeSource, config: PrepareConfig):
+def prepare_source(source: ShapeSource, config: PrepareConfig):
     from ..geometry import extract_features, get_template, register_part
     from ..io import layout_to_dict
     from ..io.meshes import load_shape
@@ -331,11 +350,11 @@ def shape_structure(record: dict, spec) -> dict:
     """The slot-dependent arrays of a prepared shape under `spec`'s slots: ``structure`` (n_slots,
     2 n_slots + 9) float32 and ``slots`` (P,) int, from the analyzed layout of its record."""
     from ..io import layout_from_dict
-    from ..support import encode_layout
+    from ..support import encode_layout, vector_blocks
     from ..support.representation import slot_of_parts
 
     layout = layout_from_dict(record["layout"])
-    return {"structure": encode_layout(layout, spec)[:, : 2 * spec.n_slots + 9].astype(np.float32),
+    return {"structure": encode_layout(layout, spec)[:, : vector_blocks(spec).structure_width].astype(np.float32),
             "slots": np.array(slot_of_parts(layout, spec))}
 
 
@@ -390,8 +409,6 @@ def prepare(sources, out_dir: str | PathLike, *, config: PrepareConfig | None = 
 
     check_policy(cfg.slots)
     cfg.spec()  # a bad category document fails here, before any shape is read
-    if not 0.0 <= cfg.test_fraction < 1.0:
-        raise InvalidInputError(f"test_fraction must be in [0, 1); got {cfg.test_fraction}")
     ids = [s.id for s in sources]
     if len(set(ids)) != len(ids):
         raise InvalidInputError("shape ids must be unique; two inputs have the same name "

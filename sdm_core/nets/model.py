@@ -13,6 +13,7 @@ from __future__ import annotations
 import io
 import json
 from dataclasses import dataclass, fields
+from enum import Enum
 from os import PathLike
 from pathlib import Path
 
@@ -27,24 +28,34 @@ from .partvae import PartVAE, PartVAEConfig
 from .spvae import SPVAE, SPVAEConfig
 from .training import load_checkpoint
 
-__all__ = ["GeneratedShape", "SDMNet"]
+__all__ = ["GeneratedShape", "GenerationStatus", "SDMNet"]
 
 
 DECODE_BATCH = 64
 """Shapes decoded together; larger requests are decoded in batches of this size (the same results)."""
 
 
+class GenerationStatus(str, Enum):
+    """Whether a decoded vector became a shape (a str: ``status == "ok"`` holds)."""
+
+    OK = "ok"
+    INVALID_STRUCTURE = "invalid_structure"  # the category's rules allow no structure for the decoded numbers
+    NO_PARTS = "no_parts"  # no slot exists (or none has geometry)
+
+
 @dataclass
 class GeneratedShape:
     """One decoded shape: its layout (refined when asked), part meshes, and the refinement report.
 
-    ``status`` is "ok", or the reason the decoded structure could not be made a layout.
+    ``status`` is a :class:`GenerationStatus` (as refine's results have a ``Status``); ``message`` says why
+    a shape that is not ``ok`` could not be made a layout.
     """
 
     layout: object | None
     parts: list  # (name, label, trimesh.Trimesh)
     refinement: object | None
-    status: str = "ok"
+    status: GenerationStatus = GenerationStatus.OK
+    message: str = ""
 
 
 class SDMNet:
@@ -117,7 +128,7 @@ class SDMNet:
         :meth:`load` reads it back. The checkpoints hold the weights only (no optimizer state: training
         resumes from the directory `sdm train` wrote)."""
         from ..io._atomic import atomic_write_bytes, atomic_write_text
-        from .training import _save
+        from .training import save_checkpoint
 
         out = Path(path)
         if out.resolve() == self.path.resolve():
@@ -126,8 +137,8 @@ class SDMNet:
         files = self.doc.get("partvae_files") or {}
         for label, vae in self.partvaes.items():
             name = files.get(label, f"partvae_{label}.pt")
-            _save(out / name, {"model": vae.state_dict(), "step": self._step(name)})
-        _save(out / "spvae.pt", {"model": self.spvae.state_dict(), "step": self._step("spvae.pt")})
+            save_checkpoint(out / name, {"model": vae.state_dict(), "step": self._step(name)})
+        save_checkpoint(out / "spvae.pt", {"model": self.spvae.state_dict(), "step": self._step("spvae.pt")})
         buffer = io.BytesIO()
         np.savez(buffer, **{f"{k}.min": v for k, v in self.minimum.items()},
                  **{f"{k}.max": v for k, v in self.maximum.items()})
@@ -161,7 +172,7 @@ class SDMNet:
         labeled mesh file, prepared exactly as the training data was (canonical frame, analysis,
         registration with the training set's parameters, features, normalization)."""
         from ..categories import category_to_dict
-        from ..datasets.preparation import PrepareConfig, ShapeSource, _prepare, shape_structure
+        from ..datasets.preparation import PrepareConfig, ShapeSource, prepare_source, shape_structure
 
         path = Path(source)  # load_shape reads part folders, shape folders and labeled mesh files
         known = {f.name for f in fields(PrepareConfig)}
@@ -171,7 +182,7 @@ class SDMNet:
         # the model's category and slots; parts beyond its slots are merged by the stated rule
         cfg = PrepareConfig(**{**stored, "category": self.spec.name, "category_doc": category_to_dict(self.spec),
                                "slots": "merge", "resolution": self.doc["resolution"]})
-        record, arrays = _prepare(ShapeSource(path.stem, "path", path=str(path)), cfg)
+        record, arrays = prepare_source(ShapeSource(path.stem, "path", path=str(path)), cfg)
         return self.encode_arrays([{**arrays, **shape_structure(record, self.spec)}])[0]
 
     def encode_arrays(self, shapes) -> torch.Tensor:
@@ -234,12 +245,13 @@ class SDMNet:
         from ..geometry import place_in_box, reconstruct
         from ..refine import refine as refine_layout
         from ..structures import Box
-        from ..support import decode_layout
+        from ..support import decode_layout, vector_blocks
         from ..support.representation import slot_names
 
         n = self.spec.n_slots
         reps = np.asarray(reps, dtype=np.float32)
-        width = self.spvae.config.input_dim // n  # 2n + 9 structure numbers + the PartVAE latent
+        width = self.spvae.config.input_dim // n  # the structure numbers + the PartVAE latent
+        blocks = vector_blocks(n, width - vector_blocks(n).structure_width)
         if reps.ndim != 3 or reps.shape[1:] != (n, width):
             raise InvalidInputError(f"representation vectors must have shape (B, {n}, {width}); got {reps.shape}")
         if len(reps) > DECODE_BATCH:  # bounded memory: at 19.2K one shape's part vertices are about 2.5 MB
@@ -265,21 +277,23 @@ class SDMNet:
                 continue
             with torch.no_grad():
                 vae = self.partvaes[label]
-                feats = to_numpy(vae.decode(to_model(reps[rows, s, 2 * n + 9:], vae)))
+                feats = to_numpy(vae.decode(to_model(reps[rows, s, blocks.latent], vae)))
             blocks.append(denormalize_features(feats, self.minimum[label], self.maximum[label]))
             keys += [(b, s) for b in rows]
         meshes = dict(zip(keys, reconstruct(np.concatenate(blocks), template=self.template))) if blocks else {}
         out = []
         for b in range(len(reps)):
             if b in invalid:
-                out.append(GeneratedShape(None, [], None, f"invalid decoded structure: {invalid[b]}"))
+                out.append(GeneratedShape(None, [], None, GenerationStatus.INVALID_STRUCTURE,
+                                          f"invalid decoded structure: {invalid[b]}"))
                 continue
             present = [s for s in range(n) if (b, s) in meshes]
             if not present:
-                out.append(GeneratedShape(None, [], None, "no part exists in the decoded vector"))
+                out.append(GeneratedShape(None, [], None, GenerationStatus.NO_PARTS,
+                                          "no part exists in the decoded vector"))
                 continue
             rep = reps[b].copy()
-            rep[[s for s in range(n) if s not in present], 0] = 0.0  # slots without geometry do not exist
+            rep[[s for s in range(n) if s not in present], blocks.existence] = 0.0  # no geometry: no part
             half = np.ones((n, 3))
             for s in present:
                 v = meshes[(b, s)]
@@ -288,7 +302,8 @@ class SDMNet:
                 layout = decode_layout(rep, self.spec, half_sizes=half, threshold=threshold, valid=valid,
                                        exists=np.isin(np.arange(n), present))
             except LayoutError as err:
-                out.append(GeneratedShape(None, [], None, f"invalid decoded structure: {err}"))
+                out.append(GeneratedShape(None, [], None, GenerationStatus.INVALID_STRUCTURE,
+                                          f"invalid decoded structure: {err}"))
                 continue
             result = refine_layout(layout, formulation=formulation) if refine else None
             final = result.layout if result is not None and result.layout is not None else layout

@@ -54,13 +54,14 @@ def nesting(layout: Layout) -> tuple[tuple[tuple[int, str], ...], ...]:
     >>> [m for m in nesting(layout) if m][0]
     ((0, 'supporter_inside'), (2, 'supporter_inside'))
     """
-    cached = layout.__dict__.get("_nesting")
-    if cached is not None:
-        return cached
+    return layout.derived("refine.nesting", lambda: _nesting(layout))
+
+
+def _nesting(layout: Layout):
     c, h = layout.centers, layout.half_sizes
     lo_all, hi_all = (c - h).min(axis=0), (c + h).max(axis=0)
     tol = NEST_TOLERANCE * float(np.max(hi_all - lo_all))
-    index = layout._index
+    index = layout.name_to_index
     out = []
     for edge in layout.support:
         if edge.supporter == GROUND:
@@ -80,9 +81,7 @@ def nesting(layout: Layout) -> tuple[tuple[tuple[int, str], ...], ...]:
             else:
                 modes.append((a, "supported_inside" if j_in_i <= i_in_j else "supporter_inside"))
         out.append(tuple(modes))
-    out = tuple(out)
-    object.__setattr__(layout, "_nesting", out)
-    return out
+    return tuple(out)
 
 
 def stable_parts(layout: Layout, formulation: str) -> set[str]:
@@ -108,7 +107,7 @@ def stable_bounds(layout: Layout, formulation: str) -> dict[int, tuple[tuple[int
     input already holds within :data:`NEST_TOLERANCE` (a back leaning behind its seat, glued, stays so).
     """
     c, h = layout.centers, layout.half_sizes
-    index = layout._index
+    index = layout.name_to_index
     keep = stable_parts(layout, formulation)
     below: dict[int, list[int]] = {}
     for edge in layout.support:

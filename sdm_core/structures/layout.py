@@ -11,12 +11,24 @@ import numpy as np
 
 from .._validation import MAX_COORDINATE
 from ..exceptions import LayoutError
-from .box import GROUND, Box, FrozenDict, Part, _frozen_mapping
+from .box import GROUND, Box, FrozenDict, Part, frozen_mapping
 from .relations import EqualLength, Support, SupportKind, Symmetry, axis_index
 
-__all__ = ["Layout", "FIXABLE"]
+__all__ = ["Layout", "FIXABLE", "fixed_axes"]
 
-FIXABLE = ("center", "half_size")
+FIXABLE = ("center", "half_size", "center.x", "center.y", "center.z", "half_size.x", "half_size.y", "half_size.z")
+"""What ``fixed`` may hold of a part: a whole attribute, or one axis of it (an edit that sets x only)."""
+
+
+def fixed_axes(attr: str) -> tuple[str, tuple[int, ...]]:
+    """(attribute, axis indices) of a FIXABLE entry: ``"center"`` -> ("center", (0, 1, 2)), ``"half_size.y"``
+    -> ("half_size", (1,)).
+
+    >>> fixed_axes("center.z")
+    ('center', (2,))
+    """
+    name, _, axis = attr.partition(".")
+    return name, ((0, 1, 2) if not axis else ("xyz".index(axis),))
 """Box attributes that a layout's `fixed` entry may pin."""
 
 
@@ -45,8 +57,9 @@ class Layout:
     equal_length : sequence of EqualLength or None
         None (the default) means "derive the groups from the support graph" (docs/refinement.md); an empty
         sequence means "no groups".
-    fixed : mapping of str to sequence of {"center", "half_size"}
-        Box attributes kept exactly by refinement (hard constraints from editing).
+    fixed : mapping of str to sequence of FIXABLE
+        Box attributes kept exactly by refinement (hard constraints from editing): ``"center"``,
+        ``"half_size"``, or one axis of either (``"center.x"``, ``"half_size.y"``, ...).
     category : str or None
     up_axis : {"y"}
     extra : mapping
@@ -86,9 +99,10 @@ class Layout:
         if self.up_axis != "y":
             raise LayoutError(f"`up_axis` must be 'y'; got {self.up_axis!r}. Rotate the layout so that y "
                               "points up (sdm_core's convention) before loading it")
-        put(self, "extra", _frozen_mapping(self.extra, "extra", LayoutError))
+        put(self, "extra", frozen_mapping(self.extra, "extra", LayoutError))
         index = self._check_parts()
         put(self, "_index", FrozenDict(index))
+        put(self, "_derived", {})
         self._check_support(index)
         self._check_symmetry(index)
         self._check_equal_length(index)
@@ -187,6 +201,10 @@ class Layout:
                     raise LayoutError(f"`fixed.{name}[{m}]` must be one of {list(FIXABLE)}; got {attr!r}")
             if len(set(attrs)) != len(attrs):
                 raise LayoutError(f"`fixed.{name}` must not repeat an attribute; got {list(attrs)!r}")
+            for attr in attrs:
+                if "." in attr and attr.partition(".")[0] in attrs:
+                    raise LayoutError(f"`fixed.{name}` lists {attr.partition('.')[0]!r} and {attr!r}: "
+                                      f"{attr.partition('.')[0]!r} already holds every axis; keep one")
             clean[name] = tuple(attrs)
         return FrozenDict(clean)
 
@@ -198,6 +216,20 @@ class Layout:
     @property
     def names(self) -> tuple[str, ...]:
         return tuple(p.name for p in self.parts)
+
+    @property
+    def name_to_index(self) -> Mapping[str, int]:
+        """Read-only mapping of part name -> position in `parts` (what :meth:`index` looks up)."""
+        return self._index
+
+    def derived(self, key, compute):
+        """``compute()`` once per layout and `key`: data other layers derive from this (frozen) layout, such
+        as the refinement's nesting modes, kept with it and never part of its value (not compared, not
+        written, not carried by :meth:`with_boxes` or :meth:`replace`)."""
+        cache = self._derived
+        if key not in cache:
+            cache[key] = compute()
+        return cache[key]
 
     def index(self, name: str) -> int:
         """Position of the part called `name` in `parts`."""
@@ -271,12 +303,7 @@ class Layout:
         """
         if self.equal_length is not None:
             return self.equal_length
-        cached = self.__dict__.get("_derived_groups")
-        if cached is not None:
-            return cached
-        groups = self._derive_groups()
-        object.__setattr__(self, "_derived_groups", groups)
-        return groups
+        return self.derived("equal_length_groups", self._derive_groups)
 
     def _derive_groups(self) -> tuple[EqualLength, ...]:
         incoming: dict[str, list[Support]] = {}
@@ -330,8 +357,10 @@ class Layout:
             return self.replace(parts=parts)  # the one box-dependent check fails: raise its error
         # only boxes changed and no relation depends on them: copy without re-running the graph checks
         clone = object.__new__(Layout)
-        clone.__dict__.update({k: v for k, v in self.__dict__.items() if not k.startswith("_") or k == "_index"})
-        object.__setattr__(clone, "parts", parts)
+        for f in dataclasses.fields(Layout):  # every field as it is (validated), the parts new
+            object.__setattr__(clone, f.name, parts if f.name == "parts" else getattr(self, f.name))
+        object.__setattr__(clone, "_index", self._index)  # names and order are unchanged
+        object.__setattr__(clone, "_derived", {})  # derived data may depend on the boxes
         return clone
 
     def __repr__(self) -> str:

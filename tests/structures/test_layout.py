@@ -120,9 +120,13 @@ def _layout(**changes):
     ({"equal_length": [EqualLength(("top", "nope"))]}, r"`equal_length\[0\].parts\[1\]` must name a part"),
     ({"equal_length": "x"}, r"`equal_length` must be a list of EqualLength; got str"),
     ({"fixed": {"nope": ["center"]}}, r"`fixed.nope` must name a part of the layout; got 'nope'"),
-    ({"fixed": {"top": "center"}}, r"`fixed.top` must be a non-empty list drawn from \['center', 'half_size'\]; got 'center'"),
+    ({"fixed": {"top": "center"}}, r"`fixed.top` must be a non-empty list drawn from \['center', 'half_size', 'center.x', 'center.y', "
+     r"'center.z', 'half_size.x', 'half_size.y', 'half_size.z'\]; got 'center'"),
     ({"fixed": {"top": []}}, r"`fixed.top` must be a non-empty list"),
-    ({"fixed": {"top": ["size"]}}, r"`fixed.top\[0\]` must be one of \['center', 'half_size'\]; got 'size'"),
+    ({"fixed": {"top": ["size"]}}, r"`fixed.top\[0\]` must be one of \['center', 'half_size', 'center.x'.*\]; got 'size'"),
+    ({"fixed": {"top": ["center.w"]}}, r"`fixed.top\[0\]` must be one of .*; got 'center.w'"),
+    ({"fixed": {"top": ["center", "center.x"]}},
+     r"`fixed.top` lists 'center' and 'center.x': 'center' already holds every axis; keep one"),
     ({"fixed": {"top": ["center", "center"]}}, r"`fixed.top` must not repeat an attribute"),
     ({"fixed": [("top", "center")]}, r"`fixed` must map part names to lists"),
     ({"up_axis": "z"}, r"`up_axis` must be 'y'; got 'z'. Rotate the layout"),
@@ -144,3 +148,41 @@ def test_fixed_is_read_only(table_layout):
     assert lay.fixed["top"] == ("center",)
     with pytest.raises(TypeError, match="this mapping is read-only; build a new object with the changed values"):
         lay.fixed["top"] = ("half_size",)
+
+
+def test_the_same_bad_box_is_the_same_error_wherever_it_is_built(tmp_path):
+    """A zero half size raises LayoutError (an InvalidInputError) from Box, a Layout's with_boxes, an
+    sdm-layout file and refine_boxes alike, each naming where the box is."""
+    from sdm_core.datasets import make_table_layout
+    from sdm_core.io import read_layout, write_layout
+    from sdm_core.refine import refine_boxes
+
+    with pytest.raises(LayoutError, match=r"`half_size` must be > 0 on every axis; got \[1.0, 0.0, 1.0\]"):
+        Box([0, 0, 0], [1, 0, 1])
+    layout = make_table_layout(0)
+    halves = layout.half_sizes.copy()
+    halves[1, 1] = 0.0
+    with pytest.raises(LayoutError, match=r"`parts\[1\].half_size` must be > 0 on every axis"):
+        layout.with_boxes(layout.centers, halves)
+    with pytest.raises(LayoutError, match=r"`parts\[0\].half_size` must be > 0 on every axis"):
+        refine_boxes([[0, 0, 0]], [[1, 0, 1]])
+    write_layout(layout, tmp_path / "t.json")
+    text = (tmp_path / "t.json").read_text().replace('"half_size": [', '"half_size": [0, 0, 0, ', 1)
+    (tmp_path / "bad.json").write_text(text)
+    with pytest.raises(LayoutError, match=r"parts\[0\].half_size"):
+        read_layout(tmp_path / "bad.json")
+
+
+def test_derived_data_is_computed_once_kept_out_of_the_value_and_not_carried_to_new_boxes():
+    from sdm_core.datasets import make_table_layout
+
+    layout = make_table_layout(0)
+    calls = []
+    first = layout.derived("k", lambda: calls.append(1) or len(calls))
+    assert first == layout.derived("k", lambda: calls.append(1) or len(calls)) == 1 and calls == [1]
+    moved = layout.with_boxes(layout.centers + 0.01, layout.half_sizes)
+    assert moved.derived("k", lambda: 7) == 7 and layout.replace(category="x").derived("k", lambda: 8) == 8
+    import dataclasses
+
+    assert "_derived" not in {f.name for f in dataclasses.fields(layout)}  # no part of the value
+    assert moved.name_to_index == layout.name_to_index and moved.equal_length_groups() == layout.equal_length_groups()

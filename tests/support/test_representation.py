@@ -5,7 +5,13 @@ from sdm_core.categories import get_category
 from sdm_core.datasets import CHAIR_VARIANTS, TABLE_VARIANTS, make_chair_layout, make_table_layout, perturb
 from sdm_core.exceptions import InvalidInputError, LayoutError
 from sdm_core.structures import Box, Layout, Part, Support
-from sdm_core.support import decode_layout, encode_layout, equal_length_groups, slot_names, vector_length
+from sdm_core.support import (
+    decode_layout,
+    encode_layout,
+    measured_equal_length_groups,
+    slot_names,
+    vector_length,
+)
 from sdm_core.support.representation import _slots_of
 
 CASES = ([("chair", make_chair_layout, dict(zip(("base", "arms", "stretchers"), v))) for v in CHAIR_VARIANTS]
@@ -121,16 +127,16 @@ def test_representation_errors():
 def test_equal_length_groups_keep_only_agreeing_lengths():
     layout = make_table_layout(0, base="legs", stretchers="none")
     legs = ("leg_front_left", "leg_front_right", "leg_back_left", "leg_back_right")
-    assert [g.parts for g in equal_length_groups(layout)] == [legs]
+    assert [g.parts for g in measured_equal_length_groups(layout)] == [legs]
     h = layout.half_sizes.copy()
     short = [layout.index("leg_back_left"), layout.index("leg_back_right")]
     h[short, 1] *= 0.8  # two shorter legs (a drawer above them)
     uneven = layout.with_boxes(layout.centers, h)
-    groups = {g.parts for g in equal_length_groups(uneven)}
+    groups = {g.parts for g in measured_equal_length_groups(uneven)}
     assert groups == {("leg_front_left", "leg_front_right"), ("leg_back_left", "leg_back_right")}
-    assert {g.parts for g in equal_length_groups(uneven, tolerance=0.3)} == {legs}
+    assert {g.parts for g in measured_equal_length_groups(uneven, tolerance=0.3)} == {legs}
     with pytest.raises(InvalidInputError, match=r"`tolerance` must be a float in the range \(0.0, 1.0\)"):
-        equal_length_groups(layout, tolerance=0)
+        measured_equal_length_groups(layout, tolerance=0)
 
 
 def test_decoded_planes_near_an_axis_are_snapped_onto_it():
@@ -150,3 +156,34 @@ def test_decoded_planes_near_an_axis_are_snapped_onto_it():
     array[arm, 2 * n + 5:2 * n + 9] = [np.cos(tilt), np.sin(tilt), 0.0, 0.0]
     pair = [s for s in decode_layout(array, spec, half_sizes=half).symmetry if "arm_left" in s.parts][0]
     assert np.allclose(pair.plane, [np.cos(tilt), np.sin(tilt), 0.0, 0.0])
+
+
+@pytest.mark.parametrize("n, d", [(1, 0), (3, 64), (17, 8)])
+def test_the_vector_blocks_tile_the_vector_in_the_documented_order(n, d):
+    """Every column belongs to exactly one block, in the module table's order: existence, supports,
+    supported-by, center, partner flag, plane, latent."""
+    from sdm_core.support import vector_blocks
+
+    b = vector_blocks(n, d)
+    columns = [[b.existence], range(b.width)[b.supports], range(b.width)[b.supported_by], range(b.width)[b.center],
+               [b.has_partner], range(b.width)[b.plane], range(b.width)[b.latent]]
+    flat = [c for block in columns for c in block]
+    assert flat == list(range(b.width)) and b.width == 2 * n + 9 + d and b.structure_width == 2 * n + 9
+    assert [len(c) for c in columns] == [1, n, n, 3, 1, 4, d]
+
+
+def test_encoded_blocks_hold_what_their_names_say():
+    from sdm_core.support import vector_blocks
+
+    spec = get_category("chair")
+    layout = make_chair_layout(1)
+    array = encode_layout(layout, spec)
+    b = vector_blocks(spec)
+    slots = dict(zip(layout.names, _slots_of(layout, spec)))
+    seat, back = slots["seat"], slots["back"]
+    assert array[seat, b.existence] == 1.0 and np.allclose(array[seat, b.center], layout.part("seat").center)
+    assert array[seat, b.supports][back] == 1.0 and array[back, b.supported_by][seat] == 1.0
+    left, right = slots["leg_front_left"], slots["leg_front_right"]
+    assert array[left, b.supported_by][left] == 1.0  # the diagonal: held by the ground
+    assert array[left, b.has_partner] == array[right, b.has_partner] == 1.0
+    assert np.allclose(array[left, b.plane], [1, 0, 0, 0]) and not array[:, b.latent].any()
