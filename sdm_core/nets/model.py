@@ -251,7 +251,7 @@ class SDMNet:
         n = self.spec.n_slots
         reps = np.asarray(reps, dtype=np.float32)
         width = self.spvae.config.input_dim // n  # the structure numbers + the PartVAE latent
-        blocks = vector_blocks(n, width - vector_blocks(n).structure_width)
+        vb = vector_blocks(n, width - vector_blocks(n).structure_width)
         if reps.ndim != 3 or reps.shape[1:] != (n, width):
             raise InvalidInputError(f"representation vectors must have shape (B, {n}, {width}); got {reps.shape}")
         if len(reps) > DECODE_BATCH:  # bounded memory: at 19.2K one shape's part vertices are about 2.5 MB
@@ -277,7 +277,7 @@ class SDMNet:
                 continue
             with torch.no_grad():
                 vae = self.partvaes[label]
-                feats = to_numpy(vae.decode(to_model(reps[rows, s, blocks.latent], vae)))
+                feats = to_numpy(vae.decode(to_model(reps[rows, s, vb.latent], vae)))
             blocks.append(denormalize_features(feats, self.minimum[label], self.maximum[label]))
             keys += [(b, s) for b in rows]
         meshes = dict(zip(keys, reconstruct(np.concatenate(blocks), template=self.template))) if blocks else {}
@@ -293,7 +293,7 @@ class SDMNet:
                                           "no part exists in the decoded vector"))
                 continue
             rep = reps[b].copy()
-            rep[[s for s in range(n) if s not in present], blocks.existence] = 0.0  # no geometry: no part
+            rep[[s for s in range(n) if s not in present], vb.existence] = 0.0  # no geometry: no part
             half = np.ones((n, 3))
             for s in present:
                 v = meshes[(b, s)]

@@ -128,7 +128,7 @@ BAD = [
     (("equal_length",), [{"parts": ["top", "top"]}], False, r"`equal_length\[0\].parts` must not repeat a part"),
     (("equal_length",), [{"parts": ["top", "leg_front_left"], "axis": "q"}], False, r"`equal_length\[0\].axis` must be one of"),
     (("equal_length",), {"parts": []}, False, r"`equal_length` must be a JSON list"),
-    (("fixed",), {"top": ["centre"]}, False, r"`fixed.top\[0\]` must be one of \['center', 'half_size'\]; got 'centre'"),
+    (("fixed",), {"top": ["centre"]}, False, r"`fixed.top\[0\]` must be one of \['center', 'half_size', 'center.x'.*\]; got 'centre'"),
     (("fixed",), ["top"], False, r"`fixed` must be a JSON object of part name -> attributes"),
     (("up_axis",), "z", False, r"`up_axis` must be 'y'; got 'z'"),
 ]
