@@ -31,7 +31,7 @@ layout = perturb(make_stack_layout(n, 0), 0)
 start = time.perf_counter()
 result = refine(layout, backend=backend, time_limit=limit, formulation="paper")
 elapsed = time.perf_counter() - start
-problem = build_problem(layout)
+problem = build_problem(layout, formulation="paper")
 print(json.dumps({"status": result.status.value, "time": elapsed, "nodes": result.nodes,
                   "objective": result.objective, "binaries": problem.n_binary,
                   "rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))

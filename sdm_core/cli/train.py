@@ -4,6 +4,9 @@ Separate training (the paper's default): one PartVAE per part type, then the SP-
 ``--mode end-to-end`` optimizes all of them together (the paper's ablation).
 ``--config paper`` is the paper's schedule (20,000 / 120,000 steps, batches of 512); ``demo`` is small.
 Checkpoints are written as training goes; ``--resume`` continues an interrupted run exactly.
+``--partvae latent=32,kl_weight=0.5`` and ``--spvae hidden=512x256,latent=64`` set network sizes and
+loss weights (the PartVAEConfig / SPVAEConfig fields; tuples as ``512x256``); they are saved in
+``model.json`` with the rest.
 """
 
 from __future__ import annotations
@@ -34,7 +37,39 @@ def add_parser(sub) -> None:
         p.add_argument(f"--{name}", type=int, default=None, help=f"override the configuration's {name}")
     p.add_argument("--lr", type=float, default=None, help="override the starting learning rate (SP-VAE, end-to-end)")
     p.add_argument("--partvae-lr", type=float, default=None, help="override the PartVAEs' starting learning rate")
+    p.add_argument("--partvae", type=_network("--partvae"), default=None, metavar="FIELD=VALUE[,FIELD=VALUE]",
+                   help="PartVAE sizes and loss weights, e.g. latent=32,kl_weight=0.5 (PartVAEConfig fields)")
+    p.add_argument("--spvae", type=_network("--spvae"), default=None, metavar="FIELD=VALUE[,FIELD=VALUE]",
+                   help="SP-VAE sizes and loss weights, e.g. hidden=512x256,latent=64 (SPVAEConfig fields)")
     p.set_defaults(run=run)
+
+
+def _network(flag: str):
+    """An argparse type: ``a=1,b=0.5,hidden=512x256,recon_reduction=mean`` -> dict (ints, floats, tuples of
+    ints, words); the config classes check the fields and values when the networks are made."""
+    import argparse
+
+    def parse(text: str) -> dict:
+        out = {}
+        for item in text.split(","):
+            key, sep, value = item.partition("=")
+            key, value = key.strip(), value.strip()
+            if not sep or not key or not value:
+                raise argparse.ArgumentTypeError(f"{flag} takes FIELD=VALUE pairs separated by commas, e.g. "
+                                                 f"latent=32,kl_weight=0.5; got {text!r}")
+            if "x" in value and all(part.isdigit() for part in value.split("x")):
+                out[key] = tuple(int(part) for part in value.split("x"))
+            else:
+                try:
+                    out[key] = int(value)
+                except ValueError:
+                    try:
+                        out[key] = float(value)
+                    except ValueError:
+                        out[key] = value
+        return out
+
+    return parse
 
 
 def run(args) -> int:
@@ -82,9 +117,11 @@ def run(args) -> int:
         raise InvalidInputError(f"-o {args.output!r} is a file; give a folder for the model")
     with folder_lock(args.output, what="sdm train"):  # one trainer per model folder
         if args.mode == "end-to-end":
-            out = train_end_to_end(dataset, args.output, config, resume=args.resume, progress=True)
+            out = train_end_to_end(dataset, args.output, config, resume=args.resume, progress=True,
+                                   partvae=args.partvae, spvae=args.spvae)
         else:
             out = train_separate(dataset, args.output, config, resume=args.resume, progress=True,
-                                 sharing=args.partvae_sharing, workers=args.workers)
+                                 sharing=args.partvae_sharing, workers=args.workers, partvae=args.partvae,
+                                 spvae=args.spvae)
     print(f"wrote {out / 'model.json'} ({len(dataset.train)} training shapes, {config.name} schedule, {args.mode})")
     return 0

@@ -22,6 +22,7 @@ sub-networks are written as the same ``partvae_<label>.pt`` and ``spvae.pt`` as 
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import asdict, dataclass
 from os import PathLike
 from pathlib import Path
@@ -31,7 +32,7 @@ import torch
 from torch import nn
 
 from ..exceptions import InvalidInputError
-from .partvae import PartVAE, PartVAEConfig
+from .partvae import PartVAE
 from .spvae import SPVAE, SPVAEConfig, kl_divergence, squared_error
 from .training import TrainConfig, load_checkpoint, save_checkpoint, train_vae
 
@@ -127,10 +128,12 @@ class JointSDMNet(nn.Module):
 
 
 def train_end_to_end(dataset, out_dir: str | PathLike, config: TrainConfig, *, joint: EndToEndConfig | None = None,
-                     resume: bool = False, progress: bool = False) -> Path:
-    """Train the PartVAEs and the SP-VAE of `dataset` jointly from scratch; returns the model directory."""
+                     resume: bool = False, progress: bool = False, partvae: dict | None = None,
+                     spvae: dict | None = None) -> Path:
+    """Train the PartVAEs and the SP-VAE of `dataset` jointly from scratch; returns the model directory.
+    `partvae` and `spvae` set network sizes and loss weights as in :func:`~sdm_core.nets.separate.train_separate`."""
     from ..geometry import get_template
-    from .separate import write_model
+    from .separate import network_configs, write_model
 
     joint = joint or EndToEndConfig()
     out = Path(out_dir)
@@ -141,10 +144,11 @@ def train_end_to_end(dataset, out_dir: str | PathLike, config: TrainConfig, *, j
     tpl = get_template(dataset.manifest["resolution"])
     slot_labels = [label for label, _ in dataset.spec.slots]
     torch.manual_seed(config.seed)
-    part_cfg = PartVAEConfig(n_vertices=tpl.n_vertices)
+    part_cfg, sp_fields = network_configs(tpl.n_vertices, partvae, spvae)
     partvaes = {label: PartVAE(part_cfg, tpl.neighbors) for label in sorted(train.features)}
     n_slots = len(slot_labels)
-    sp_cfg = SPVAEConfig(input_dim=n_slots * (train.structure.shape[2] + part_cfg.latent))
+    sp_cfg = dataclasses.replace(SPVAEConfig(input_dim=n_slots * (train.structure.shape[2] + part_cfg.latent)),
+                                 **sp_fields)
     model = JointSDMNet(joint, partvaes, SPVAE(sp_cfg), slot_labels, train.structure, train.features, train.owners)
     path = out / "end_to_end.pt"
     steps = config.end_to_end_steps

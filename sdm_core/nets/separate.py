@@ -14,6 +14,7 @@ Re-running with ``resume=True`` continues every unfinished checkpoint and skips 
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import shutil
 from dataclasses import asdict
@@ -28,7 +29,7 @@ from ..io._atomic import atomic_write_text
 from .device import to_model, to_numpy
 from .partvae import PartVAE, PartVAEConfig
 from .spvae import SPVAE, SPVAEConfig
-from .training import TrainConfig, load_checkpoint, train_vae
+from .training import TrainConfig, check_model_config, load_checkpoint, train_vae
 
 __all__ = ["SHARING", "partvae_groups", "spvae_inputs", "train_separate", "write_model"]
 
@@ -78,8 +79,28 @@ def partvae_groups(labels, spec, sharing: str = "partners") -> list[tuple[str, l
     return groups
 
 
+def network_configs(n_vertices: int, partvae=None, spvae=None) -> tuple[PartVAEConfig, dict]:
+    """The PartVAE config (defaults with `partvae`'s fields over them) and the SP-VAE fields to apply once
+    its input size is known; sizes that follow from the data (``n_vertices``, ``input_dim``) may not be set.
+    Every value is checked by the config classes."""
+    for given, derived, name in ((partvae, "n_vertices", "partvae"), (spvae, "input_dim", "spvae")):
+        if given is None:
+            continue
+        if not isinstance(given, dict):
+            raise InvalidInputError(f"`{name}` must be a dict of {name.replace('vae', 'VAE').replace('sp', 'SP')}Config "
+                                    f"fields; got {type(given).__name__}")
+        if derived in given:
+            raise InvalidInputError(f"`{name}.{derived}` follows from the data and cannot be set; leave it out")
+        known = {f.name for f in dataclasses.fields(PartVAEConfig if name == "partvae" else SPVAEConfig)}
+        unknown = sorted(set(given) - known)
+        if unknown:
+            raise InvalidInputError(f"`{name}` has no field {unknown[0]!r}; its fields are {sorted(known - {derived})}")
+    return dataclasses.replace(PartVAEConfig(n_vertices=n_vertices), **(partvae or {})), dict(spvae or {})
+
+
 def _train_partvae(features: np.ndarray, steps: int, config: TrainConfig, path: str, resolution: str, *,
-                   resume: bool, progress: bool, desc: str, threads: int | None = None) -> None:
+                   resume: bool, progress: bool, desc: str, threads: int | None = None,
+                   model_config: PartVAEConfig | None = None) -> None:
     """Train one PartVAE to its checkpoint `path` (in this process, or in a worker: `threads` set)."""
     from ..geometry import get_template
 
@@ -87,13 +108,13 @@ def _train_partvae(features: np.ndarray, steps: int, config: TrainConfig, path: 
         torch.set_num_threads(threads)
     tpl = get_template(resolution)
     torch.manual_seed(config.seed)  # the same initial weights in any process
-    vae = PartVAE(PartVAEConfig(n_vertices=tpl.n_vertices), tpl.neighbors)
+    vae = PartVAE(model_config or PartVAEConfig(n_vertices=tpl.n_vertices), tpl.neighbors)
     train_vae(vae, torch.as_tensor(features), steps, config, checkpoint=path, resume=resume, progress=progress,
               desc=desc, lr=config.partvae_lr)
 
 
 def _train_partvaes(jobs: list, config: TrainConfig, resolution: str, *, resume: bool, progress: bool,
-                    workers: int) -> None:
+                    workers: int, model_config: PartVAEConfig | None = None) -> None:
     """Train the PartVAEs of `jobs` (``(key, features, steps, path)``), `workers` at a time.
 
     At batches of 16 a PartVAE step gains nothing from a second thread (65 ms on one or two cores at
@@ -102,7 +123,7 @@ def _train_partvaes(jobs: list, config: TrainConfig, resolution: str, *, resume:
     if workers <= 1 or len(jobs) <= 1:
         for key, features, steps, path in jobs:
             _train_partvae(features, steps, config, str(path), resolution, resume=resume, progress=progress,
-                           desc=f"PartVAE {key}")
+                           desc=f"PartVAE {key}", model_config=model_config)
         return
     import multiprocessing
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -114,7 +135,7 @@ def _train_partvaes(jobs: list, config: TrainConfig, resolution: str, *, resume:
     bar = tqdm(total=len(jobs), desc=f"PartVAEs ({min(workers, len(jobs))} at a time)", disable=not progress)
     with ProcessPoolExecutor(min(workers, len(jobs)), mp_context=multiprocessing.get_context("spawn")) as pool:
         pending = {pool.submit(_train_partvae, features, steps, config, str(path), resolution, resume=resume,
-                               progress=False, desc=f"PartVAE {key}", threads=threads): key
+                               progress=False, desc=f"PartVAE {key}", threads=threads, model_config=model_config): key
                    for key, features, steps, path in jobs}
         try:
             while pending:
@@ -133,7 +154,8 @@ def _train_partvaes(jobs: list, config: TrainConfig, resolution: str, *, resume:
 
 
 def train_separate(dataset, out_dir: str | PathLike, config: TrainConfig, *, resume: bool = False,
-                   progress: bool = False, sharing: str = "partners", workers: int = 1) -> Path:
+                   progress: bool = False, sharing: str = "partners", workers: int = 1, partvae: dict | None = None,
+                   spvae: dict | None = None) -> Path:
     """Train every PartVAE of `dataset` (a :class:`~sdm_core.datasets.Dataset`), then the SP-VAE.
 
     Parameters
@@ -146,6 +168,12 @@ def train_separate(dataset, out_dir: str | PathLike, config: TrainConfig, *, res
     workers : int
         PartVAEs trained at the same time, each in its own process with a share of the threads (the
         results equal a one-process run up to float rounding). The SP-VAE trains afterwards here.
+    partvae, spvae : dict, optional
+        Network sizes and loss weights over the defaults: :class:`PartVAEConfig` fields (``channels``,
+        ``latent``, ``recon_weight``, ``kl_weight``, ``l2_weight``, ``recon_reduction``) and
+        :class:`SPVAEConfig` fields (``hidden``, ``latent``, ``slope``, the weights, the reduction). Saved in
+        ``model.json`` (what :meth:`SDMNet.load` builds the networks from); a resumed run must ask for the
+        sizes its checkpoints have.
 
     Returns the model directory.
     """
@@ -161,7 +189,7 @@ def train_separate(dataset, out_dir: str | PathLike, config: TrainConfig, *, res
     resolution = dataset.manifest["resolution"]
     tpl = get_template(resolution)
     n_slots = len(dataset.slots)
-    cfg = PartVAEConfig(n_vertices=tpl.n_vertices)
+    cfg, sp_fields = network_configs(tpl.n_vertices, partvae, spvae)
     latents = np.zeros((len(train), n_slots, cfg.latent), dtype=np.float32)
     groups = partvae_groups(train.features, dataset.spec, sharing)
     jobs = []
@@ -170,12 +198,14 @@ def train_separate(dataset, out_dir: str | PathLike, config: TrainConfig, *, res
         path = out / f"partvae_{key}.pt"
         if not (resume and _finished(path, steps)):
             jobs.append((key, np.concatenate([train.features[label] for label in members]), steps, path))
-    _train_partvaes(jobs, config, resolution, resume=resume, progress=progress, workers=workers)
+    _train_partvaes(jobs, config, resolution, resume=resume, progress=progress, workers=workers, model_config=cfg)
     part_configs, files = {}, {}
     for key, members in groups:
         vae = PartVAE(cfg, tpl.neighbors)
         path = out / f"partvae_{key}.pt"
-        vae.load_state_dict(load_checkpoint(path)["model"])
+        state = load_checkpoint(path)
+        check_model_config(path, state, cfg)
+        vae.load_state_dict(state["model"])
         vae.to(config.device).eval()  # the latents are encoded where the networks train
         for label in members:
             with torch.no_grad():  # on the network's device, back to numpy from it
@@ -185,7 +215,7 @@ def train_separate(dataset, out_dir: str | PathLike, config: TrainConfig, *, res
             part_configs[label] = asdict(cfg)
             files[label] = path.name
     inputs = torch.as_tensor(spvae_inputs(train.structure, latents))
-    sp_cfg = SPVAEConfig(input_dim=inputs.shape[1])
+    sp_cfg = dataclasses.replace(SPVAEConfig(input_dim=inputs.shape[1]), **sp_fields)
     torch.manual_seed(config.seed)
     spvae = SPVAE(sp_cfg)
     sp_path = out / "spvae.pt"

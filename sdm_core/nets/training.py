@@ -109,6 +109,17 @@ def _parameter_groups(model) -> tuple[list, bool]:
             {"params": rest, "weight_decay": 0.0}], True
 
 
+def check_model_config(path, state: dict, config) -> None:
+    """Refuse (CheckpointError) a checkpoint whose network settings differ from `config`'s, naming both."""
+    stored, asked = state.get("model_config"), asdict(config)
+    if isinstance(stored, dict) and stored != asked:
+        differ = sorted(k for k in set(stored) | set(asked) if stored.get(k) != asked.get(k))
+        raise CheckpointError(
+            f"checkpoint {str(path)!r} was trained with {', '.join(f'{k}={stored.get(k)!r}' for k in differ)}; this "
+            f"run asks for {', '.join(f'{k}={asked.get(k)!r}' for k in differ)}. Resume with the same network "
+            "settings, or train into a new folder")
+
+
 def load_checkpoint(path: str | PathLike) -> dict:
     """A checkpoint's contents (``weights_only=True``); a damaged file raises :class:`CheckpointError`."""
     path = Path(path)
@@ -182,6 +193,7 @@ def train_vae(model, data: torch.Tensor, steps: int, config: TrainConfig, *, che
     path = Path(checkpoint) if checkpoint is not None else None
     if resume and path is not None and path.exists():
         state = load_checkpoint(path)
+        check_model_config(path, state, model.config)
         model.load_state_dict(state["model"])
         try:
             optimizer.load_state_dict(state["optimizer"])

@@ -611,3 +611,45 @@ def test_large_decodes_go_in_batches_with_the_same_shapes(tmp_path, monkeypatch,
             # the networks' products depend on the batch size in the last bits only
             assert np.allclose(a.layout.centers, b.layout.centers, atol=1e-6)
             assert all(np.allclose(m.vertices, n.vertices, atol=1e-5) for (_, _, m), (_, _, n) in zip(a.parts, b.parts))
+
+
+def test_network_sizes_and_loss_weights_are_set_saved_and_checked_on_resume(tmp_path, mug_data, capsys):
+    """train_separate(partvae=, spvae=) and `sdm train --partvae/--spvae` build the networks with the given
+    sizes and weights, save them in model.json (SDMNet.load builds from there), and a resume that asks for
+    other sizes is refused by name instead of failing inside torch."""
+    import json
+
+    from sdm_core.cli.main import main
+    from sdm_core.exceptions import CheckpointError, InvalidInputError
+    from sdm_core.nets.model import SDMNet
+    from sdm_core.nets.separate import train_separate
+    from sdm_core.nets.training import TrainConfig
+
+    cfg = TrainConfig(partvae_steps=2, spvae_steps=2, batch_size=4)
+    model_dir = train_separate(mug_data, tmp_path / "small", cfg, partvae={"latent": 8, "kl_weight": 0.25},
+                               spvae={"hidden": [32, 16], "latent": 4, "kl_weight": 2.0})
+    doc = json.loads((model_dir / "model.json").read_text())
+    n = len(doc["slots"])
+    assert doc["partvae_configs"]["body"]["latent"] == 8 and doc["partvae_configs"]["body"]["kl_weight"] == 0.25
+    assert doc["spvae_config"]["hidden"] == [32, 16] and doc["spvae_config"]["latent"] == 4
+    assert doc["spvae_config"]["input_dim"] == n * (2 * n + 9 + 8)
+    net = SDMNet.load(model_dir)
+    assert net.spvae.config.hidden == (32, 16) and net.partvaes["body"].config.latent == 8
+    with pytest.raises(CheckpointError, match=r"was trained with kl_weight=0.25, latent=8; this run asks for "
+                                              r"kl_weight=0.5, latent=64. Resume with "
+                                              r"the same network settings, or train into a new folder"):
+        train_separate(mug_data, model_dir, cfg, resume=True)
+    with pytest.raises(InvalidInputError, match=r"`partvae.n_vertices` follows from the data and cannot be set"):
+        train_separate(mug_data, tmp_path / "x", cfg, partvae={"n_vertices": 10})
+    with pytest.raises(InvalidInputError, match=r"`spvae` has no field 'depth'; its fields are \['hidden', "):
+        train_separate(mug_data, tmp_path / "x", cfg, spvae={"depth": 3})
+    with pytest.raises(InvalidInputError, match=r"`PartVAEConfig.latent` must be an integer >= 1; got 0"):
+        train_separate(mug_data, tmp_path / "x", cfg, partvae={"latent": 0})
+    assert main(["train", str(mug_data.path), "-o", str(tmp_path / "cli"), "--partvae-steps", "2", "--spvae-steps", "2",
+                 "--batch-size", "4", "--partvae", "latent=8,recon_reduction=mean", "--spvae", "hidden=32x16"]) == 0
+    doc = json.loads((tmp_path / "cli" / "model.json").read_text())
+    assert doc["partvae_configs"]["body"]["recon_reduction"] == "mean" and doc["spvae_config"]["hidden"] == [32, 16]
+    capsys.readouterr()
+    with pytest.raises(SystemExit):
+        main(["train", str(mug_data.path), "-o", str(tmp_path / "bad"), "--spvae", "hidden"])
+    assert "--spvae takes FIELD=VALUE pairs separated by commas" in capsys.readouterr().err
