@@ -69,7 +69,7 @@ def measure(root: str, category: str, label: str, resolution: str, steps: int, s
     dataset = ablation_dataset(root, category)
     meshes = part_meshes(dataset, label)
     tpl = get_template(resolution)
-    config = PrepareConfig(resolution=resolution).registration()
+    config = PrepareConfig(resolution=resolution).registration
     t = time.perf_counter()
     registered = {split: [register_part(m, resolution=tpl, config=config, name=label, min_extent=0.01).vertices
                           for _, m in items] for split, items in meshes.items()}

@@ -37,8 +37,9 @@ CASES = [
     ("PrepareConfig", dict(resolution="1k"), r"resolution must be one of"),
     ("PrepareConfig", dict(tolerance=0.7), r"`PrepareConfig.tolerance` must be a float in the range \(0.0, 0.5\); got 0.7"),
     ("PrepareConfig", dict(test_fraction=1.0), r"`PrepareConfig.test_fraction` must be a float in the range \[0, 1\); got 1.0"),
-    ("PrepareConfig", dict(quality_points=10), r"`PrepareConfig.quality_points` must be an integer >= 100; got 10"),
-    ("PrepareConfig", dict(fine_stiffness="0.1"), r"`PrepareConfig.fine_stiffness` must be a list of numbers > 0; got '0.1'"),
+    ("PrepareConfig", dict(registration="fast"), r"`PrepareConfig.registration` must be a RegistrationConfig; got str"),
+    ("PrepareConfig", dict(registration={"quality_points": 10}), r"`RegistrationConfig.quality_points` must be an integer >= 100; got 10"),
+    ("RegistrationConfig", dict(fine_stiffness="0.1"), r"`RegistrationConfig.fine_stiffness` must be a list of numbers > 0; got '0.1'"),
     ("PrepareConfig", dict(category=""), r"`PrepareConfig.category` must be a category name or None; got ''"),
     ("PrepareConfig", dict(category_doc=[1]), r"`PrepareConfig.category_doc` must be an sdm-category document"),
     ("PartVAEConfig", dict(latent=0), r"`PartVAEConfig.latent` must be an integer >= 1; got 0"),
@@ -77,3 +78,23 @@ def test_the_defaults_are_valid_and_lists_become_tuples():
         from sdm_core.nets.spvae import SPVAEConfig
 
         assert SPVAEConfig(10, hidden=[32, 16]).hidden == (32, 16)  # as a model.json gives it
+
+
+def test_a_prepare_config_nests_its_registration_and_reads_older_flat_documents():
+    """PrepareConfig.registration is a RegistrationConfig (4000 points for the Chamfer figure by default);
+    a stored document round-trips through from_dict, and one written when the registration fields were
+    top-level (older datasets and models) reads into the nested form."""
+    from dataclasses import asdict
+
+    from sdm_core.datasets.preparation import PrepareConfig, prepare_registration
+    from sdm_core.geometry import RegistrationConfig
+
+    config = PrepareConfig(resolution="4.8k", registration=RegistrationConfig(iterations=2, quality_points=500))
+    assert PrepareConfig().registration == prepare_registration() and prepare_registration().quality_points == 4000
+    assert PrepareConfig.from_dict(asdict(config)) == config
+    older = {"resolution": "4.8k", "stiffness": [10.0, 1.0], "fine_stiffness": [], "iterations": 2, "samples": 3000,
+             "quality_points": 500, "split_seed": 3, "retired_field": 1}
+    got = PrepareConfig.from_dict(older)
+    assert got.registration == RegistrationConfig(stiffness=(10.0, 1.0), fine_stiffness=(), iterations=2, samples=3000,
+                                                  quality_points=500)
+    assert got.split_seed == 3 and got.resolution == "4.8k"

@@ -265,9 +265,10 @@ def test_an_output_folder_in_use_is_refused_and_a_killed_holder_leaves_no_lock(t
 def test_a_damaged_cached_shape_is_prepared_again(tmp_path):
     from sdm_core.datasets import load
     from sdm_core.datasets.preparation import PrepareConfig, prepare, procedural_sources
+    from sdm_core.geometry import RegistrationConfig
 
-    quick = PrepareConfig(resolution="4.8k", iterations=2, stiffness=(10.0, 1.0), fine_stiffness=(), samples=3000,
-                          quality_points=500)
+    quick = PrepareConfig(resolution="4.8k", registration=RegistrationConfig(
+        iterations=2, stiffness=(10.0, 1.0), fine_stiffness=(), samples=3000, quality_points=500))
     out = tmp_path / "mugs"
     first = prepare(procedural_sources("mug", 2), out, config=quick, progress=False)
     assert first.n_ok == 2
@@ -368,6 +369,7 @@ def test_a_scene_with_more_nodes_than_any_shape_has_parts_is_refused_before_load
 
 def test_prepare_names_the_part_that_cannot_be_registered(tmp_path):
     from sdm_core.datasets.preparation import PrepareConfig, folder_sources, prepare
+    from sdm_core.geometry import RegistrationConfig
 
     shape = tmp_path / "src" / "flat_leg"
     shape.mkdir(parents=True)
@@ -380,8 +382,8 @@ def test_prepare_names_the_part_that_cannot_be_registered(tmp_path):
             leg.vertices = v
         leg.export(shape / f"{name}.obj")
     report = prepare(folder_sources(tmp_path / "src"), tmp_path / "ds", progress=False,
-                     config=PrepareConfig(category="table", resolution="4.8k", iterations=2, stiffness=(10.0, 1.0),
-                                          fine_stiffness=(), samples=3000, quality_points=500))
+                     config=PrepareConfig(category="table", resolution="4.8k", registration=RegistrationConfig(
+                         iterations=2, stiffness=(10.0, 1.0), fine_stiffness=(), samples=3000, quality_points=500)))
     assert report.failed == {"flat_leg": "MeshError: part 'leg_front_right': the mesh has no surface area to "
                                          "sample; it needs at least one non-degenerate face"}
 

@@ -72,8 +72,8 @@ def run(args) -> int:
 
     config = PrepareConfig(resolution=args.resolution)
     if args.quick:
-        config = replace(config, iterations=2, stiffness=(10.0, 1.0), fine_stiffness=(), samples=3000,
-                         quality_points=500)
+        config = replace(config, registration=replace(config.registration, iterations=2, stiffness=(10.0, 1.0),
+                         fine_stiffness=(), samples=3000, quality_points=500))
     t = time.perf_counter()
     report = prepare(procedural_sources(args.category, args.shapes, seed=args.seed), out / "data", config=config,
                      workers=args.workers, preview=not args.no_png)

@@ -111,8 +111,8 @@ def run(args) -> int:
     _stage(stage, total, f"preparing {len(sources)} shapes ({spec.name}, {args.resolution})", started)
     config = PrepareConfig.for_category(spec, slots=args.slots, resolution=args.resolution, split_seed=args.seed)
     if args.quick:
-        config = replace(config, iterations=2, stiffness=(10.0, 1.0), fine_stiffness=(), samples=3000,
-                         quality_points=500)
+        config = replace(config, registration=replace(config.registration, iterations=2, stiffness=(10.0, 1.0),
+                         fine_stiffness=(), samples=3000, quality_points=500))
     t = time.perf_counter()
     report = prepare(sources, out / "data", config=config, workers=args.workers, progress=not args.quiet)
     print(report.summary())

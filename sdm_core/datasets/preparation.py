@@ -38,6 +38,7 @@ process pool); a ``dask.distributed.Client`` is accepted too (``pip install "sdm
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import io
 import json
@@ -48,6 +49,7 @@ from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, field
 from os import PathLike
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -56,12 +58,25 @@ from ..exceptions import InvalidInputError, SdmError
 from ..io._atomic import atomic_write_bytes, atomic_write_text
 from ..io._lock import folder_lock
 
+if TYPE_CHECKING:  # the geometry loads on use (prepare_registration)
+    from ..geometry.registration import RegistrationConfig
+
 __all__ = ["FORMAT_VERSION", "PrepareConfig", "PrepareReport", "ShapeSource", "folder_sources", "prepare",
            "procedural_sources"]
 
 log = logging.getLogger(__name__)
 
 FORMAT_VERSION = 1
+
+def prepare_registration():
+    """The registration preparation uses by default: RegistrationConfig's defaults with 4000 points for each
+    part's Chamfer figure (see :class:`PrepareConfig`). Imported on use: the geometry loads with it."""
+    from ..geometry.registration import RegistrationConfig
+
+    return RegistrationConfig(quality_points=4000)
+
+
+_REGISTRATION_FIELDS = ("stiffness", "fine_stiffness", "iterations", "samples", "quality_points")
 _GENERATOR_VERSION = 1  # bump when the procedural shapes change
 #: bump when the analysis, registration or features change what a prepared shape holds (enters the
 #: cache key, so older records are prepared again)
@@ -97,9 +112,10 @@ class PrepareConfig:
         Template resolution.
     tolerance : float
         Contact tolerance of the analysis (fraction of the diagonal).
-    stiffness, fine_stiffness, iterations, samples : registration parameters (see RegistrationConfig)
-    quality_points : int
-        Points per surface for the registration's Chamfer figure.
+    registration : RegistrationConfig
+        How parts are registered; default :func:`prepare_registration` (RegistrationConfig's defaults with
+        4000 points for each part's Chamfer figure instead of 10000: the figure is a report, and preparation
+        registers every part of every shape).
     split_seed : int
     test_fraction : float
         Share of the ok shapes in the test split (the paper: 25 %).
@@ -110,17 +126,12 @@ class PrepareConfig:
     slots: str = "widen"
     resolution: str = "19.2k"
     tolerance: float = 0.005
-    stiffness: tuple = (30.0, 10.0, 3.0, 1.0, 0.3, 0.1)
-    fine_stiffness: tuple = (0.1,)
-    iterations: int = 6
-    samples: int = 20000
-    quality_points: int = 4000
+    registration: RegistrationConfig = field(default_factory=prepare_registration)
     split_seed: int = 0
     test_fraction: float = 0.25
 
     def __post_init__(self):
         from .._validation import check_int, check_open_interval, check_real_in
-        from ..geometry.registration import validate_registration
         from ..geometry.template import parse_resolution
         from .slots import check_policy
 
@@ -132,7 +143,16 @@ class PrepareConfig:
         check_policy(self.slots)
         parse_resolution(self.resolution)
         object.__setattr__(self, "tolerance", check_open_interval(self.tolerance, "PrepareConfig.tolerance", 0.0, 0.5))
-        validate_registration(self, "PrepareConfig")
+        from ..geometry.registration import RegistrationConfig
+
+        registration = self.registration
+        if isinstance(registration, dict):  # as a stored document gives it
+            registration = RegistrationConfig(**{k: tuple(v) if isinstance(v, list) else v
+                                                 for k, v in registration.items()})
+        if not isinstance(registration, RegistrationConfig):
+            raise InvalidInputError(f"`PrepareConfig.registration` must be a RegistrationConfig; got "
+                                    f"{type(registration).__name__}")
+        object.__setattr__(self, "registration", registration)
         object.__setattr__(self, "split_seed", check_int(self.split_seed, "PrepareConfig.split_seed", minimum=0))
         object.__setattr__(self, "test_fraction", check_real_in(self.test_fraction, "PrepareConfig.test_fraction",
                                                                 0.0, 1.0, closed="left"))
@@ -157,12 +177,23 @@ class PrepareConfig:
         name = category or self.category
         return get_category(name) if name else None
 
-    def registration(self):
-        from ..geometry import RegistrationConfig
+    @classmethod
+    def from_dict(cls, doc: dict) -> PrepareConfig:
+        """The config a dataset or model document stored (``asdict``), also from documents written before
+        the registration fields were nested (they were top-level then); unknown keys are ignored."""
+        from ..geometry.registration import RegistrationConfig
 
-        return RegistrationConfig(stiffness=tuple(self.stiffness), fine_stiffness=tuple(self.fine_stiffness),
-                                  iterations=self.iterations, samples=self.samples,
-                                  quality_points=self.quality_points)
+        doc = dict(doc or {})
+        flat = {k: doc.pop(k) for k in _REGISTRATION_FIELDS if k in doc}
+        registration = doc.pop("registration", None) or {}
+        if isinstance(registration, dict):
+            registration = {**flat, **registration}
+            registration = dataclasses.replace(prepare_registration(), **{
+                k: tuple(v) if isinstance(v, list) else v for k, v in registration.items()
+                if k in {f.name for f in dataclasses.fields(RegistrationConfig)}})
+        known = {f.name for f in dataclasses.fields(cls)}
+        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in doc.items() if k in known},
+                   registration=registration)
 
 
 @dataclass
@@ -323,7 +354,7 @@ def prepare_source(source: ShapeSource, config: PrepareConfig):
     shape, scale, offset = _canonical(shape)
     layout = analyze_layout(shape, category=unbounded(spec) if spec else None, tolerance=config.tolerance)
     tpl = get_template(config.resolution)
-    reg_config = config.registration()
+    reg_config = config.registration
     regs = [register_part(p.mesh, resolution=tpl, config=reg_config, name=p.name, min_extent=0.01)
             for p in shape.parts]
     vertices = np.stack([r.vertices for r in regs])

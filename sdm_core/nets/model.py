@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import io
 import json
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from enum import Enum
 from os import PathLike
 from pathlib import Path
@@ -175,13 +175,12 @@ class SDMNet:
         from ..datasets.preparation import PrepareConfig, ShapeSource, prepare_source, shape_structure
 
         path = Path(source)  # load_shape reads part folders, shape folders and labeled mesh files
-        known = {f.name for f in fields(PrepareConfig)}
-        stored = {k: tuple(v) if isinstance(v, list) else v
-                  for k, v in (self.doc.get("prepare_config") or {}).items() if k in known}
-        # the registration the training data had (older model directories: the defaults)
-        # the model's category and slots; parts beyond its slots are merged by the stated rule
-        cfg = PrepareConfig(**{**stored, "category": self.spec.name, "category_doc": category_to_dict(self.spec),
-                               "slots": "merge", "resolution": self.doc["resolution"]})
+        # the registration the training data had (older model directories: the defaults); the model's
+        # category and slots; parts beyond its slots are merged by the stated rule
+        stored = {k: v for k, v in (self.doc.get("prepare_config") or {}).items()
+                  if k not in ("category", "category_doc", "slots", "resolution")}
+        cfg = PrepareConfig.from_dict({**stored, "category": self.spec.name, "category_doc": category_to_dict(self.spec),
+                                       "slots": "merge", "resolution": self.doc["resolution"]})
         record, arrays = prepare_source(ShapeSource(path.stem, "path", path=str(path)), cfg)
         return self.encode_arrays([{**arrays, **shape_structure(record, self.spec)}])[0]
 

@@ -21,12 +21,14 @@ from sdm_core.exceptions import InvalidInputError
 from tests.deps import need
 
 # small and fast: the coarse template, few registration iterations
-FAST = dict(resolution="4.8k", stiffness=(10.0, 1.0), fine_stiffness=(), iterations=2, samples=3000,
-            quality_points=500)
+QUICK_REGISTRATION = dict(stiffness=(10.0, 1.0), fine_stiffness=(), iterations=2, samples=3000, quality_points=500)
+FAST = dict(resolution="4.8k")
 
 
 def fast(**kw):
-    return PrepareConfig(**{**FAST, **kw})
+    from sdm_core.geometry import RegistrationConfig
+
+    return PrepareConfig(**{**FAST, "registration": RegistrationConfig(**QUICK_REGISTRATION), **kw})
 
 
 def box(center, extents):
