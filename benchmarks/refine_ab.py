@@ -46,7 +46,11 @@ def layouts(datasets, kind: str):
     if kind == "chair":
         return [datasets.perturb(datasets.make_chair_layout(s, base="legs", arms=False, stretchers="box"), s)
                 for s in range(7)]
-    return [datasets.perturb(datasets.make_stack_layout(30, s), s) for s in range(7)]
+    try:
+        stacks = [datasets.make_stack_layout(s, n_parts=30) for s in range(7)]
+    except TypeError:  # checkouts before make_stack_layout(seed, *, n_parts)
+        stacks = [datasets.make_stack_layout(30, s) for s in range(7)]
+    return [datasets.perturb(stack, s) for s, stack in enumerate(stacks)]
 
 
 def measure(sides, form: str, kind: str, mode: str, rounds: int) -> list[tuple[float, float]]:

@@ -26,7 +26,7 @@ def main() -> None:
     cases = [("chair, arms + H stretchers", make_chair_layout(3, base="legs", arms=True, stretchers="h")),
              ("chair, box stretchers", make_chair_layout(5, base="legs", arms=False, stretchers="box")),
              ("table with shelf", make_table_layout(4, base="legs", shelf=True, stretchers="h")),
-             ("stack of 14", make_stack_layout(14, 2)),
+             ("stack of 14", make_stack_layout(2, n_parts=14)),
              ("bookcase, 4 shelves and a back", make_bookcase_layout(1, shelves=4, back=True))]
     layouts, titles = [], []
     for k, (name, clean) in enumerate(cases):

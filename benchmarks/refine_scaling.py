@@ -27,7 +27,7 @@ import json, resource, sys, time
 from sdm_core.datasets import make_stack_layout, perturb
 from sdm_core.refine import build_problem, refine
 backend, n, limit = sys.argv[1], int(sys.argv[2]), float(sys.argv[3])
-layout = perturb(make_stack_layout(n, 0), 0)
+layout = perturb(make_stack_layout(0, n_parts=n), 0)
 start = time.perf_counter()
 result = refine(layout, backend=backend, time_limit=limit, formulation="paper")
 elapsed = time.perf_counter() - start
@@ -84,7 +84,7 @@ def main(argv=None) -> int:
         fits.append(f"| {backend} | {exponent(finished)} | {len(finished)} of {len(args.sizes)} | "
                     f"{worst[backend]:.2f} |")
     body = (f"Measured {time.strftime('%Y-%m-%d')} on {platform.machine()} (Python {platform.python_version()}), "
-            f"2 cores; perturbed stacks (`make_stack_layout(n, 0)`, seed 0), `refine(..., time_limit="
+            f"2 cores; perturbed stacks (`make_stack_layout(0, n_parts=n)`, seed 0), `refine(..., time_limit="
             f"{args.time_limit:g})`, each case a fresh process (cold: imports excluded, the structure built "
             f"inside the call); total = the whole call; peak RSS = the case's process (scip and bonmin solve in "
             f"a forked child whose memory is not included). Wall time of the run: {time.perf_counter() - started:.0f} s.\n\n"

@@ -41,7 +41,7 @@ def targets(seeds: int, many: int) -> str:
     from sdm_core.refine.problem import STRUCTURES
 
     chairs = [perturb(make_chair_layout(s, base="legs", arms=False, stretchers="box"), s) for s in range(seeds)]
-    stacks = [perturb(make_stack_layout(30, s), s) for s in range(seeds)]
+    stacks = [perturb(make_stack_layout(s, n_parts=30), s) for s in range(seeds)]
     refine(chairs[0])  # imports and first-call costs out of the way
     lines = ["| target | measured (median) | goal |", "|---|---:|---:|"]
     for formulation in ("paper", "contact"):

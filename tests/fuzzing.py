@@ -37,7 +37,7 @@ def layout_documents() -> list[dict]:
 
     docs = [layout_to_dict(perturb(make_chair_layout(s), s)) for s in range(3)]
     docs += [layout_to_dict(perturb(make_table_layout(s), s)) for s in range(2)]
-    docs.append(layout_to_dict(perturb(make_stack_layout(6, 1), 1)))
+    docs.append(layout_to_dict(perturb(make_stack_layout(1, n_parts=6), 1)))
     result = refine(perturb(make_chair_layout(5), 5))
     docs.append(layout_to_dict(result.layout.replace(extra={**result.layout.extra, "refinement": result.report()})))
     return docs

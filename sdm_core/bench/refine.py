@@ -50,7 +50,7 @@ def make_instances(family: str, size: int, seeds: Iterable[int], perturbed: bool
             base, shelf, st = _TABLE[size]
             layout = make_table_layout(seed, base=base, shelf=shelf, stretchers=st)
         elif family == "stack":
-            layout = make_stack_layout(size, seed)
+            layout = make_stack_layout(seed, n_parts=size)
         elif family == "bookcase":
             layout = make_bookcase_layout(seed, shelves=size - 4, back=True)
         elif family == "airplane":

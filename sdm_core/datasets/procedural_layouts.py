@@ -258,14 +258,14 @@ def make_table_layout(seed: int = 0, *, base: str | None = None, shelf: bool | N
     return b.layout("table", {"base": base, "shelf": bool(shelf), "stretchers": stretchers, "seed": int(seed)})
 
 
-def make_stack_layout(n_parts: int, seed: int = 0, *, eps: float = 0.1) -> Layout:
+def make_stack_layout(seed: int = 0, *, n_parts: int, eps: float = 0.1) -> Layout:
     """A clean stack of posts and slabs (a benchmark family that scales): ``n_parts >= 2`` boxes.
 
     Levels of posts (4, or 2 when fewer parts remain) each carrying a slab, stacked on the previous slab;
     the first posts stand on the floor. Posts of a level mirror across x = 0 and share their length.
     Labels ``post`` and ``slab``; category ``"stack"`` (not a built-in category).
 
-    >>> [make_stack_layout(n).n_parts for n in (2, 6, 10, 30)]
+    >>> [make_stack_layout(0, n_parts=n).n_parts for n in (2, 6, 10, 30)]
     [2, 6, 10, 30]
     """
     if isinstance(n_parts, bool) or not isinstance(n_parts, int) or n_parts < 2:

@@ -125,14 +125,14 @@ def test_errors(call, match):
 
 @pytest.mark.parametrize("n", [2, 3, 5, 6, 7, 10, 14, 20, 30])
 def test_stacks_are_clean_and_sized(n):
-    layout = make_stack_layout(n, seed=n)
+    layout = make_stack_layout(n, n_parts=n)
     assert layout.n_parts == n and max(violations(layout).values()) < 1e-12
     assert {p.label for p in layout.parts} <= {"post", "slab"}
 
 
 def test_stack_errors():
     with pytest.raises(InvalidInputError, match=r"`n_parts` must be an integer >= 2; got 1"):
-        make_stack_layout(1)
+        make_stack_layout(0, n_parts=1)
 
 
 @pytest.mark.parametrize("seed", range(12))

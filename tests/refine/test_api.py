@@ -46,7 +46,7 @@ def test_strict_raises_the_matching_errors():
     with pytest.raises(InfeasibleError, match=r"these relations cannot hold together: .*fixed a.center"):
         refine(_infeasible_layout(), strict=True)
     with pytest.raises(SolverTimeout, match=r"reached the time limit"):
-        refine(perturb(make_stack_layout(30, 1), 1), time_limit=1e-9, strict=True)
+        refine(perturb(make_stack_layout(1, n_parts=30), 1), time_limit=1e-9, strict=True)
     with pytest.raises(InvalidInputError, match=r"`time_limit` must be a float in the range \(0, inf\)"):
         refine(make_chair_layout(0), time_limit=0)
 
@@ -190,7 +190,7 @@ def test_cli_refine_exit_codes(tmp_path, capsys):
     assert "infeasible; these relations cannot hold together:" in text and "fixed a.center" in text
     assert not (tmp_path / "nope.json").exists()
 
-    slow = write_layout(perturb(make_stack_layout(30, 2), 2), tmp_path / "slow.json")
+    slow = write_layout(perturb(make_stack_layout(2, n_parts=30), 2), tmp_path / "slow.json")
     assert main(["refine", str(slow), "-o", str(tmp_path / "slow_out.json"), "--time-limit", "1e-9"]) == 4
     assert "no solution" in capsys.readouterr().out
 

@@ -131,7 +131,7 @@ def test_backend_errors(monkeypatch):
             with pytest.raises(BackendUnavailableError, match=rf"backend '{name}' needs \w+: pip install "
                                rf"'sdm_core\[{extra}\]'"):
                 get_backend(name)
-    big = build_problem(make_stack_layout(20))
+    big = build_problem(make_stack_layout(n_parts=20))
     assert big.n_edges > 16
     with pytest.raises(BackendCapabilityError, match=r"backend 'enumerate' refuses 28 containment edges"):
         refine(big.layout, backend="enumerate")

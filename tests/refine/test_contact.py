@@ -106,7 +106,7 @@ def test_every_backend_finds_the_same_contact_optimum(name):
     reference = get_backend("enumerate")
     layouts = [perturb(make_table_layout(s, base="legs", stretchers="h"), s, strength=2.0) for s in range(2)]
     layouts += [perturb(make_chair_layout(2, base="legs", arms=True, stretchers="box"), 2, strength=2.0),
-                perturb(make_stack_layout(10, 1), 1, strength=2.0), perturb(make_layout("airplane", 3), 3)]
+                perturb(make_stack_layout(1, n_parts=10), 1, strength=2.0), perturb(make_layout("airplane", 3), 3)]
     for layout in layouts:
         assert build_problem(layout).n_binary == 0
         expected = refine(layout, backend=reference)
@@ -119,7 +119,7 @@ def test_every_backend_finds_the_same_contact_optimum(name):
 
 def test_clean_procedural_layouts_are_fixed_points_of_both_formulations():
     for seed in range(6):
-        for layout in (make_chair_layout(seed), make_table_layout(seed), make_stack_layout(12, seed),
+        for layout in (make_chair_layout(seed), make_table_layout(seed), make_stack_layout(seed, n_parts=12),
                        make_layout("airplane", seed)):
             for formulation in ("contact", "paper"):
                 assert max(oracle(layout, formulation=formulation).values()) <= 1e-12, (layout.category, seed)

@@ -163,7 +163,7 @@ def test_the_sparse_node_solver_agrees_with_the_exact_one():
     PIQP's 1e-10 (normalized) tolerance."""
     from sdm_core.refine.qp import ExactQP, SparseQP
 
-    for layout in (perturb(make_stack_layout(30, 1), 1), perturb(make_table_layout(3), 3)):
+    for layout in (perturb(make_stack_layout(1, n_parts=30), 1), perturb(make_table_layout(3), 3)):
         problem = build_problem(layout)
         dense, sparse = ExactQP(problem), SparseQP(problem)
         rng = np.random.default_rng(0)
@@ -179,7 +179,7 @@ def test_the_sparse_node_solver_agrees_with_the_exact_one():
 def test_large_layouts_use_the_sparse_node_solver():
     from sdm_core.refine.qp import DENSE_MAX_VARIABLES, ExactQP, SparseQP
 
-    small, large = build_problem(make_stack_layout(30, 0)), build_problem(make_stack_layout(120, 0))
+    small, large = build_problem(make_stack_layout(0, n_parts=30)), build_problem(make_stack_layout(0, n_parts=120))
     assert small.n_continuous <= DENSE_MAX_VARIABLES < large.n_continuous
     assert isinstance(exact_qp(small), ExactQP) and isinstance(exact_qp(large), SparseQP)
 
