@@ -98,3 +98,24 @@ def test_a_prepare_config_nests_its_registration_and_reads_older_flat_documents(
     assert got.registration == RegistrationConfig(stiffness=(10.0, 1.0), fine_stiffness=(), iterations=2, samples=3000,
                                                   quality_points=500)
     assert got.split_seed == 3 and got.resolution == "4.8k"
+
+
+def test_the_command_line_reads_the_library_defaults():
+    """sdm refine / sdm analyze take their defaults from the functions' own (sdm_core._defaults), so a
+    changed default changes both."""
+    import inspect
+
+    from sdm_core._defaults import ANALYSIS, REFINE
+    from sdm_core.cli.main import build_parser
+    from sdm_core.refine import refine
+    from sdm_core.support import analyze_shape
+
+    parser = build_parser()
+    refine_args = parser.parse_args(["refine", "x.json"])
+    signature = inspect.signature(refine).parameters
+    for name in ("backend", "alpha", "eps", "time_limit", "formulation"):
+        assert getattr(refine_args, name) == signature[name].default == getattr(REFINE, name), name
+    analyze_args = parser.parse_args(["analyze", "parts/", "-o", "x.json"])
+    signature = inspect.signature(analyze_shape).parameters
+    for name in ("tolerance", "length_tolerance"):
+        assert getattr(analyze_args, name) == signature[name].default == getattr(ANALYSIS, name), name

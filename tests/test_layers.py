@@ -3,7 +3,6 @@ package below its own in the layer order the package docstring declares (issue: 
 imports"). Read from the source with ast, so an import that only runs on some path is checked too."""
 
 import ast
-import re
 import sys
 from pathlib import Path
 
@@ -67,8 +66,15 @@ def test_the_root_modules_import_no_layer():
     for path in ROOT.glob("*.py"):
         if path.name == "__init__.py":
             continue
-        text = path.read_text()
-        found = set(re.findall(r"from \.(\w+)", text)) | set(re.findall(r"sdm_core\.(\w+)", text))
+        found = set()
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom):
+                name = (node.module or "").split(".")
+                found.add(name[0] if node.level else (name[1] if name[0] == "sdm_core" and len(name) > 1 else ""))
+                if node.level and not node.module:
+                    found.update(a.name for a in node.names)
+            elif isinstance(node, ast.Import):
+                found.update(a.name.split(".")[1] for a in node.names if a.name.startswith("sdm_core."))
         assert not found & packages, f"{path.name} imports {sorted(found & packages)}"
 
 

@@ -8,6 +8,7 @@ prints a summary.
 
 from __future__ import annotations
 
+from .._defaults import ANALYSIS
 from . import _args
 
 
@@ -17,10 +18,11 @@ def add_parser(sub) -> None:
     p.add_argument("input", help="part folder or labeled mesh file")
     p.add_argument("-o", "--output", required=True, help="sdm-layout JSON file to write")
     _args.add_category(p, "the shape (checks labels, uses its support look-up table)")
-    p.add_argument("--tolerance", type=float, default=0.005,
-                   help="contact gap, in units of the shape's diagonal (default 0.005)")
-    p.add_argument("--length-tolerance", type=float, default=0.05,
-                   help="relative length difference that splits an equal-length group (default 0.05)")
+    p.add_argument("--tolerance", type=float, default=ANALYSIS.tolerance,
+                   help=f"contact gap, in units of the shape's diagonal (default {ANALYSIS.tolerance:g})")
+    p.add_argument("--length-tolerance", type=float, default=ANALYSIS.length_tolerance,
+                   help=f"relative length difference that splits an equal-length group (default "
+                   f"{ANALYSIS.length_tolerance:g})")
     p.add_argument("--png", help="also write a picture of the part meshes with the support edges drawn")
     p.set_defaults(run=run)
 

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import sys
 
+from .._defaults import REFINE
+
 
 def add_parser(sub) -> None:
     p = sub.add_parser("bench", help="run a benchmark suite (refine)")
@@ -15,7 +17,8 @@ def add_parser(sub) -> None:
     p.add_argument("--sizes", nargs="+", type=int, help="part counts (default: each family's sizes)")
     p.add_argument("--seeds", type=int, default=7, help="layouts per cell (default 7)")
     p.add_argument("--repeats", type=int, default=3, help="timed repeats per layout (default 3)")
-    p.add_argument("--time-limit", type=float, default=60.0, help="seconds per solve (default 60)")
+    p.add_argument("--time-limit", type=float, default=REFINE.time_limit,
+                   help=f"seconds per solve (default {REFINE.time_limit:g})")
     p.add_argument("--export-dir", help="also write every problem as .lp and .mps here")
     p.add_argument("--formulation", choices=("paper", "contact"), default="paper",
                    help="the refinement problem benchmarked (default paper: the MIQP; contact is a QP)")

@@ -20,6 +20,7 @@ from __future__ import annotations
 import json
 import sys
 
+from .._defaults import REFINE
 from ..io import atomic_write_text, read_layout, write_layout
 
 
@@ -33,15 +34,17 @@ def add_parser(sub) -> None:
     p.add_argument("--workers", type=int, default=1, help="processes for many inputs (default 1)")
     p.add_argument("--meshes", action="store_true",
                    help="input and output are shape folders: the part meshes move with their boxes")
-    p.add_argument("--backend", default="auto", help="solver backend (default auto; see --list-backends)")
-    p.add_argument("--alpha", type=float, default=10.0, help="weight of size changes (default 10)")
-    p.add_argument("--formulation", choices=("contact", "paper"), default="contact",
-                   help="contact (default): parts may touch, footprints keep the input's nesting (what real shapes "
-                   "satisfy); paper: the paper's MIQP with its contact band")
-    p.add_argument("--eps", type=float, default=0.1,
-                   help="contact band in supported half sizes (--formulation paper; default 0.1)")
+    p.add_argument("--backend", default=REFINE.backend, help=f"solver backend (default {REFINE.backend}; see "
+                   "--list-backends)")
+    p.add_argument("--alpha", type=float, default=REFINE.alpha, help=f"weight of size changes (default {REFINE.alpha:g})")
+    p.add_argument("--formulation", choices=("contact", "paper"), default=REFINE.formulation,
+                   help=f"contact: parts may touch, footprints keep the input's nesting (what real shapes satisfy); "
+                   f"paper: the paper's MIQP with its contact band (default {REFINE.formulation})")
+    p.add_argument("--eps", type=float, default=REFINE.eps,
+                   help=f"contact band in supported half sizes (--formulation paper; default {REFINE.eps:g})")
     p.add_argument("--ground-y", type=float, default=None, help="floor height (default: lowest input face)")
-    p.add_argument("--time-limit", type=float, default=60.0, help="seconds per solve (default 60)")
+    p.add_argument("--time-limit", type=float, default=REFINE.time_limit,
+                   help=f"seconds per solve (default {REFINE.time_limit:g})")
     p.add_argument("--report", help="also write the refinement report as JSON here")
     p.add_argument("--export", help="write the problem as MODEL.lp or MODEL.mps for other solvers")
     p.add_argument("--list-backends", action="store_true", help="list the backends and whether each is installed")

@@ -8,6 +8,7 @@ from collections.abc import Iterable, Sequence
 
 import numpy as np
 
+from .._defaults import REFINE
 from .._validation import check_array, check_positive
 from ..exceptions import InfeasibleError, InvalidInputError, RefinementFailedError, SolverTimeout
 from ..structures import Box, EqualLength, Layout, Part, Support, Symmetry
@@ -20,9 +21,9 @@ from .result import RefineResult, Status
 __all__ = ["refine", "refine_boxes", "refine_many"]
 
 
-def refine(layout: Layout, *, backend="auto", alpha: float = 10.0, eps: float = 0.1, ground_y: float | None = None,
-           time_limit: float = 60.0, strict: bool = False, bound_pad: float = 0.25, formulation: str = "contact",
-           options=None) -> RefineResult:
+def refine(layout: Layout, *, backend=REFINE.backend, alpha: float = REFINE.alpha, eps: float = REFINE.eps,
+           ground_y: float | None = None, time_limit: float = REFINE.time_limit, strict: bool = False,
+           bound_pad: float = REFINE.bound_pad, formulation: str = REFINE.formulation, options=None) -> RefineResult:
     """Adjust part boxes so that support, symmetry, equal-length and stability hold (the paper's MIQP).
 
     Parameters

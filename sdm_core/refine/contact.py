@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._defaults import REFINE
 from ..exceptions import InvalidInputError
 from ..structures import GROUND, Layout, SupportKind
 
@@ -31,7 +32,7 @@ __all__ = ["FORMULATIONS", "DEFAULT_FORMULATION", "NEST_TOLERANCE", "check_formu
            "stable_parts", "NEST_MODES"]
 
 FORMULATIONS = ("contact", "paper")
-DEFAULT_FORMULATION = "contact"
+DEFAULT_FORMULATION = REFINE.formulation
 NEST_TOLERANCE = 0.005
 """x D: an interval that sticks out of another by at most this counts as nested in it (the analysis's
 default contact tolerance, half a percent)."""

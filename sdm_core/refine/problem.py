@@ -31,6 +31,7 @@ from enum import Enum
 import numpy as np
 import scipy.sparse as sp
 
+from .._defaults import REFINE
 from .._validation import check_nonnegative, check_open_interval, check_positive
 from ..exceptions import InvalidInputError, LayoutError
 from ..structures import GROUND, Layout, SupportKind, fixed_axes
@@ -309,8 +310,8 @@ STRUCTURES = StructureCache()
 `refine_many`'s workers)."""
 
 
-def build_problem(layout: Layout, *, alpha: float = 10.0, eps: float = 0.1, ground_y: float | None = None,
-                  bound_pad: float = 0.25, formulation: str = DEFAULT_FORMULATION,
+def build_problem(layout: Layout, *, alpha: float = REFINE.alpha, eps: float = REFINE.eps, ground_y: float | None = None,
+                  bound_pad: float = REFINE.bound_pad, formulation: str = DEFAULT_FORMULATION,
                   cache: StructureCache | None = STRUCTURES) -> RefinementProblem:
     """Formulate the refinement of `layout` (docs/refinement.md) as arrays; no solver is imported.
 

@@ -3,20 +3,21 @@ of a training set and the editor of a part folder all run."""
 
 from __future__ import annotations
 
+from .._defaults import ANALYSIS
 from ..structures import Box, Layout, Part, Shape
 
 __all__ = ["analyze_layout", "analyze_shape"]
 
 
-def analyze_layout(shape: Shape, *, category=None, tolerance: float = 0.005,
-                   length_tolerance: float = 0.05) -> Layout:
+def analyze_layout(shape: Shape, *, category=None, tolerance: float = ANALYSIS.tolerance,
+                   length_tolerance: float = ANALYSIS.length_tolerance) -> Layout:
     """The layout of `shape` (:func:`analyze_shape`'s layout): the parts' bounding boxes, the support
     relations, the mirrored pairs and the equal-length groups."""
     return analyze_shape(shape, category=category, tolerance=tolerance, length_tolerance=length_tolerance)[0]
 
 
-def analyze_shape(shape: Shape, *, category=None, tolerance: float = 0.005,
-                  length_tolerance: float = 0.05):
+def analyze_shape(shape: Shape, *, category=None, tolerance: float = ANALYSIS.tolerance,
+                  length_tolerance: float = ANALYSIS.length_tolerance):
     """(layout, support analysis) of `shape`: the layout as :func:`analyze_layout` gives it and the
     :class:`~sdm_core.support.SupportAnalysis` behind it (contacts, broken relations). Always a pair.
 
