@@ -18,6 +18,8 @@ import time
 from dataclasses import asdict, replace
 from pathlib import Path
 
+from ..datasets.preparation import PrepareConfig
+from ..datasets.slots import SLOT_POLICIES
 from . import _args
 
 
@@ -31,7 +33,7 @@ def add_parser(sub) -> None:
                    help="INPUT is a built-in category: learn N of its procedural shapes")
     p.add_argument("--config", choices=("demo", "bench", "paper"), default="demo",
                    help="training schedule: demo (minutes), bench (about half an hour per category), paper")
-    p.add_argument("--slots", choices=("widen", "merge", "refuse"), default="widen",
+    p.add_argument("--slots", choices=SLOT_POLICIES, default=PrepareConfig.slots,
                    help="more parts of a label than its slots: widen (default), merge or refuse (see sdm prepare)")
     p.add_argument("--resolution", default="4.8k", help="template resolution (default 4.8k)")
     p.add_argument("--workers", type=_args.count(1, 256), default=1, help="processes for import, preparation and the PartVAEs")

@@ -14,6 +14,8 @@ they fit) or ``refuse`` (the shape fails with the reason).
 
 from __future__ import annotations
 
+from ..datasets.preparation import PrepareConfig
+from ..datasets.slots import SLOT_POLICIES
 from . import _args
 
 
@@ -23,12 +25,13 @@ def add_parser(sub) -> None:
     p.add_argument("input", help="category name (with --procedural) or a folder of shapes")
     p.add_argument("-o", "--output", required=True, help="dataset directory to write (created; re-runs resume)")
     _args.add_category(p, "the shapes in a folder (checks labels, orders slots)")
-    p.add_argument("--slots", choices=("widen", "merge", "refuse"), default="widen",
+    p.add_argument("--slots", choices=SLOT_POLICIES, default=PrepareConfig.slots,
                    help="more parts of a label than its slots: widen the dataset's slots (default), merge the "
                         "nearest parts, or refuse the shape")
     p.add_argument("--procedural", type=_args.count(1, 1_000_000), metavar="N", help="generate N procedural shapes of the category")
     p.add_argument("--seed", type=_args.seed, default=0, help="first procedural seed (default 0)")
-    p.add_argument("--resolution", default="19.2k", help="template resolution: 4.8k, 19.2k (default), 76.8k")
+    p.add_argument("--resolution", default=PrepareConfig.resolution,
+                   help=f"template resolution: 4.8k, 19.2k, 76.8k (default {PrepareConfig.resolution})")
     p.add_argument("--workers", type=int, default=1, help="shapes prepared in parallel (processes)")
     p.add_argument("--preview", action="store_true", help="write preview.png with a sample of shapes")
     p.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -41,7 +41,7 @@ from ..structures.box import Box
 from ..structures.shape import mesh_arrays
 from . import _mat3
 from .chamfer import chamfer_distance, sample_surface
-from .template import Template, get_template, parse_resolution
+from .template import RESOLUTIONS, Template, get_template, parse_resolution
 
 __all__ = ["Registration", "RegistrationConfig", "register_part"]
 
@@ -226,7 +226,7 @@ def register_part(mesh, *, resolution="19.2k", config: RegistrationConfig | None
     if oriented and float(getattr(mesh, "volume", 1.0)) < 0:
         normals = -normals
     target = _Target(points, normals, cKDTree(points), oriented, cfg)
-    levels = [res for res in (4800, 19200, 76800) if res <= target_res]
+    levels = [res for res in sorted(RESOLUTIONS) if res <= target_res]  # coarse to fine, as template defines them
     x = None
     iterations = 0
     for k, res in enumerate(levels):
