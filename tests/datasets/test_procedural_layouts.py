@@ -159,3 +159,10 @@ def test_bookcases_are_clean_under_both_formulations_and_refine_to_themselves(se
 def test_bookcase_errors(kwargs, match):
     with pytest.raises(InvalidInputError, match=match):
         make_bookcase_layout(0, **kwargs)
+
+
+def test_stack_layouts_take_the_seed_first_like_every_layout_maker():
+    layout = make_stack_layout(3, n_parts=6)
+    assert layout.n_parts == 6 and layout.extra["procedural"] == {"n_parts": 6, "seed": 3}
+    with pytest.raises(TypeError, match="n_parts"):
+        make_stack_layout(30)  # the old (n_parts, seed) order fails loudly instead of meaning seed 30

@@ -654,3 +654,13 @@ def test_network_sizes_and_loss_weights_are_set_saved_and_checked_on_resume(tmp_
     with pytest.raises(SystemExit):
         main(["train", str(mug_data.path), "-o", str(tmp_path / "bad"), "--spvae", "hidden"])
     assert "--spvae takes FIELD=VALUE pairs separated by commas" in capsys.readouterr().err
+
+
+def test_generated_shape_status_is_an_enum_with_the_reason_apart():
+    from sdm_core.nets.model import GeneratedShape, GenerationStatus
+
+    ok = GeneratedShape(None, [], None)
+    failed = GeneratedShape(None, [], None, GenerationStatus.NO_PARTS, "no part exists in the decoded vector")
+    assert ok.status is GenerationStatus.OK and ok.status == "ok" and ok.message == ""
+    assert failed.status.value == "no_parts" and failed.status != "ok" and "no part" in failed.message
+    assert {s.value for s in GenerationStatus} == {"ok", "invalid_structure", "no_parts"}

@@ -124,3 +124,19 @@ def test_open_top_and_a_stretcher_of_two_components():
     assert edges(result) == ({("ground", leg, "below", None) for leg in LEGS}
                              | {(leg, "top", "below", None) for leg in LEGS}
                              | {(leg, "stretcher", "side", "x") for leg in LEGS})
+
+
+def test_analyze_shape_always_answers_a_pair_and_analyze_layout_a_layout():
+    """One shape of answer per function (was analyze_layout(return_analysis=True) changing its type)."""
+    from sdm_core.datasets import make_shape
+    from sdm_core.structures import Layout
+    from sdm_core.support import SupportAnalysis, analyze_layout, analyze_shape
+
+    shape = make_shape("table", 0).shape
+    layout, analysis = analyze_shape(shape, category="table")
+    assert isinstance(layout, Layout) and isinstance(analysis, SupportAnalysis)
+    alone = analyze_layout(shape, category="table")
+    assert isinstance(alone, Layout) and alone.names == layout.names
+    assert [(e.supporter, e.supported) for e in alone.support] == [(e.supporter, e.supported) for e in layout.support]
+    with pytest.raises(TypeError):
+        analyze_layout(shape, return_analysis=True)
