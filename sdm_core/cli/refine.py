@@ -32,6 +32,8 @@ def add_parser(sub) -> None:
     p.add_argument("-o", "--output", help="refined sdm-layout JSON file to write (a shape folder with --meshes; "
                    "a folder for many inputs)")
     p.add_argument("--workers", type=int, default=1, help="processes for many inputs (default 1)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="refine many inputs on an existing dask cluster (tcp://host:8786; needs sdm_core[dask])")
     p.add_argument("--meshes", action="store_true",
                    help="input and output are shape folders: the part meshes move with their boxes")
     p.add_argument("--backend", default=REFINE.backend, help=f"solver backend (default {REFINE.backend}; see "
@@ -198,7 +200,7 @@ def _run_many(args) -> int:
 
     from ..exceptions import InvalidInputError, SdmError
     from ..io._lock import folder_lock
-    from ..refine import Status, refine_many
+    from ..refine import refine_many
     from .main import describe_os_error
 
     if args.meshes:
@@ -209,6 +211,8 @@ def _run_many(args) -> int:
         raise InvalidInputError("many inputs need -o OUT_DIR, the folder for the refined layouts")
     if isinstance(args.workers, bool) or args.workers < 1:
         raise InvalidInputError(f"--workers must be an integer >= 1; got {args.workers}")
+    if args.scheduler and args.workers != 1:
+        raise InvalidInputError("--scheduler and --workers exclude each other: the cluster's workers do the work")
     out = Path(args.output)
     if out.exists() and not out.is_dir():
         raise InvalidInputError(f"-o {args.output!r} is a file; many inputs are written into a folder")
@@ -234,31 +238,71 @@ def _run_many(args) -> int:
             rows.append({"input": str(f), "output": None, "status": "bad input", "message": str(err)})
         except OSError as err:
             rows.append({"input": str(f), "output": None, "status": "bad input", "message": describe_os_error(err)})
-    with folder_lock(out, what="sdm refine"):
-        results = refine_many(layouts, workers=args.workers, backend=args.backend, alpha=args.alpha, eps=args.eps,
-                              ground_y=args.ground_y, time_limit=args.time_limit,
-                              formulation=args.formulation) if layouts else []
-        for k, result in zip(slots, results):
-            row, stem = rows[k], Path(rows[k]["input"]).stem
-            report = result.report()
-            atomic_write_text(out / f"{stem}.report.json", json.dumps(report, indent=2) + "\n")
-            row.update(status=result.status.value, objective=result.objective, backend=result.backend,
-                       max_violation_before=result.max_violation_before,
-                       max_violation_after=result.max_violation_after if result.layout is not None else None,
-                       seconds=result.total_time, report=str(out / f"{stem}.report.json"))
-            if result.status is Status.INFEASIBLE:
-                row["message"] = "; ".join(r.describe() for r in result.conflict) or result.message
-            elif result.message:
-                row["message"] = result.message
-            if result.layout is not None:
-                refined = result.layout.replace(extra={**result.layout.extra, "refinement": report})
-                row["output"] = str(write_layout(refined, out / f"{stem}.json"))
-        counts: dict = {}
-        for row in rows:
-            counts[row["status"]] = counts.get(row["status"], 0) + 1
-        summary = {"inputs": len(rows), "counts": counts, "seconds": time.perf_counter() - started,
-                   "workers": args.workers, "files": rows}
-        atomic_write_text(out / "summary.json", json.dumps(summary, indent=1, default=float) + "\n")
+    client = _client(args.scheduler) if args.scheduler and layouts else None
+    try:
+        with folder_lock(out, what="sdm refine"):
+            results = refine_many(layouts, workers=args.workers, executor=client, backend=args.backend,
+                                  alpha=args.alpha, eps=args.eps, ground_y=args.ground_y, time_limit=args.time_limit,
+                                  formulation=args.formulation) if layouts else []
+            _write_many(out, rows, slots, results, started, args)
+    finally:
+        if client is not None:
+            client.close()
+    return _print_many(rows, out, started)
+
+
+def _client(address: str):
+    """A dask Client connected to the scheduler at `address` (the error names the address and the fix)."""
+    from .._extras import require
+    from ..exceptions import InvalidInputError
+
+    distributed = require("distributed")
+    try:
+        return distributed.Client(address, timeout=5)
+    except (OSError, TimeoutError, ValueError) as err:
+        raise InvalidInputError(f"--scheduler {address!r}: no dask scheduler answers there ({type(err).__name__}: "
+                                f"{err}); start one (dask scheduler) or give its tcp://host:port") from None
+
+
+def _write_many(out, rows, slots, results, started, args) -> None:
+    """One refined layout and report per input, and summary.json (rows updated in place)."""
+    import time
+    from pathlib import Path
+
+    from ..refine import Status
+
+    for k, result in zip(slots, results):
+        row, stem = rows[k], Path(rows[k]["input"]).stem
+        report = result.report()
+        atomic_write_text(out / f"{stem}.report.json", json.dumps(report, indent=2) + "\n")
+        row.update(status=result.status.value, objective=result.objective, backend=result.backend,
+                   max_violation_before=result.max_violation_before,
+                   max_violation_after=result.max_violation_after if result.layout is not None else None,
+                   seconds=result.total_time, report=str(out / f"{stem}.report.json"))
+        if result.status is Status.INFEASIBLE:
+            row["message"] = "; ".join(r.describe() for r in result.conflict) or result.message
+        elif result.message:
+            row["message"] = result.message
+        if result.layout is not None:
+            refined = result.layout.replace(extra={**result.layout.extra, "refinement": report})
+            row["output"] = str(write_layout(refined, out / f"{stem}.json"))
+    summary = {"inputs": len(rows), "counts": _counts(rows), "seconds": time.perf_counter() - started,
+               "workers": args.workers, "scheduler": args.scheduler, "files": rows}
+    atomic_write_text(out / "summary.json", json.dumps(summary, indent=1, default=float) + "\n")
+
+
+def _counts(rows) -> dict:
+    counts: dict = {}
+    for row in rows:
+        counts[row["status"]] = counts.get(row["status"], 0) + 1
+    return counts
+
+
+def _print_many(rows, out, started) -> int:
+    import time
+    from pathlib import Path
+
+    counts = _counts(rows)
     width = max(len(Path(r["input"]).name) for r in rows)
     for row in rows:
         detail = (f"objective {row['objective']:.6g}, largest violation {row['max_violation_before']:.3g} -> "
@@ -266,7 +310,7 @@ def _run_many(args) -> int:
                   f"{row['seconds'] * 1e3:.1f} ms") if "objective" in row else row.get("message", "")
         print(f"{Path(row['input']).name:<{width}}  {row['status']}: {detail}")
     print(f"{len(rows)} inputs: " + ", ".join(f"{n} {status}" for status, n in sorted(counts.items()))
-          + f"; wrote {out / 'summary.json'} in {summary['seconds']:.1f} s")
+          + f"; wrote {out / 'summary.json'} in {time.perf_counter() - started:.1f} s")
     if counts.get("bad input") or counts.get("error"):
         return 1
     return 3 if counts.get("infeasible") else 4 if counts.get("time_limit") else 0

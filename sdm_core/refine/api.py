@@ -188,13 +188,73 @@ def _refine_chunk(bounds: tuple[int, int]) -> list:
     return out
 
 
-def refine_many(layouts: Iterable[Layout], *, workers: int = 1, chunksize: int = 64, **kwargs) -> list[RefineResult]:
-    """Refine many layouts, over a process pool when ``workers > 1`` (results in input order).
+def _refine_payload_chunk(payload: list, kwargs: dict) -> list:
+    """Refine the layouts of `payload` (sent to another process: boxes and relations, no meshes); what
+    :func:`_refine_chunk` returns. A layout that raises is an ``error`` result of its own (the others go on)."""
+    out = []
+    for layout in payload:
+        try:
+            result = refine(layout, **kwargs)
+        except Exception as err:  # a bad layout among good ones: reported per item, never the whole task
+            out.append((_failed(layout, f"{type(err).__name__}: {err}"), None))
+            continue
+        boxes = None if result.layout is None else (result.layout.centers, result.layout.half_sizes)
+        object.__setattr__(result, "input_layout", None)
+        object.__setattr__(result, "layout", None)
+        out.append((result, boxes))
+    return out
 
-    Workers are forked and inherit the layouts (nothing is pickled to them) and the parent's cache of
-    problem structures; layouts of one structure reuse its matrices and QP factorization. Each worker
-    refines `chunksize` layouts per task and sends back the refined boxes as arrays. `kwargs` go to
-    :func:`refine` (``strict`` is not allowed here: statuses are returned per layout).
+
+def _failed(layout, message: str) -> RefineResult:
+    """An ``error`` result for a layout no refinement ran on (its task failed, or it raised)."""
+    return RefineResult(status=Status.ERROR, layout=None, input_layout=layout, objective=float("nan"),
+                        bound=float("nan"), gap=float("nan"), branch={}, violations_before={}, violations_after={},
+                        bound_active=(), backend="", solve_time=0.0, total_time=0.0, nodes=None, message=message)
+
+
+def _without_meshes(layout: Layout) -> Layout:
+    """`layout` with its parts' meshes dropped: what is sent to another process (boxes and relations)."""
+    if all(p.mesh is None for p in layout.parts):
+        return layout
+    return layout.replace(parts=[Part(p.name, p.label, p.box, extra=p.extra) for p in layout.parts])
+
+
+def _refine_on(executor, layouts: list, chunksize: int, kwargs: dict) -> list:
+    """The chunks of `layouts` refined on `executor` (a concurrent.futures.Executor, or a dask Client's
+    executor); a chunk whose task fails (a lost worker, a killed process) is submitted once more, then
+    each of its layouts is reported as an ``error`` with the reason; the other chunks are kept."""
+    chunks = [(lo, min(lo + chunksize, len(layouts))) for lo in range(0, len(layouts), chunksize)]
+    payloads = {lo: [_without_meshes(layout) for layout in layouts[lo:hi]] for lo, hi in chunks}
+    futures = {executor.submit(_refine_payload_chunk, payloads[lo], kwargs): (lo, hi, 0) for lo, hi in chunks}
+    results: dict[int, list] = {}
+    from concurrent.futures import FIRST_COMPLETED, wait
+
+    while futures:
+        done, _ = wait(list(futures), return_when=FIRST_COMPLETED)
+        for future in done:
+            lo, hi, tries = futures.pop(future)
+            try:
+                results[lo] = future.result()
+            except Exception as err:
+                if tries == 0:
+                    futures[executor.submit(_refine_payload_chunk, payloads[lo], kwargs)] = (lo, hi, 1)
+                else:
+                    why = f"its task failed twice ({type(err).__name__}: {err})"
+                    results[lo] = [(_failed(layout, why), None) for layout in layouts[lo:hi]]
+    return [item for lo, _ in chunks for item in results[lo]]
+
+
+def refine_many(layouts: Iterable[Layout], *, workers: int = 1, chunksize: int = 64, executor=None,
+                **kwargs) -> list[RefineResult]:
+    """Refine many layouts, over a process pool when ``workers > 1`` or on `executor` (results in input order).
+
+    Without `executor`, workers are forked and inherit the layouts (nothing is pickled to them) and the
+    parent's cache of problem structures; layouts of one structure reuse its matrices and QP
+    factorization. Each worker refines `chunksize` layouts per task and sends back the refined boxes as
+    arrays. With `executor` (any ``concurrent.futures.Executor``, or a ``dask.distributed.Client``: an
+    existing cluster), chunks of layouts without their meshes go to it; a failed task is retried once, then
+    its layouts are reported as ``error`` results, never losing the others. `kwargs` go to :func:`refine`
+    (``strict`` is not allowed here: statuses are returned per layout).
     """
     global _BATCH
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
@@ -204,6 +264,15 @@ def refine_many(layouts: Iterable[Layout], *, workers: int = 1, chunksize: int =
     if kwargs.get("strict"):
         raise InvalidInputError("`strict` must be False in refine_many; check each result's status instead")
     layouts = list(layouts)
+    if executor is not None:
+        from concurrent.futures import Executor
+
+        if hasattr(executor, "get_executor") and not isinstance(executor, Executor):  # dask.distributed.Client
+            executor = executor.get_executor()
+        if not hasattr(executor, "submit"):
+            raise InvalidInputError(f"`executor` must be a concurrent.futures.Executor or a dask Client; got "
+                                    f"{type(executor).__name__}")
+        return _rebuild(layouts, _refine_on(executor, layouts, chunksize, kwargs))
     if workers == 1 or len(layouts) < 2:
         return [refine(layout, **kwargs) for layout in layouts]
     import multiprocessing as mp
@@ -219,8 +288,14 @@ def refine_many(layouts: Iterable[Layout], *, workers: int = 1, chunksize: int =
                 parts = pool.map(_refine_chunk, chunks, chunksize=1)
         finally:
             _BATCH = ()
+    return _rebuild(layouts, [item for part in parts for item in part])
+
+
+def _rebuild(layouts: list, items: list) -> list[RefineResult]:
+    """Results with their input layouts and refined layouts (the refined boxes on the caller's layouts,
+    meshes and all) put back."""
     results = []
-    for layout, (result, boxes) in zip(layouts, (item for part in parts for item in part)):
+    for layout, (result, boxes) in zip(layouts, items):
         object.__setattr__(result, "input_layout", layout)
         if boxes is not None:
             object.__setattr__(result, "layout", layout.with_boxes(*boxes, allow_degenerate=True))
