@@ -134,10 +134,13 @@ def test_user_shape_relations_are_analyzed(tmp_path):
     assert ("ground", "leg_front_left") in edges and ("leg_front_left", "top") in edges and len(edges) == 8
 
 
-@pytest.mark.parametrize("how", ["processes", "threads", "dask"])
+@pytest.mark.parametrize("how", ["processes", "threads", "dask", "dask-processes"])
 def test_executors_give_the_same_dataset(tmp_path, how):
-    sources = procedural_sources("guitar", 2, seed=0)
+    """Every executor prepares the same arrays; a shape that cannot be read (a missing folder) is reported
+    by name, the others prepared (on a real LocalCluster of two worker processes too)."""
+    sources = procedural_sources("guitar", 2, seed=0) + [ShapeSource("broken", "path", path=str(tmp_path / "none"))]
     serial = prepare(sources, tmp_path / "serial", config=fast(), progress=False)
+    assert set(serial.failed) == {"broken"} and len(serial.done) == 2
     if how == "processes":
         report = prepare(sources, tmp_path / how, config=fast(), workers=2, progress=False)
     elif how == "threads":
@@ -145,13 +148,19 @@ def test_executors_give_the_same_dataset(tmp_path, how):
             report = prepare(sources, tmp_path / how, config=fast(), executor=pool, progress=False)
     else:
         distributed = need("distributed")
-        with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
-                                      dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+        processes = how == "dask-processes"
+        with distributed.LocalCluster(n_workers=2 if processes else 1, threads_per_worker=1, processes=processes,
+                                      dashboard_address=None, silence_logs=50) as cluster, \
+                distributed.Client(cluster) as client:
             report = prepare(sources, tmp_path / how, config=fast(), executor=client, progress=False)
-    assert sorted(report.done) == sorted(serial.done)
+    assert sorted(report.done) == sorted(serial.done) and set(report.failed) == {"broken"}
+    assert report.failed["broken"] == serial.failed["broken"]
     for sid in serial.done:
         with np.load(tmp_path / "serial" / "shapes" / f"{sid}.npz") as x, np.load(tmp_path / how / "shapes" / f"{sid}.npz") as y:
-            assert np.array_equal(x["features"], y["features"])
+            if how == "dask-processes":  # dask's nanny starts workers with OMP_NUM_THREADS=1: last-bit rounding
+                assert np.allclose(x["features"], y["features"], rtol=0, atol=1e-12)
+            else:
+                assert np.array_equal(x["features"], y["features"])
 
 
 def test_prepare_errors(tmp_path):
