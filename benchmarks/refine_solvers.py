@@ -28,11 +28,17 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def calibration_ms() -> float:
-    """A fixed pure-Python loop (3M additions), timed: this machine's speed drifts by up to 2.5x within an
-    hour, and this says which phase a table was measured in (about 170 ms in a fast phase)."""
+    """A fixed workload like the refiner's, timed: 3M Python additions and 20,000 small numpy calls. This
+    machine's speed drifts by up to 2.5x within an hour; this says which phase a table was measured in
+    (about 230 ms in a fast phase, 450-500 in a slow one)."""
+    import numpy as np
+
     start, total = time.perf_counter(), 0
     for i in range(3_000_000):
         total += i
+    a = np.arange(60.0)
+    for _ in range(20_000):
+        np.maximum(a, 0.5).sum()
     return 1e3 * (time.perf_counter() - start)
 
 
@@ -43,6 +49,7 @@ def targets(seeds: int, many: int) -> str:
     chairs = [perturb(make_chair_layout(s, base="legs", arms=False, stretchers="box"), s) for s in range(seeds)]
     stacks = [perturb(make_stack_layout(s, n_parts=30), s) for s in range(seeds)]
     refine(chairs[0])  # imports and first-call costs out of the way
+    before = calibration_ms()
     lines = ["| target | measured (median) | goal |", "|---|---:|---:|"]
     for formulation in ("paper", "contact"):
         for name, layouts, goals in (("perturbed 10-part chair", chairs, (2.0, 1.0)),
@@ -76,9 +83,10 @@ def targets(seeds: int, many: int) -> str:
                      f"{rates[workers]:.0f} layouts/s ({n_opt} optimal) | "
                      f"{'>= 500 layouts/s' if workers == 2 else '-'} |")
     lines.append(f"| refine_many speed-up, 2 workers over 1 | {rates[2] / rates[1]:.2f}x | - |")
-    return (f"Machine phase: the calibration loop (`calibration_ms`) took {calibration_ms():.0f} ms after this table "
-            "(about 170 ms when the machine is fast; compare changes with `benchmarks/refine_ab.py`, which "
-            "interleaves two checkouts in one process).\n\n" + "\n".join(lines))
+    return (f"Measured {time.strftime('%Y-%m-%d %H:%M')}. Machine phase: the calibration (`calibration_ms`) took "
+            f"{before:.0f} ms before this table and {calibration_ms():.0f} ms after it (about 230 ms when the machine "
+            "is fast; compare changes with `benchmarks/refine_ab.py`, which interleaves two checkouts in one "
+            "process).\n\n" + "\n".join(lines))
 
 
 def write_section(title: str, body: str) -> None:
