@@ -68,3 +68,27 @@ def device(text: str) -> str:
     if kind != "cuda" or (index and not index.isdigit()):
         raise argparse.ArgumentTypeError(f"must be cpu, cuda or cuda:N; got {text!r}")
     return text  # whether the machine has it is checked by the command (a message, exit 1)
+
+
+def add_scheduler(parser, what: str) -> None:
+    parser.add_argument("--scheduler", metavar="ADDRESS",
+                        help=f"{what} on an existing dask cluster (tcp://host:8786; needs sdm_core[dask]); excludes "
+                        "--workers")
+
+
+def dask_client(args):
+    """A dask Client connected to ``--scheduler`` (None without it); the error names the address and the fix."""
+    from .._extras import require
+    from ..exceptions import InvalidInputError
+
+    if not getattr(args, "scheduler", None):
+        return None
+    if getattr(args, "workers", 1) != 1:
+        raise InvalidInputError("--scheduler and --workers exclude each other: the cluster's workers do the work")
+    distributed = require("distributed")
+    try:
+        return distributed.Client(args.scheduler, timeout=5)
+    except (OSError, TimeoutError, ValueError) as err:
+        raise InvalidInputError(f"--scheduler {args.scheduler!r}: no dask scheduler answers there "
+                                f"({type(err).__name__}: {err}); start one (dask scheduler) or give its "
+                                "tcp://host:port") from None

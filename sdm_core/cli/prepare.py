@@ -33,6 +33,7 @@ def add_parser(sub) -> None:
     p.add_argument("--resolution", default=PrepareConfig.resolution,
                    help=f"template resolution: 4.8k, 19.2k, 76.8k (default {PrepareConfig.resolution})")
     p.add_argument("--workers", type=int, default=1, help="shapes prepared in parallel (processes)")
+    _args.add_scheduler(p, "prepare the shapes")
     p.add_argument("--preview", action="store_true", help="write preview.png with a sample of shapes")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(run=run)
@@ -57,8 +58,13 @@ def run(args) -> int:
         sources = folder_sources(args.input)
         spec = _args.category_of(args, args.input)
     config = PrepareConfig.for_category(spec, slots=args.slots, resolution=args.resolution)
-    report = prepare(sources, args.output, config=config, workers=args.workers, progress=not args.quiet,
-                     preview=args.preview)
+    client = _args.dask_client(args)
+    try:
+        report = prepare(sources, args.output, config=config, workers=args.workers, executor=client,
+                         progress=not args.quiet, preview=args.preview)
+    finally:
+        if client is not None:
+            client.close()
     print(report.summary())
     _print_slots(args.output)
     print(f"shapes/s: {len(report.done) / report.seconds:.3f}" if report.done else "nothing to prepare")

@@ -22,6 +22,7 @@ import sys
 
 from .._defaults import REFINE
 from ..io import atomic_write_text, read_layout, write_layout
+from . import _args
 
 
 def add_parser(sub) -> None:
@@ -32,8 +33,7 @@ def add_parser(sub) -> None:
     p.add_argument("-o", "--output", help="refined sdm-layout JSON file to write (a shape folder with --meshes; "
                    "a folder for many inputs)")
     p.add_argument("--workers", type=int, default=1, help="processes for many inputs (default 1)")
-    p.add_argument("--scheduler", metavar="ADDRESS",
-                   help="refine many inputs on an existing dask cluster (tcp://host:8786; needs sdm_core[dask])")
+    _args.add_scheduler(p, "refine many inputs")
     p.add_argument("--meshes", action="store_true",
                    help="input and output are shape folders: the part meshes move with their boxes")
     p.add_argument("--backend", default=REFINE.backend, help=f"solver backend (default {REFINE.backend}; see "
@@ -211,8 +211,6 @@ def _run_many(args) -> int:
         raise InvalidInputError("many inputs need -o OUT_DIR, the folder for the refined layouts")
     if isinstance(args.workers, bool) or args.workers < 1:
         raise InvalidInputError(f"--workers must be an integer >= 1; got {args.workers}")
-    if args.scheduler and args.workers != 1:
-        raise InvalidInputError("--scheduler and --workers exclude each other: the cluster's workers do the work")
     out = Path(args.output)
     if out.exists() and not out.is_dir():
         raise InvalidInputError(f"-o {args.output!r} is a file; many inputs are written into a folder")
@@ -238,7 +236,7 @@ def _run_many(args) -> int:
             rows.append({"input": str(f), "output": None, "status": "bad input", "message": str(err)})
         except OSError as err:
             rows.append({"input": str(f), "output": None, "status": "bad input", "message": describe_os_error(err)})
-    client = _client(args.scheduler) if args.scheduler and layouts else None
+    client = _args.dask_client(args) if layouts else None
     try:
         with folder_lock(out, what="sdm refine"):
             results = refine_many(layouts, workers=args.workers, executor=client, backend=args.backend,
@@ -249,19 +247,6 @@ def _run_many(args) -> int:
         if client is not None:
             client.close()
     return _print_many(rows, out, started)
-
-
-def _client(address: str):
-    """A dask Client connected to the scheduler at `address` (the error names the address and the fix)."""
-    from .._extras import require
-    from ..exceptions import InvalidInputError
-
-    distributed = require("distributed")
-    try:
-        return distributed.Client(address, timeout=5)
-    except (OSError, TimeoutError, ValueError) as err:
-        raise InvalidInputError(f"--scheduler {address!r}: no dask scheduler answers there ({type(err).__name__}: "
-                                f"{err}); start one (dask scheduler) or give its tcp://host:port") from None
 
 
 def _write_many(out, rows, slots, results, started, args) -> None:

@@ -197,3 +197,20 @@ def test_cli_prepare(tmp_path, capsys):
     assert "contradicts the procedural category" in capsys.readouterr().err
     assert main(["prepare", str(tmp_path / "none"), "-o", str(out)]) == 1
     assert "does not exist or is not a folder" in capsys.readouterr().err
+
+
+def test_sdm_prepare_on_an_existing_dask_scheduler(tmp_path, capsys):
+    """`sdm prepare --scheduler ADDRESS` prepares on the cluster's workers (two processes here); the flag
+    excludes --workers and names an address nobody answers at."""
+    distributed = need("distributed")
+    from sdm_core.cli.main import main
+
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                                  silence_logs=50) as cluster:
+        assert main(["prepare", "mug", "--procedural", "2", "--resolution", "4.8k", "-o", str(tmp_path / "ds"),
+                     "--quiet", "--scheduler", cluster.scheduler_address]) == 0
+    assert sorted(p.name for p in (tmp_path / "ds" / "shapes").glob("*.npz")) == ["mug_00000.npz", "mug_00001.npz"]
+    capsys.readouterr()
+    assert main(["prepare", "mug", "--procedural", "1", "-o", str(tmp_path / "x"), "--scheduler", "tcp://a:1",
+                 "--workers", "2"]) == 1
+    assert "--scheduler and --workers exclude each other" in capsys.readouterr().err
