@@ -401,6 +401,9 @@ def _executor_of(executor, workers: int):
         return ((ProcessPoolExecutor(max_workers=workers, initializer=_one_thread_per_worker), True) if workers > 1
                 else (None, False))
     if hasattr(executor, "get_executor") and not isinstance(executor, Executor):  # dask.distributed.Client
+        # what the pools prepare owns get from their initializer: two worker processes each querying on every
+        # core slowed each other (measured on a 2-process LocalCluster: 1.23x over one process, against 2.45x)
+        executor.run(_one_thread_per_worker)
         return executor.get_executor(), False
     if not hasattr(executor, "submit"):
         raise InvalidInputError(f"`executor` must be a concurrent.futures.Executor or a dask Client; got "
