@@ -63,7 +63,7 @@ def main(argv=None) -> int:
             for label, kw in (("1 process", {"workers": 1}), ("2 processes", {"workers": 2}),
                               ("dask, 2 worker processes", {"executor": client})):
                 out = Path(tmp) / label.replace(" ", "_").replace(",", "")
-                seconds = timed(lambda: prepare(sources, out, config=config, progress=False, **kw))
+                seconds = timed(lambda out=out, kw=kw: prepare(sources, out, config=config, progress=False, **kw))
                 rows.append(("prepare", f"{args.shapes} chairs at 4.8K", label, seconds, args.shapes))
         # refine_many
         batch = [perturb(make_chair_layout(s), s) for s in range(args.layouts)]
@@ -71,14 +71,14 @@ def main(argv=None) -> int:
         refine_many(batch[:50], executor=client, formulation="paper")  # the workers' imports done
         for label, kw in (("1 process", {"workers": 1}), ("2 processes", {"workers": 2}),
                           ("dask, 2 worker processes", {"executor": client})):
-            seconds = timed(lambda: refine_many(batch, formulation="paper", **kw), repeats=3)
+            seconds = timed(lambda kw=kw: refine_many(batch, formulation="paper", **kw), repeats=3)
             rows.append(("refine_many", f"{args.layouts} perturbed chairs", label, seconds, args.layouts))
         # the Chamfer matrix of the set metrics
         rng = np.random.default_rng(0)
         generated = rng.normal(size=(64, 2048, 3)) * [0.4, 0.5, 0.3]
         reference = rng.normal(size=(64, 2048, 3)) * [0.4, 0.5, 0.3]
         for label, workers in (("1 thread", 1), ("2 threads", 2)):
-            seconds = timed(lambda: chamfer_set_metrics(generated, reference, workers=workers), repeats=3)
+            seconds = timed(lambda w=workers: chamfer_set_metrics(generated, reference, workers=w), repeats=3)
             rows.append(("Chamfer set metrics", "64 x 64 clouds of 2048 points", label, seconds, 128))
     finally:
         client.close()
@@ -98,7 +98,7 @@ def main(argv=None) -> int:
             f"{peak_mib():.0f} MiB (this process).\n\n" + "\n".join(lines) + "\n\n"
             f"Projection for 30,000 PartNet chairs from the measured per-item costs (prepare {per_chair:.1f} s per "
             f"chair at 4.8K, refine {1e3 * refine_per:.2f} ms per layout, one process each), on N machines of 2 "
-            "cores at 90 % of linear (the dask speed-up above); a PartNet chair has more parts than these "
+            "cores, assuming 90 % of linear scaling (the forked pools reach 1.6-1.75x on 2 processes above; the dask paths do not yet: refine_many's tasks of 64 chairs do 0.16 s of work and spend 0.2-0.4 s being shipped, and prepare on dask reached 1.13x, not diagnosed); a PartNet chair has more parts than these "
             "(registration is per part), and at 19.2K each part costs about 4x more:\n\n"
             "| machines | worker processes | prepare (4.8K) | refine |\n|---:|---:|---:|---:|\n" + projection + "\n\n"
             "Training with 1 and 2 ranks (`torch.distributed`) is not measured: distributed training is not "
