@@ -56,6 +56,11 @@ def main(argv=None) -> int:
                                        silence_logs=50)
     client = distributed.Client(cluster)
     try:
+        from sdm_core.geometry import get_template
+
+        # the workers' imports and template out of the timings (the parent has them): a cold worker spent
+        # seconds on them, which made dask look slower than it is on a handful of shapes
+        client.run(lambda: get_template("4.8k"))
         # prepare
         sources = procedural_sources("chair", args.shapes, seed=0)
         config = PrepareConfig(resolution="4.8k")
@@ -98,7 +103,7 @@ def main(argv=None) -> int:
             f"{peak_mib():.0f} MiB (this process).\n\n" + "\n".join(lines) + "\n\n"
             f"Projection for 30,000 PartNet chairs from the measured per-item costs (prepare {per_chair:.1f} s per "
             f"chair at 4.8K, refine {1e3 * refine_per:.2f} ms per layout, one process each), on N machines of 2 "
-            "cores, assuming 90 % of linear scaling (the forked pools reach 1.6-1.75x on 2 processes above; the dask paths do not yet: refine_many's tasks of 64 chairs do 0.16 s of work and spend 0.2-0.4 s being shipped, and prepare on dask reached 1.13x, not diagnosed); a PartNet chair has more parts than these "
+            "cores, assuming 90 % of linear scaling (the forked pools reach 1.7-2.1x on 2 processes above; the dask paths do not yet: refine_many's tasks of 64 chairs do 0.16 s of work and spend 0.2-0.4 s being shipped, and dask's prepare reached 1.26x although 2 dask workers are 2.06x faster than 1 on warm workers (6 mugs: 22.7 s against 11.0 s), so each dask worker is slower than the parent process here, not diagnosed further); a PartNet chair has more parts than these "
             "(registration is per part), and at 19.2K each part costs about 4x more:\n\n"
             "| machines | worker processes | prepare (4.8K) | refine |\n|---:|---:|---:|---:|\n" + projection + "\n\n"
             "Training with 1 and 2 ranks (`torch.distributed`) is not measured: distributed training is not "
