@@ -14,28 +14,19 @@ from __future__ import annotations
 
 import argparse
 import resource
-import statistics
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
-from refine_solvers import write_section  # the sibling script (benchmarks/ is on sys.path when run)
+from geometry import timing  # the sibling scripts (benchmarks/ is on sys.path when run)
+from refine_solvers import write_section
 
 RESULTS = Path(__file__).with_name("RESULTS.md")
 
 
 def peak_mib() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-
-
-def timed(fn, repeats: int = 1) -> float:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
 
 
 def main(argv=None) -> int:
@@ -68,7 +59,7 @@ def main(argv=None) -> int:
             for label, kw in (("1 process", {"workers": 1}), ("2 processes", {"workers": 2}),
                               ("dask, 2 worker processes", {"executor": client})):
                 out = Path(tmp) / label.replace(" ", "_").replace(",", "")
-                seconds = timed(lambda out=out, kw=kw: prepare(sources, out, config=config, progress=False, **kw))
+                seconds = timing(lambda out=out, kw=kw: prepare(sources, out, config=config, progress=False, **kw), 1)
                 rows.append(("prepare", f"{args.shapes} chairs at 4.8K", label, seconds, args.shapes))
         # refine_many
         batch = [perturb(make_chair_layout(s), s) for s in range(args.layouts)]
@@ -76,14 +67,14 @@ def main(argv=None) -> int:
         refine_many(batch[:50], executor=client, formulation="paper")  # the workers' imports done
         for label, kw in (("1 process", {"workers": 1}), ("2 processes", {"workers": 2}),
                           ("dask, 2 worker processes", {"executor": client})):
-            seconds = timed(lambda kw=kw: refine_many(batch, formulation="paper", **kw), repeats=3)
+            seconds = timing(lambda kw=kw: refine_many(batch, formulation="paper", **kw), 3)
             rows.append(("refine_many", f"{args.layouts} perturbed chairs", label, seconds, args.layouts))
         # the Chamfer matrix of the set metrics
         rng = np.random.default_rng(0)
         generated = rng.normal(size=(64, 2048, 3)) * [0.4, 0.5, 0.3]
         reference = rng.normal(size=(64, 2048, 3)) * [0.4, 0.5, 0.3]
         for label, workers in (("1 thread", 1), ("2 threads", 2)):
-            seconds = timed(lambda w=workers: chamfer_set_metrics(generated, reference, workers=w), repeats=3)
+            seconds = timing(lambda w=workers: chamfer_set_metrics(generated, reference, workers=w), 3)
             rows.append(("Chamfer set metrics", "64 x 64 clouds of 2048 points", label, seconds, 128))
     finally:
         client.close()

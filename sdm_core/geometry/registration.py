@@ -47,8 +47,8 @@ __all__ = ["Registration", "RegistrationConfig", "register_part"]
 
 
 def validate_registration(cfg, owner: str) -> None:
-    """Check (and normalize) the registration fields of `cfg` (a RegistrationConfig or a PrepareConfig,
-    named `owner` in the messages): every error names the field, the value and the range."""
+    """Check (and normalize) the fields of a RegistrationConfig, named `owner` in the messages: every error
+    names the field, the value and the range."""
     from .._validation import check_int, check_nonnegative, check_weights
 
     put = object.__setattr__
@@ -57,15 +57,9 @@ def validate_registration(cfg, owner: str) -> None:
     put(cfg, "iterations", check_int(cfg.iterations, f"{owner}.iterations", minimum=1))
     put(cfg, "samples", check_int(cfg.samples, f"{owner}.samples", minimum=100))
     put(cfg, "quality_points", check_int(cfg.quality_points, f"{owner}.quality_points", minimum=100))
-    for name in ("plane_weight", "reverse_weight", "max_normal_angle", "seed"):
-        if not hasattr(cfg, name):
-            continue
-        value = getattr(cfg, name)
-        if name == "seed":
-            put(cfg, name, check_int(value, f"{owner}.seed", minimum=0))
-            continue
-        value = check_nonnegative(value, f"{owner}.{name}")
-        high = {"plane_weight": 1.0, "max_normal_angle": float(np.pi)}.get(name)
+    put(cfg, "seed", check_int(cfg.seed, f"{owner}.seed", minimum=0))
+    for name, high in (("plane_weight", 1.0), ("reverse_weight", None), ("max_normal_angle", float(np.pi))):
+        value = check_nonnegative(getattr(cfg, name), f"{owner}.{name}")
         if high is not None and value > high:
             raise InvalidInputError(f"`{owner}.{name}` must be a float in the range [0, {high:g}]; got {value}")
         put(cfg, name, value)
