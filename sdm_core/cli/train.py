@@ -31,6 +31,9 @@ def add_parser(sub) -> None:
                         "per label; all: one for every label (the paper's ablation). Separate mode only")
     p.add_argument("--workers", type=_args.count(1, 64), default=1,
                    help="PartVAEs trained at the same time, one process each (default 1)")
+    p.add_argument("--nproc", type=_args.count(1, 64), default=1,
+                   help="training ranks on this machine (torch.distributed: gloo on CPU, nccl with --device cuda, "
+                        "one GPU each); every batch is shared among them. Under torchrun, leave it out")
     p.add_argument("--seed", type=_args.seed, default=None, help="override the configuration's seed")
     p.add_argument("--device", type=_args.device, default="cpu", help="cpu (default) or cuda")
     for name in ("partvae-steps", "spvae-steps", "end-to-end-steps", "batch-size"):
@@ -73,6 +76,8 @@ def _network(flag: str):
 
 
 def run(args) -> int:
+    import contextlib
+    import os
     from dataclasses import replace
     from pathlib import Path
 
@@ -81,8 +86,7 @@ def run(args) -> int:
     from ..io._lock import folder_lock
 
     torch = require("torch")  # MissingDependencyError names the [nets] extra
-    from ..nets.end_to_end import train_end_to_end
-    from ..nets.separate import train_separate
+    from ..nets import distributed
     from ..nets.training import BENCH, DEMO, PAPER
 
     config = {"demo": DEMO, "bench": BENCH, "paper": PAPER}[args.config]
@@ -112,16 +116,47 @@ def run(args) -> int:
         config = replace(config, device=args.device)
     if args.partvae_sharing != "partners" and args.mode != "separate":
         raise InvalidInputError("--partvae-sharing is an option of --mode separate")
+    under_torchrun = int(os.environ.get("WORLD_SIZE", "1") or 1) > 1
+    if args.nproc > 1 and under_torchrun:
+        raise InvalidInputError(f"--nproc {args.nproc} under torchrun (WORLD_SIZE={os.environ['WORLD_SIZE']}): torchrun "
+                                "already starts the ranks; leave --nproc out")
+    ranks = args.nproc if args.nproc > 1 else int(os.environ.get("WORLD_SIZE", "1") or 1)
+    if args.workers > 1 and ranks > 1:
+        raise InvalidInputError(f"--workers {args.workers} with {ranks} ranks: the ranks already share every "
+                                "PartVAE's batches; use one or the other")
+    if ranks > 1 and config.batch_size < ranks:
+        raise InvalidInputError(f"--batch-size {config.batch_size} is smaller than the {ranks} ranks: each rank "
+                                "computes a share of every batch; use fewer ranks or larger batches")
     dataset = load(args.dataset)
     if Path(args.output).exists() and not Path(args.output).is_dir():
         raise InvalidInputError(f"-o {args.output!r} is a file; give a folder for the model")
-    with folder_lock(args.output, what="sdm train"):  # one trainer per model folder
-        if args.mode == "end-to-end":
-            out = train_end_to_end(dataset, args.output, config, resume=args.resume, progress=True,
-                                   partvae=args.partvae, spvae=args.spvae)
+    options = {"resume": args.resume, "progress": True, "partvae": args.partvae, "spvae": args.spvae}
+    if args.mode == "separate":
+        options.update(sharing=args.partvae_sharing, workers=args.workers)
+    if under_torchrun:
+        distributed.init_from_environment(config.device)
+    with contextlib.ExitStack() as held:  # one trainer per model folder: rank 0 holds the lock for all
+        distributed.on_main(lambda: held.enter_context(folder_lock(args.output, what="sdm train")) and None)
+        if args.nproc > 1:
+            distributed.launch(train_rank, args.nproc, args.mode, str(dataset.path), args.output, config, options,
+                               device=config.device)
+            out = Path(args.output)
         else:
-            out = train_separate(dataset, args.output, config, resume=args.resume, progress=True,
-                                 sharing=args.partvae_sharing, workers=args.workers, partvae=args.partvae,
-                                 spvae=args.spvae)
-    print(f"wrote {out / 'model.json'} ({len(dataset.train)} training shapes, {config.name} schedule, {args.mode})")
+            out = train_rank(args.mode, dataset, args.output, config, options)
+    if distributed.is_main():
+        how = f", {ranks} ranks" if ranks > 1 else ""
+        print(f"wrote {out / 'model.json'} ({len(dataset.train)} training shapes, {config.name} schedule, "
+              f"{args.mode}{how})")
     return 0
+
+
+def train_rank(mode: str, dataset, output: str, config, options: dict):
+    """Train `dataset` (a Dataset or its folder) into `output`: what every rank runs."""
+    from ..datasets import load
+    from ..nets.end_to_end import train_end_to_end
+    from ..nets.separate import train_separate
+
+    if not hasattr(dataset, "train"):
+        dataset = load(dataset)
+    train = train_end_to_end if mode == "end-to-end" else train_separate
+    return train(dataset, output, config, **options)

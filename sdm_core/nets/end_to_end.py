@@ -32,6 +32,7 @@ import torch
 from torch import nn
 
 from ..exceptions import InvalidInputError
+from . import distributed
 from .partvae import PartVAE
 from .spvae import SPVAE, SPVAEConfig, kl_divergence, squared_error
 from .training import TrainConfig, load_checkpoint, save_checkpoint, train_vae
@@ -88,28 +89,40 @@ class JointSDMNet(nn.Module):
                       for label in self.partvaes}
         self.latent = next(iter(self.partvaes.values())).config.latent
 
-    def loss(self, index: torch.Tensor, *, sample: bool = True, generator: torch.Generator | None = None) -> dict:
+    def loss(self, index: torch.Tensor, *, sample: bool = True, generator: torch.Generator | None = None,
+             shard: tuple[int, int] | None = None) -> dict:
+        """The joint terms of the shapes `index`; ``shard=(lo, hi)``: of ``index[lo:hi]`` only, with the noise
+        one process would draw for them (the parts of a shard are contiguous in the batch's part order)."""
         device = next(self.parameters()).device
         index = index.long().cpu()
-        struct = self.structure[index].to(device)
+        n_batch = len(index)
+        lo, hi = shard if shard is not None else (0, n_batch)
         rows = self.rows[index]
+        struct = self.structure[index[lo:hi]].to(device)
         batch, n_slots, width = struct.shape
         latents = torch.zeros(batch, n_slots, self.latent, device=device)
         parts, part_totals = [], []
         for label, vae in self.partvaes.items():
             sub = rows[:, self.slots[label]]
-            b, k = (sub >= 0).nonzero(as_tuple=True)
+            b, k = (sub >= 0).nonzero(as_tuple=True)  # row-major: the shard's parts are b in [lo, hi)
             if not len(b):
                 continue
-            x = self.features[label][sub[b, k]].to(device)
-            terms = vae.loss(x, sample=sample, generator=generator)
-            part_totals.append(terms["total"])
+            p_lo, p_hi = int((b < lo).sum()), int((b < hi).sum())
+            x_all = self.features[label][sub[b, k]]
+            if p_hi > p_lo:
+                terms = vae.loss(x_all.to(device), sample=sample, generator=generator, shard=(p_lo, p_hi))
+                part_totals.append(terms["total"])
+            elif sample and generator is not None:  # no part here: the noise the others draw, drawn alike
+                torch.randn((len(b), self.latent), generator=generator)
+            if p_hi == p_lo:
+                continue
+            x, b, k = x_all[p_lo:p_hi].to(device), b[p_lo:p_hi] - lo, k[p_lo:p_hi]
             mu, _ = vae.encode(x)
             slot = self.slots[label][k]
             latents = latents.index_put((b.to(device), slot.to(device)), mu)
             parts.append((vae, b, slot, x))
         inputs = torch.cat([struct, latents], dim=2).reshape(batch, -1)
-        recon, mu, logvar = self.spvae(inputs, sample=sample, generator=generator)
+        recon, mu, logvar = self.spvae(inputs, sample=sample, generator=generator, within=(n_batch, lo))
         sp = self.spvae.config
         target = inputs.detach()
         terms = {"recon": squared_error(recon, target, sp.recon_reduction),
@@ -133,7 +146,7 @@ def train_end_to_end(dataset, out_dir: str | PathLike, config: TrainConfig, *, j
     """Train the PartVAEs and the SP-VAE of `dataset` jointly from scratch; returns the model directory.
     `partvae` and `spvae` set network sizes and loss weights as in :func:`~sdm_core.nets.separate.train_separate`."""
     from ..geometry import get_template
-    from .separate import network_configs, write_model
+    from .separate import network_configs
 
     joint = joint or EndToEndConfig()
     out = Path(out_dir)
@@ -152,16 +165,25 @@ def train_end_to_end(dataset, out_dir: str | PathLike, config: TrainConfig, *, j
     model = JointSDMNet(joint, partvaes, SPVAE(sp_cfg), slot_labels, train.structure, train.features, train.owners)
     path = out / "end_to_end.pt"
     steps = config.end_to_end_steps
-    if resume and path.exists() and int(load_checkpoint(path)["step"]) >= steps:
-        model.load_state_dict(load_checkpoint(path)["model"])
+    done = distributed.on_main(lambda: load_checkpoint(path) if resume and path.exists() else None)
+    if done is not None and int(done["step"]) >= steps:
+        model.load_state_dict(done["model"])
     else:
         train_vae(model, torch.arange(len(train)), steps, config, checkpoint=path, resume=resume, progress=progress,
                   desc="end-to-end")
     model.eval()
+    return distributed.on_main(_write_joint, out, dataset, config, model, joint, part_cfg, sp_cfg, steps)
+
+
+def _write_joint(out: Path, dataset, config: TrainConfig, model: JointSDMNet, joint: EndToEndConfig, part_cfg,
+                 sp_cfg: SPVAEConfig, steps: int) -> Path:
+    """The joint model's sub-networks as the checkpoints separate training writes, and ``model.json``."""
+    from .separate import write_model
+
     for label, vae in model.partvaes.items():
         save_checkpoint(out / f"partvae_{label}.pt", {"model": vae.state_dict(), "step": steps, "mode": "end-to-end",
                                              "train_config": asdict(config), "model_config": asdict(vae.config)})
     save_checkpoint(out / "spvae.pt", {"model": model.spvae.state_dict(), "step": steps, "mode": "end-to-end",
                              "train_config": asdict(config), "model_config": asdict(sp_cfg)})
-    return write_model(out, dataset, config, "end-to-end", {label: asdict(part_cfg) for label in partvaes}, sp_cfg,
+    return write_model(out, dataset, config, "end-to-end", {label: asdict(part_cfg) for label in model.partvaes}, sp_cfg,
                        extra={"end_to_end_config": asdict(joint)})

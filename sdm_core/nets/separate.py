@@ -26,6 +26,7 @@ import torch
 
 from ..exceptions import InvalidInputError
 from ..io._atomic import atomic_write_text
+from . import distributed
 from .device import to_model, to_numpy
 from .partvae import PartVAE, PartVAEConfig
 from .spvae import SPVAE, SPVAEConfig
@@ -49,7 +50,8 @@ for every label (the paper's ablation)."""
 
 
 def _finished(path: Path, steps: int) -> bool:
-    return path.exists() and int(load_checkpoint(path)["step"]) >= steps
+    """Whether the checkpoint at `path` has trained `steps` steps (read by rank 0, told to all ranks)."""
+    return distributed.on_main(lambda: path.exists() and int(load_checkpoint(path)["step"]) >= steps)
 
 
 def partvae_groups(labels, spec, sharing: str = "partners") -> list[tuple[str, list[str]]]:
@@ -181,6 +183,9 @@ def train_separate(dataset, out_dir: str | PathLike, config: TrainConfig, *, res
 
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise InvalidInputError(f"`workers` must be an integer >= 1; got {workers!r}")
+    if workers > 1 and distributed.world_size() > 1:
+        raise InvalidInputError(f"`workers` ({workers}) must be 1 on {distributed.world_size()} ranks: the ranks "
+                                "already share every PartVAE's batches (use one or the other)")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     train = dataset.train
@@ -203,10 +208,10 @@ def train_separate(dataset, out_dir: str | PathLike, config: TrainConfig, *, res
     for key, members in groups:
         vae = PartVAE(cfg, tpl.neighbors)
         path = out / f"partvae_{key}.pt"
-        state = load_checkpoint(path)
+        state = distributed.on_main(load_checkpoint, path)
         check_model_config(path, state, cfg)
         vae.load_state_dict(state["model"])
-        vae.to(config.device).eval()  # the latents are encoded where the networks train
+        vae.to(distributed.rank_device(config.device)).eval()  # the latents are encoded where the networks train
         for label in members:
             with torch.no_grad():  # on the network's device, back to numpy from it
                 mu, _ = vae.encode(to_model(train.features[label], vae))
@@ -222,13 +227,14 @@ def train_separate(dataset, out_dir: str | PathLike, config: TrainConfig, *, res
     if not (resume and _finished(sp_path, config.spvae_steps)):
         train_vae(spvae, inputs, config.spvae_steps, config, checkpoint=sp_path, resume=resume, progress=progress,
                   desc="SP-VAE")
-    return write_model(out, dataset, config, "separate", part_configs, sp_cfg,
-                       extra={"partvae_files": files, "partvae_sharing": sharing})
+    return distributed.on_main(write_model, out, dataset, config, "separate", part_configs, sp_cfg,
+                               extra={"partvae_files": files, "partvae_sharing": sharing})
 
 
 def write_model(out: Path, dataset, config: TrainConfig, mode: str, part_configs: dict, sp_cfg: SPVAEConfig, *,
                 extra: dict | None = None) -> Path:
-    """Write ``normalization.npz`` and ``model.json`` (last, so a model directory with it is complete)."""
+    """Write ``normalization.npz`` and ``model.json`` (last, so a model directory with it is complete).
+    On several ranks, rank 0 calls it (:func:`~sdm_core.nets.distributed.on_main`)."""
     shutil.copyfile(dataset.path / "normalization.npz", out / "normalization.npz")
     doc = {"format": "sdm-model", "version": MODEL_FORMAT_VERSION, "mode": mode,
            "category": dataset.manifest["category"], "category_spec": dataset.manifest.get("category_spec"),

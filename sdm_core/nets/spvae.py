@@ -87,7 +87,11 @@ class VAEBase(nn.Module):
     ``recon_weight``, ``kl_weight`` and ``l2_weight``.
     """
 
-    def forward(self, x: torch.Tensor, *, sample: bool = True, generator: torch.Generator | None = None):
+    def forward(self, x: torch.Tensor, *, sample: bool = True, generator: torch.Generator | None = None,
+                within: tuple[int, int] | None = None):
+        """Decoded `x`, the posterior mean and log-variance. ``within=(n, lo)``: `x` is rows ``lo:lo + len(x)``
+        of a batch of `n` (one rank's share): the noise is drawn for the whole batch and these rows taken,
+        so every rank draws what one process would."""
         mu, logvar = self.encode(x)
         # a smooth bound on the log-variance: unbounded, one large step can make exp(logvar) overflow the
         # reparametrized sample and the KL (a chair SP-VAE of the demo schedule went from a loss of 86 to
@@ -98,7 +102,9 @@ class VAEBase(nn.Module):
         if generator is None:
             noise = torch.randn_like(mu)
         else:  # drawn where the generator lives (the CPU), then moved
-            noise = torch.randn(mu.shape, generator=generator, dtype=mu.dtype).to(mu.device)
+            n, lo = within if within is not None else (len(mu), 0)
+            noise = torch.randn((n, *mu.shape[1:]), generator=generator, dtype=mu.dtype)[lo:lo + len(mu)]
+            noise = noise.to(mu.device)
         return self.decode(mu + noise * (0.5 * logvar).exp()), mu, logvar
 
     def decayed_parameters(self) -> list:
@@ -106,7 +112,7 @@ class VAEBase(nn.Module):
         return [p for n, p in self.named_parameters() if n.endswith("weight")]
 
     def loss(self, x: torch.Tensor, *, sample: bool = True, generator: torch.Generator | None = None,
-             l2_grad: bool = True) -> dict:
+             l2_grad: bool = True, shard: tuple[int, int] | None = None) -> dict:
         """The terms (``recon``: the squared error reduced as ``config.recon_reduction`` says, ``mse``: its
         mean per number, ``kl``, ``l2``: sum of squared weights) and their weighted ``total``.
 
@@ -114,8 +120,14 @@ class VAEBase(nn.Module):
         continues exactly). ``l2_grad=False`` computes the ``l2`` term without its gradient (``total``
         has the same value, its gradient lacks ``2 * l2_weight * w``): training does that and lets
         Adam add the same gradient as weight decay inside its fused step, which saves the penalty's
-        backward pass over every weight (a quarter of a PartVAE step at 4.8K)."""
-        recon, mu, logvar = self(x, sample=sample, generator=generator)
+        backward pass over every weight (a quarter of a PartVAE step at 4.8K).
+
+        ``shard=(lo, hi)``: the terms of rows ``lo:hi`` of the batch `x` only, with the noise one process
+        would draw for them (training on several ranks, :mod:`sdm_core.nets.distributed`)."""
+        within = None
+        if shard is not None:
+            within, x = (len(x), shard[0]), x[shard[0]:shard[1]]
+        recon, mu, logvar = self(x, sample=sample, generator=generator, within=within)
         c = self.config
         weights = self.decayed_parameters()
         if l2_grad:

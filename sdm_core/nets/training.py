@@ -18,7 +18,9 @@ from __future__ import annotations
 
 import io
 import logging
+import math
 import pickle
+import warnings
 from dataclasses import asdict, dataclass
 from os import PathLike
 from pathlib import Path
@@ -28,6 +30,7 @@ import torch
 from .._extras import require
 from ..exceptions import CheckpointError, InvalidInputError, TrainingDivergedError
 from ..io._atomic import atomic_write_bytes
+from . import distributed
 from .spvae import VAEBase
 
 __all__ = ["BENCH", "BENCH_SHAPES", "DEMO", "PAPER", "TrainConfig", "load_checkpoint", "train_vae"]
@@ -179,7 +182,11 @@ def train_vae(model, data: torch.Tensor, steps: int, config: TrainConfig, *, che
         raise InvalidInputError(f"`steps` must be an integer >= 0; got {steps!r}")
     if len(data) == 0:
         raise InvalidInputError("`data` must hold at least one training sample; got none")
-    device = torch.device(config.device)
+    ranks = distributed.world_size()
+    if ranks > 1 and config.batch_size < ranks:
+        raise InvalidInputError(f"`TrainConfig.batch_size` ({config.batch_size}) must be at least the number of "
+                                f"ranks ({ranks}): each rank computes a share of every batch")
+    device = torch.device(distributed.rank_device(config.device))
     model.to(device)
     data = data.to(device)
     groups, decayed = _parameter_groups(model)
@@ -191,8 +198,11 @@ def train_vae(model, data: torch.Tensor, steps: int, config: TrainConfig, *, che
     generator = torch.Generator(device="cpu").manual_seed(config.seed)
     history, start = [], 0
     path = Path(checkpoint) if checkpoint is not None else None
-    if resume and path is not None and path.exists():
-        state = load_checkpoint(path)
+    # rank 0 reads the checkpoint and every rank gets its contents (or its error)
+    state = distributed.on_main(lambda: load_checkpoint(path) if resume and path is not None and path.exists()
+                                else None)
+    saved = None if state is None else int(state["step"])  # the step of the checkpoint on disk
+    if state is not None:
         check_model_config(path, state, model.config)
         model.load_state_dict(state["model"])
         try:
@@ -207,34 +217,70 @@ def train_vae(model, data: torch.Tensor, steps: int, config: TrainConfig, *, che
         log.info("resumed %s at step %d", path, start)
 
     def save(step: int) -> None:
+        nonlocal saved
         if path is not None:
-            save_checkpoint(path, {"model": model.state_dict(), "optimizer": optimizer.state_dict(),
-                         "scheduler": scheduler.state_dict(), "generator": generator.get_state(), "step": step,
-                         "history": history, "train_config": asdict(config),
-                         "model_config": asdict(model.config)})
+            if distributed.is_main():
+                save_checkpoint(path, {"model": model.state_dict(), "optimizer": optimizer.state_dict(),
+                                       "scheduler": scheduler.state_dict(), "generator": generator.get_state(),
+                                       "step": step, "history": history, "train_config": asdict(config),
+                                       "model_config": asdict(model.config)})
+            saved = step
 
     model.train()
-    bar = tqdm(range(start, steps), initial=start, total=steps, desc=desc, disable=not progress)
+    net, shard, weight = model, None, 1.0
+    if ranks > 1:  # each rank its share of every batch, weighted by its size; DDP averages the gradients
+        from torch.nn.parallel import DistributedDataParallel
+
+        shard = distributed.shard(config.batch_size)
+        weight = (shard[1] - shard[0]) / config.batch_size
+        # every parameter of a VAE takes part in every step; the joint model's PartVAEs may not. The
+        # buffers (the mesh convolutions' sparse ring matrices) are constants, made alike on every rank:
+        # never synced (torch's suggested replacement of broadcast_buffers=False syncs them at the start)
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message=".*broadcast_buffers.*", category=FutureWarning)
+            net = DistributedDataParallel(_LossOf(model), device_ids=[device] if device.type == "cuda" else None,
+                                          broadcast_buffers=False,
+                                          find_unused_parameters=not isinstance(model, VAEBase))
+    options = {"l2_grad": False} if decayed else {}
+    if shard is not None:
+        options["shard"] = shard
+    bar = tqdm(range(start, steps), initial=start, total=steps, desc=desc, disable=not (progress and distributed.is_main()))
     for step in bar:
         index = torch.randint(len(data), (config.batch_size,), generator=generator).to(device)
         optimizer.zero_grad()
-        terms = model.loss(data[index], generator=generator, **({"l2_grad": False} if decayed else {}))
-        if not torch.isfinite(terms["total"]):  # stop before the step: no non-finite weights, no checkpoint of them
-            kept = (f"the checkpoint {str(path)!r} keeps step {load_checkpoint(path)['step']}"
-                    if path is not None and path.exists() else "no checkpoint was written")
+        terms = net(data[index], generator=generator, **options) if ranks > 1 else \
+            model.loss(data[index], generator=generator, **options)
+        values = {k: float(v) for k, v in zip(terms, distributed.reduce_sum(
+            torch.stack([v.detach().double().reshape(()) for v in terms.values()]) * weight).tolist())}
+        if not math.isfinite(values["total"]):  # stop before the step: no non-finite weights, no checkpoint of them
+            kept = (f"the checkpoint {str(path)!r} keeps step {saved}" if path is not None and saved is not None
+                    else "no checkpoint was written")
             raise TrainingDivergedError(
-                f"{desc}: the loss became {float(terms['total'].detach())} at step {step + 1} of {steps} (learning rate "
+                f"{desc}: the loss became {values['total']} at step {step + 1} of {steps} (learning rate "
                 f"{optimizer.param_groups[0]['lr']:g}); the run diverged and {kept}. Train again with a lower "
                 "learning rate (TrainConfig lr / partvae_lr, or `sdm train --lr`/`--partvae-lr`)")
-        terms["total"].backward()
+        (terms["total"] * (weight * ranks) if ranks > 1 else terms["total"]).backward()
         if config.grad_clip is not None:
             torch.nn.utils.clip_grad_norm_(model.parameters(), config.grad_clip)
         optimizer.step()
         scheduler.step()
-        history.append({k: float(v.detach()) for k, v in terms.items()})
+        history.append(values)
         if progress:
             bar.set_postfix(loss=f"{history[-1]['total']:.4g}", mse=f"{history[-1]['mse']:.3g}")
         if path is not None and (step + 1) % config.checkpoint_every == 0:
             save(step + 1)
     save(max(steps, start))
+    distributed.barrier()  # the others go on once rank 0's checkpoint is written
     return history
+
+
+class _LossOf(torch.nn.Module):
+    """`model` whose forward is its ``loss``: what DistributedDataParallel wraps (it syncs gradients of
+    what goes through ``forward``)."""
+
+    def __init__(self, model):
+        super().__init__()
+        self.model = model
+
+    def forward(self, batch, **options):
+        return self.model.loss(batch, **options)

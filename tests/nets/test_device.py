@@ -11,7 +11,6 @@ import torch
 import sdm_core.nets.device as device_module
 from sdm_core.exceptions import InvalidInputError
 from sdm_core.nets.device import checked_device, device_of, to_model, to_numpy
-from tests.nets.test_nets import mug_data  # noqa: F401  (the tiny prepared dataset fixture)
 
 
 def test_inputs_follow_the_network_and_results_come_back_from_it():
