@@ -241,7 +241,7 @@ def _run_many(args) -> int:
         with folder_lock(out, what="sdm refine"):
             results = refine_many(layouts, workers=args.workers, executor=client, backend=args.backend,
                                   alpha=args.alpha, eps=args.eps, ground_y=args.ground_y, time_limit=args.time_limit,
-                                  formulation=args.formulation) if layouts else []
+                                  formulation=args.formulation, progress=len(layouts) > 1) if layouts else []
             _write_many(out, rows, slots, results, started, args)
     finally:
         if client is not None:

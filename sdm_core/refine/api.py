@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pickle
 import threading
 import time
 from collections.abc import Iterable, Sequence
@@ -188,11 +189,12 @@ def _refine_chunk(bounds: tuple[int, int]) -> list:
     return out
 
 
-def _refine_payload_chunk(payload: list, kwargs: dict) -> list:
-    """Refine the layouts of `payload` (sent to another process: boxes and relations, no meshes); what
-    :func:`_refine_chunk` returns. A layout that raises is an ``error`` result of its own (the others go on)."""
+def _refine_payload_chunk(payload: bytes, kwargs: dict) -> bytes:
+    """Refine the layouts of `payload` (what :func:`_pack` made: boxes and relations, no meshes) in another
+    process; returns, pickled, what :func:`_refine_chunk` returns. A layout that raises is an ``error``
+    result of its own (the others go on)."""
     out = []
-    for layout in payload:
+    for layout in _unpack(payload):
         try:
             result = refine(layout, **kwargs)
         except Exception as err:  # a bad layout among good ones: reported per item, never the whole task
@@ -202,7 +204,7 @@ def _refine_payload_chunk(payload: list, kwargs: dict) -> list:
         object.__setattr__(result, "input_layout", None)
         object.__setattr__(result, "layout", None)
         out.append((result, boxes))
-    return out
+    return pickle.dumps(out, protocol=pickle.HIGHEST_PROTOCOL)
 
 
 def _failed(layout, message: str) -> RefineResult:
@@ -213,18 +215,60 @@ def _failed(layout, message: str) -> RefineResult:
 
 
 def _without_meshes(layout: Layout) -> Layout:
-    """`layout` with its parts' meshes dropped: what is sent to another process (boxes and relations)."""
-    if all(p.mesh is None for p in layout.parts):
+    """`layout` as it is sent to another process: boxes and relations, without the parts' meshes and
+    the free-form ``extra`` fields (refinement reads neither; the results are put back on the caller's
+    own layouts)."""
+    if all(p.mesh is None and not p.extra for p in layout.parts) and not layout.extra:
         return layout
-    return layout.replace(parts=[Part(p.name, p.label, p.box, extra=p.extra) for p in layout.parts])
+    return layout.replace(parts=[Part(p.name, p.label, p.box) for p in layout.parts], extra={})
 
 
-def _refine_on(executor, layouts: list, chunksize: int, kwargs: dict) -> list:
+def _relations_key(layout: Layout):
+    """What layouts of one kind share: everything refinement reads but the boxes (symmetry planes and
+    their offsets included)."""
+    return (tuple((p.name, p.label) for p in layout.parts), layout.support,
+            tuple((s.parts, tuple(s.plane.tolist())) for s in layout.symmetry),  # Symmetry compares by identity
+            None if layout.equal_length is None else tuple((g.parts, g.axis) for g in layout.equal_length),
+            tuple(sorted(layout.fixed.items())), layout.category)
+
+
+def _pack(layouts: list) -> bytes:
+    """A chunk for another process, compact: each kind of layout once (without meshes and boxes that
+    matter) and every layout's boxes as two arrays per kind. Pickled here, in-band: a dask Client
+    serializes the objects of a task argument with one frame per numpy array, which cost more than
+    refining them (1000 chairs: 8.8 s through dask against 2.3 s as bytes)."""
+    kinds: dict = {}
+    order = []
+    for k, layout in enumerate(layouts):
+        key = _relations_key(layout)
+        if key not in kinds:
+            kinds[key] = (_without_meshes(layout), [])
+        kinds[key][1].append(k)
+        order.append(key)
+    groups = []
+    for template, members in kinds.values():
+        centers = np.stack([layouts[k].centers for k in members])
+        halves = np.stack([layouts[k].half_sizes for k in members])
+        groups.append((template, np.asarray(members), centers, halves))
+    return pickle.dumps((len(layouts), groups), protocol=pickle.HIGHEST_PROTOCOL)
+
+
+def _unpack(payload: bytes) -> list:
+    """The layouts :func:`_pack` packed, in their order."""
+    n, groups = pickle.loads(payload)
+    layouts = [None] * n
+    for template, members, centers, halves in groups:
+        for k, c, h in zip(members, centers, halves):
+            layouts[k] = template.with_boxes(c, h, allow_degenerate=True)
+    return layouts
+
+
+def _refine_on(executor, layouts: list, chunksize: int, kwargs: dict, bar) -> list:
     """The chunks of `layouts` refined on `executor` (a concurrent.futures.Executor, or a dask Client's
     executor); a chunk whose task fails (a lost worker, a killed process) is submitted once more, then
     each of its layouts is reported as an ``error`` with the reason; the other chunks are kept."""
     chunks = [(lo, min(lo + chunksize, len(layouts))) for lo in range(0, len(layouts), chunksize)]
-    payloads = {lo: [_without_meshes(layout) for layout in layouts[lo:hi]] for lo, hi in chunks}
+    payloads = {lo: _pack(layouts[lo:hi]) for lo, hi in chunks}
     futures = {executor.submit(_refine_payload_chunk, payloads[lo], kwargs): (lo, hi, 0) for lo, hi in chunks}
     results: dict[int, list] = {}
     from concurrent.futures import FIRST_COMPLETED, wait
@@ -234,18 +278,19 @@ def _refine_on(executor, layouts: list, chunksize: int, kwargs: dict) -> list:
         for future in done:
             lo, hi, tries = futures.pop(future)
             try:
-                results[lo] = future.result()
+                results[lo] = pickle.loads(future.result())
             except Exception as err:
                 if tries == 0:
                     futures[executor.submit(_refine_payload_chunk, payloads[lo], kwargs)] = (lo, hi, 1)
-                else:
-                    why = f"its task failed twice ({type(err).__name__}: {err})"
-                    results[lo] = [(_failed(layout, why), None) for layout in layouts[lo:hi]]
+                    continue
+                why = f"its task failed twice ({type(err).__name__}: {err})"
+                results[lo] = [(_failed(layout, why), None) for layout in layouts[lo:hi]]
+            bar.update(hi - lo)
     return [item for lo, _ in chunks for item in results[lo]]
 
 
 def refine_many(layouts: Iterable[Layout], *, workers: int = 1, chunksize: int = 64, executor=None,
-                **kwargs) -> list[RefineResult]:
+                progress: bool = False, **kwargs) -> list[RefineResult]:
     """Refine many layouts, over a process pool when ``workers > 1`` or on `executor` (results in input order).
 
     Without `executor`, workers are forked and inherit the layouts (nothing is pickled to them) and the
@@ -253,8 +298,10 @@ def refine_many(layouts: Iterable[Layout], *, workers: int = 1, chunksize: int =
     factorization. Each worker refines `chunksize` layouts per task and sends back the refined boxes as
     arrays. With `executor` (any ``concurrent.futures.Executor``, or a ``dask.distributed.Client``: an
     existing cluster), chunks of layouts without their meshes go to it; a failed task is retried once, then
-    its layouts are reported as ``error`` results, never losing the others. `kwargs` go to :func:`refine`
-    (``strict`` is not allowed here: statuses are returned per layout).
+    its layouts are reported as ``error`` results, never losing the others. What goes out is compact:
+    each kind of layout (parts and relations) once per chunk and the boxes as arrays; what comes back is
+    statuses, reports and the refined boxes. ``progress=True`` shows a bar that moves as chunks finish.
+    `kwargs` go to :func:`refine` (``strict`` is not allowed here: statuses are returned per layout).
     """
     global _BATCH
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
@@ -272,23 +319,53 @@ def refine_many(layouts: Iterable[Layout], *, workers: int = 1, chunksize: int =
         if not hasattr(executor, "submit"):
             raise InvalidInputError(f"`executor` must be a concurrent.futures.Executor or a dask Client; got "
                                     f"{type(executor).__name__}")
-        return _rebuild(layouts, _refine_on(executor, layouts, chunksize, kwargs))
-    if workers == 1 or len(layouts) < 2:
-        return [refine(layout, **kwargs) for layout in layouts]
+        with _bar(progress, len(layouts)) as bar:
+            return _rebuild(layouts, _refine_on(executor, layouts, chunksize, kwargs, bar))
     import multiprocessing as mp
 
     context = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
-    if context is None:  # no fork: one process (spawned workers would re-import and pickle everything)
-        return [refine(layout, **kwargs) for layout in layouts]
+    if workers == 1 or len(layouts) < 2 or context is None:
+        # (no fork: one process; spawned workers would re-import and pickle everything)
+        with _bar(progress, len(layouts)) as bar:
+            out = []
+            for layout in layouts:
+                out.append(refine(layout, **kwargs))
+                bar.update(1)
+            return out
     chunks = [(lo, min(lo + chunksize, len(layouts))) for lo in range(0, len(layouts), chunksize)]
-    with _BATCH_LOCK:  # one batch at a time per process: the workers read it from the module global
+    with _BATCH_LOCK, _bar(progress, len(layouts)) as bar:  # one batch at a time: workers read the global
         _BATCH = (layouts, kwargs)
         try:
             with context.Pool(processes=workers) as pool:
-                parts = pool.map(_refine_chunk, chunks, chunksize=1)
+                parts = []
+                for part in pool.imap(_refine_chunk, chunks, chunksize=1):  # in order, as they finish
+                    parts.append(part)
+                    bar.update(len(part))
         finally:
             _BATCH = ()
     return _rebuild(layouts, [item for part in parts for item in part])
+
+
+class _NoBar:
+    """What :func:`_bar` gives without progress: the bar's calls, doing nothing."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+    def update(self, n: int) -> None:
+        pass
+
+
+def _bar(progress: bool, total: int):
+    """A progress bar over `total` layouts (tqdm, from the geometry extra), or :class:`_NoBar`."""
+    if not progress:
+        return _NoBar()
+    from .._extras import require
+
+    return require("tqdm.auto").tqdm(total=total, desc="refine", unit="layout")
 
 
 def _rebuild(layouts: list, items: list) -> list[RefineResult]:

@@ -118,6 +118,19 @@ def test_sdm_train_on_two_ranks_equals_one_process(tmp_path, capsys, mug_data):
     for label in ("body", "handle"):
         assert distance(one.partvaes[label], two.partvaes[label]) < 1e-3
     assert distance(one.spvae, two.spvae) < 1e-3
+    # under torchrun (what runs across machines): the same command joins the group torchrun describes
+    import shutil
+    import subprocess
+    import sys
+
+    torchrun = shutil.which("torchrun", path=os.path.dirname(sys.executable))
+    if torchrun is not None:
+        run = subprocess.run([torchrun, "--standalone", "--nproc-per-node", "2", "-m", "sdm_core.cli.main", "train",
+                              str(mug_data.path), "-o", str(tmp_path / "torchrun"), *steps], capture_output=True,
+                             text=True, timeout=600)
+        assert run.returncode == 0, run.stderr[-2000:]
+        assert "separate, 2 ranks)" in run.stdout
+        assert distance(SDMNet.load(tmp_path / "torchrun").spvae, two.spvae) < 1e-3
     # the end-to-end ablation runs on ranks too (its step is the mean of the ranks' steps: not compared)
     assert main(["train", str(mug_data.path), "-o", str(tmp_path / "joint"), "--nproc", "2", "--mode",
                  "end-to-end", *steps]) == 0

@@ -129,3 +129,41 @@ def test_sdm_refine_many_files_on_an_existing_dask_scheduler(tmp_path, capsys):
     assert "--scheduler 'tcp://127.0.0.1:9': no dask scheduler answers there" in capsys.readouterr().err
     assert main(["refine", *files, "-o", str(tmp_path / "bad"), "--scheduler", "tcp://x:1", "--workers", "2"]) == 1
     assert "--scheduler and --workers exclude each other" in capsys.readouterr().err
+
+
+def test_chunks_go_out_compact_each_kind_of_layout_once_and_come_back_whole():
+    import pickle
+
+    from sdm_core.refine.api import _pack, _unpack
+
+    layouts = [perturb(make_chair_layout(s), s) for s in range(40)]
+    payload = _pack(layouts)
+    n, groups = pickle.loads(payload)
+    kinds = {tuple(p.name for p in template.parts) for template, *_ in groups}
+    assert n == 40 and len(groups) < 10 and len(kinds) == len({layout.names for layout in layouts})
+    assert sum(len(members) for _, members, _, _ in groups) == 40
+    assert all(not template.extra for template, *_ in groups) and layouts[0].extra  # the metadata stays home
+    back = _unpack(payload)
+    for a, b in zip(layouts, back):
+        assert a.names == b.names and a.support == b.support and a.fixed == b.fixed
+        assert np.array_equal(a.centers, b.centers) and np.array_equal(a.half_sizes, b.half_sizes)
+        assert [(s.parts, s.plane.tolist()) for s in a.symmetry] == [(s.parts, s.plane.tolist()) for s in b.symmetry]
+    # the compact chunk is well under the layouts pickled whole (40 % on these chairs)
+    assert len(payload) < 0.5 * len(pickle.dumps([_without_meshes(layout) for layout in layouts]))
+    with ThreadPoolExecutor(2) as pool:  # and the results carry the caller's layouts (extra included)
+        got = refine_many(layouts[:6], executor=pool, chunksize=4)
+    assert all(r.layout.extra == layout.extra for r, layout in zip(got, layouts))
+
+
+def test_progress_moves_as_chunks_finish(capsys):
+    need("tqdm")
+    layouts = batch(6)
+    with ThreadPoolExecutor(2) as pool:
+        refine_many(layouts, executor=pool, chunksize=2, progress=True)
+    err = capsys.readouterr().err
+    assert "refine: 100%" in err and "6/6" in err
+    refine_many(layouts, workers=2, chunksize=2, progress=True)
+    err = capsys.readouterr().err
+    assert "refine: 100%" in err and "6/6" in err
+    refine_many(layouts[:2], progress=False)
+    assert capsys.readouterr().err == ""
