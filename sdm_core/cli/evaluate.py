@@ -27,8 +27,9 @@ def add_parser(sub) -> None:
     p.add_argument("--normalize", choices=("unit-sphere", "unit-bbox", "none"), default="unit-sphere",
                    help="per-shape normalization (default unit-sphere: centred, radius 0.5)")
     p.add_argument("--seed", type=_args.seed, default=0, help="seed of the surface sampling (default 0)")
-    p.add_argument("--workers", type=int, default=-1,
+    p.add_argument("--workers", type=int, default=None,
                    help="processes for the EMD assignments (default -1: one per core)")
+    _args.add_scheduler(p, "the Chamfer and EMD matrices computed in blocks")
     p.add_argument("--markdown", action="store_true", help="also print the report as a markdown table")
     p.set_defaults(run=run)
 
@@ -42,9 +43,16 @@ def run(args) -> int:
         raise InvalidInputError(f"--points must be >= 1; got {args.points}")
     gen_names, gen = load_clouds(args.generated, points=args.points, seed=args.seed)
     ref_names, ref = load_clouds(args.reference, points=args.points, seed=args.seed + 1000)
-    report = evaluate_sets(gen, ref, emd=args.emd, normalization=args.normalize, points=args.points, seed=args.seed,
-                           workers=args.workers)
+    client = _args.dask_client(args)
+    try:
+        report = evaluate_sets(gen, ref, emd=args.emd, normalization=args.normalize, points=args.points,
+                               seed=args.seed, workers=-1 if args.workers is None else args.workers, executor=client)
+    finally:
+        if client is not None:
+            client.close()
     report.update(generated=str(args.generated), reference=str(args.reference))
+    if client is not None:
+        report["scheduler"] = args.scheduler
     atomic_write_text(args.output, json.dumps(report, indent=1) + "\n")
     print(f"wrote {args.output}: {report['n_generated']} generated, {report['n_reference']} reference shapes, "
           f"{report['points']} points, EMD {report['emd']}")

@@ -45,7 +45,7 @@ import json
 import logging
 import time
 import traceback
-from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, field
 from os import PathLike
 from pathlib import Path
@@ -53,6 +53,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .._executors import as_executor
 from .._extras import require
 from ..exceptions import InvalidInputError, SdmError
 from ..io._atomic import atomic_write_bytes, atomic_write_text
@@ -400,15 +401,10 @@ def _executor_of(executor, workers: int):
     if executor is None:
         return ((ProcessPoolExecutor(max_workers=workers, initializer=_one_thread_per_worker), True) if workers > 1
                 else (None, False))
-    if hasattr(executor, "get_executor") and not isinstance(executor, Executor):  # dask.distributed.Client
-        # what the pools prepare owns get from their initializer: two worker processes each querying on every
-        # core slowed each other (measured on a 2-process LocalCluster: 1.23x over one process, against 2.45x)
-        executor.run(_one_thread_per_worker)
-        return executor.get_executor(), False
-    if not hasattr(executor, "submit"):
-        raise InvalidInputError(f"`executor` must be a concurrent.futures.Executor or a dask Client; got "
-                                f"{type(executor).__name__}")
-    return executor, False
+    # a dask cluster's workers get what the pools prepare owns get from their initializer: two worker
+    # processes each querying on every core slowed each other (measured on a 2-process LocalCluster: 1.23x
+    # over one process, against 2.45x)
+    return as_executor(executor, on_each_worker=_one_thread_per_worker), False
 
 
 def prepare(sources, out_dir: str | PathLike, *, config: PrepareConfig | None = None, executor=None,

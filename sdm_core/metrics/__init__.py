@@ -124,7 +124,8 @@ def chamfer_set_metrics(generated, reference, *, workers: int = -1) -> dict:
 
 
 def evaluate_sets(generated, reference, *, emd: str = "exact", normalization: str = "unit-sphere",
-                  points: int = 2048, seed: int = 0, emd_points: int = 512, workers: int = 1) -> dict:
+                  points: int = 2048, seed: int = 0, emd_points: int = 512, workers: int = 1,
+                  executor=None) -> dict:
     """The set metrics of `generated` against `reference` (lists of (n_i, 3) clouds).
 
     Returns the report `sdm evaluate` writes: ``mmd_cd``, ``cov_cd``, ``1nna_cd``, ``mmd_emd``,
@@ -133,6 +134,9 @@ def evaluate_sets(generated, reference, *, emd: str = "exact", normalization: st
     ``jsd_outside_share``, logged as a warning when not 0), ``n_generated``, ``n_reference``,
     ``points``, ``normalization``, ``emd`` and ``seconds`` per stage. ``workers`` processes share the EMD
     assignments (:func:`~sdm_core.metrics.pointclouds.pairwise_emd`); the Chamfer queries use every core.
+    `executor` (a ``concurrent.futures.Executor`` or a dask Client) computes the Chamfer and EMD matrices
+    in blocks on it instead (:func:`~sdm_core.metrics.pointclouds.blocked_matrix`; every pair, the same
+    numbers).
     """
     if emd not in ("exact", "approx", "none"):
         raise InvalidInputError(f"emd must be 'exact', 'approx' or 'none'; got {emd!r}")
@@ -145,13 +149,22 @@ def evaluate_sets(generated, reference, *, emd: str = "exact", normalization: st
         gen, ref = _same_size(list(gen), n, seed), _same_size(list(ref), n, seed + 1)
     seconds = {}
     t = time.perf_counter()
-    report = chamfer_set_metrics(gen, ref)
+    if executor is None:
+        report = chamfer_set_metrics(gen, ref)
+    else:
+        from .pointclouds import pairwise_chamfer
+
+        crr, crg, cgg = (pairwise_chamfer(a, b, executor=executor) for a, b in ((ref, None), (ref, gen), (gen, None)))
+        union = len(gen) + len(ref)
+        report = {"mmd_cd": minimum_matching_distance(crg.T), "cov_cd": coverage(crg.T),
+                  "1nna_cd": one_nna(crr, crg, cgg),
+                  "cd_pairs": {"exact": union * (union - 1) // 2, "total": union * (union - 1) // 2}}
     seconds["cd"] = time.perf_counter() - t
     if emd == "none":
         report.update(mmd_emd=None, cov_emd=None, **{"1nna_emd": None})
     else:
         t = time.perf_counter()
-        options = {"method": emd, "points": emd_points, "seed": seed, "workers": workers}
+        options = {"method": emd, "points": emd_points, "seed": seed, "workers": workers, "executor": executor}
         erg = pairwise_emd(ref, gen, **options)
         err, egg = pairwise_emd(ref, **options), pairwise_emd(gen, **options)
         seconds["emd"] = time.perf_counter() - t

@@ -24,9 +24,11 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from ..exceptions import InvalidInputError
+from .._executors import as_executor, run_tasks
+from ..exceptions import InvalidInputError, SdmError
 
-__all__ = ["chamfer", "emd_approx", "emd_exact", "nearest_chamfer", "pairwise_chamfer", "pairwise_emd"]
+__all__ = ["blocked_matrix", "chamfer", "emd_approx", "emd_exact", "nearest_chamfer", "pairwise_chamfer",
+           "pairwise_emd"]
 
 _QUERY_CHUNK = 1 << 19  # points per KD-tree query call (bounds the temporaries to a few MB)
 
@@ -76,11 +78,15 @@ def _nearest_means(trees, points: np.ndarray, workers: int) -> np.ndarray:
     return np.stack([_cloud_means(tree, points, workers) for tree in trees])
 
 
-def pairwise_chamfer(A, B=None, *, workers: int = -1) -> np.ndarray:
+def pairwise_chamfer(A, B=None, *, workers: int = -1, executor=None, block: int = 32) -> np.ndarray:
     """(N, M) Chamfer distances between the clouds of `A` (N, n, 3) and `B` (M, m, 3) (``B=None``: `A`
-    against itself, each tree built once). `workers` threads per KD-tree query (-1: all cores)."""
+    against itself, each tree built once). `workers` threads per KD-tree query (-1: all cores).
+    `executor` (a ``concurrent.futures.Executor`` or a dask Client) computes the matrix in blocks of
+    `block` x `block` clouds, one task each (:func:`blocked_matrix`; the same values)."""
     from scipy.spatial import cKDTree
 
+    if executor is not None:
+        return blocked_matrix("chamfer", A, B, executor=executor, block=block)
     A = _clouds(A, "A")
     trees_a = [cKDTree(c) for c in A]
     if B is None:
@@ -313,13 +319,20 @@ def _worker_count(workers, unit: str = "processes") -> int:
 
 
 def pairwise_emd(A, B=None, *, method: str = "exact", points: int = 512, seed: int = 0,
-                 workers: int = 1) -> np.ndarray:
+                 workers: int = 1, executor=None, block: int = 8) -> np.ndarray:
     """(N, M) EMDs between the clouds of `A` and `B` (``B=None``: `A` against itself, symmetric, zero
     diagonal). ``method`` is "exact" or "approx" (see :func:`emd_approx`). Each assignment is one
     single-threaded solve; ``workers`` > 1 spreads the rows over that many processes (-1: one per core),
-    with the same values as one process."""
+    with the same values as one process. `executor` (a ``concurrent.futures.Executor`` or a dask
+    Client) solves blocks of `block` x `block` pairs, one task each (:func:`blocked_matrix`)."""
     if method not in ("exact", "approx"):
         raise InvalidInputError(f"EMD method must be 'exact' or 'approx'; got {method!r}")
+    if executor is not None:
+        if A is not None and B is not None and np.shape(A)[1:] != np.shape(B)[1:]:
+            raise InvalidInputError(f"EMD needs clouds of the same size; the sets have {np.shape(A)[1]} and "
+                                    f"{np.shape(B)[1]} points per cloud")
+        return blocked_matrix("emd", A, B, executor=executor, block=block,
+                              options={"method": method, "points": points, "seed": seed})
     workers = _worker_count(workers)
     A = _clouds(A, "A")
     same = B is None
@@ -349,3 +362,40 @@ def pairwise_emd(A, B=None, *, method: str = "exact", points: int = 512, seed: i
         if same:
             out[columns, i] = values
     return out
+
+
+def blocked_matrix(kind: str, A, B=None, *, executor, block: int, options: dict | None = None) -> np.ndarray:
+    """The pairwise ``"chamfer"`` or ``"emd"`` matrix of `A` and `B` (``B=None``: `A` against itself) as
+    blocks of `block` x `block` clouds on `executor`, one task per block (only the blocks on and above the
+    diagonal for one set). A task carries its two blocks of clouds as arrays and returns its block.
+    The values equal the one-process matrix's (the same kernels per pair). A block whose task fails twice
+    raises an SdmError naming the block and the cause: a metric cannot be reported without all pairs."""
+    if isinstance(block, bool) or not isinstance(block, int) or block < 1:
+        raise InvalidInputError(f"`block` must be an integer >= 1; got {block!r}")
+    A = _clouds(A, "A")
+    same = B is None
+    B = A if same else _clouds(B, "B")
+    executor = as_executor(executor)
+    rows = [(lo, min(lo + block, len(A))) for lo in range(0, len(A), block)]
+    cols = [(lo, min(lo + block, len(B))) for lo in range(0, len(B), block)]
+    pairs = [(r, c) for i, r in enumerate(rows) for j, c in enumerate(cols) if not same or j >= i]
+    payloads = [(A[r[0]:r[1]], None if same and r == c else B[c[0]:c[1]]) for r, c in pairs]
+    outcomes = run_tasks(executor, _block_task, payloads, kind, options or {})
+    out = np.zeros((len(A), len(B)))
+    for (r, c), (ok, value) in zip(pairs, outcomes):
+        if not ok:
+            raise SdmError(f"the {kind} block of rows {r[0]}-{r[1] - 1} and columns {c[0]}-{c[1] - 1}: {value}; "
+                           "no metric without every pair (run again, or without the executor)")
+        out[r[0]:r[1], c[0]:c[1]] = value
+        if same:
+            out[c[0]:c[1], r[0]:r[1]] = value.T
+    return out
+
+
+def _block_task(payload: tuple, kind: str, options: dict) -> np.ndarray:
+    """One block of a pairwise matrix, in a task: `a` against `b` (None: `a` against itself, symmetric,
+    zero diagonal), with the kernels of the one-process matrices."""
+    a, b = payload
+    if kind == "chamfer":
+        return pairwise_chamfer(a, b, workers=1)
+    return pairwise_emd(a, b, workers=1, **options)

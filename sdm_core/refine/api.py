@@ -10,6 +10,7 @@ from collections.abc import Iterable, Sequence
 import numpy as np
 
 from .._defaults import REFINE
+from .._executors import as_executor, run_tasks
 from .._validation import check_array, check_positive
 from ..exceptions import InfeasibleError, InvalidInputError, RefinementFailedError, SolverTimeout
 from ..structures import Box, EqualLength, Layout, Part, Support, Symmetry
@@ -264,29 +265,15 @@ def _unpack(payload: bytes) -> list:
 
 
 def _refine_on(executor, layouts: list, chunksize: int, kwargs: dict, bar) -> list:
-    """The chunks of `layouts` refined on `executor` (a concurrent.futures.Executor, or a dask Client's
-    executor); a chunk whose task fails (a lost worker, a killed process) is submitted once more, then
-    each of its layouts is reported as an ``error`` with the reason; the other chunks are kept."""
+    """The chunks of `layouts` refined on `executor` (:func:`~sdm_core._executors.run_tasks`: a chunk
+    whose task fails twice has each of its layouts reported as an ``error`` with the reason)."""
     chunks = [(lo, min(lo + chunksize, len(layouts))) for lo in range(0, len(layouts), chunksize)]
-    payloads = {lo: _pack(layouts[lo:hi]) for lo, hi in chunks}
-    futures = {executor.submit(_refine_payload_chunk, payloads[lo], kwargs): (lo, hi, 0) for lo, hi in chunks}
-    results: dict[int, list] = {}
-    from concurrent.futures import FIRST_COMPLETED, wait
-
-    while futures:
-        done, _ = wait(list(futures), return_when=FIRST_COMPLETED)
-        for future in done:
-            lo, hi, tries = futures.pop(future)
-            try:
-                results[lo] = pickle.loads(future.result())
-            except Exception as err:
-                if tries == 0:
-                    futures[executor.submit(_refine_payload_chunk, payloads[lo], kwargs)] = (lo, hi, 1)
-                    continue
-                why = f"its task failed twice ({type(err).__name__}: {err})"
-                results[lo] = [(_failed(layout, why), None) for layout in layouts[lo:hi]]
-            bar.update(hi - lo)
-    return [item for lo, _ in chunks for item in results[lo]]
+    outcomes = run_tasks(executor, _refine_payload_chunk, [_pack(layouts[lo:hi]) for lo, hi in chunks], kwargs,
+                         done=lambda k, ok, value: bar.update(chunks[k][1] - chunks[k][0]))
+    items = []
+    for (lo, hi), (ok, value) in zip(chunks, outcomes):
+        items += pickle.loads(value) if ok else [(_failed(layout, value), None) for layout in layouts[lo:hi]]
+    return items
 
 
 def refine_many(layouts: Iterable[Layout], *, workers: int = 1, chunksize: int = 64, executor=None,
@@ -312,13 +299,7 @@ def refine_many(layouts: Iterable[Layout], *, workers: int = 1, chunksize: int =
         raise InvalidInputError("`strict` must be False in refine_many; check each result's status instead")
     layouts = list(layouts)
     if executor is not None:
-        from concurrent.futures import Executor
-
-        if hasattr(executor, "get_executor") and not isinstance(executor, Executor):  # dask.distributed.Client
-            executor = executor.get_executor()
-        if not hasattr(executor, "submit"):
-            raise InvalidInputError(f"`executor` must be a concurrent.futures.Executor or a dask Client; got "
-                                    f"{type(executor).__name__}")
+        executor = as_executor(executor)
         with _bar(progress, len(layouts)) as bar:
             return _rebuild(layouts, _refine_on(executor, layouts, chunksize, kwargs, bar))
     import multiprocessing as mp

@@ -299,3 +299,64 @@ def test_sdm_evaluate_on_meshes_and_point_clouds(tmp_path, capsys):
     assert main(["evaluate", str(gen), str(ref), "-o", str(tmp_path / "x.json")]) == 1
     assert "must hold an (N, 3) array of numbers; got shape (4, 2) of float64" in capsys.readouterr().err
     assert not (tmp_path / "x.json").exists()
+
+
+def test_matrices_and_set_metrics_in_blocks_on_an_executor_equal_one_process():
+    from concurrent.futures import Future, ThreadPoolExecutor
+
+    from sdm_core.exceptions import SdmError
+    from sdm_core.metrics.pointclouds import blocked_matrix
+
+    rng = np.random.default_rng(3)
+    gen = [rng.normal(size=(96, 3)) * [1, 0.5, 0.3] for _ in range(9)]
+    ref = [rng.normal(size=(96, 3)) * [1, 0.6, 0.3] for _ in range(7)]
+    A, B = np.stack(gen), np.stack(ref)
+    with ThreadPoolExecutor(2) as pool:
+        for B_ in (None, B):  # blocks that do not divide the sets, both shapes of matrix: the same values
+            assert np.array_equal(pairwise_chamfer(A, B_, executor=pool, block=4), pairwise_chamfer(A, B_))
+            assert np.array_equal(pairwise_emd(A, B_, executor=pool, block=2), pairwise_emd(A, B_))
+        blocked = evaluate_sets(gen, ref, points=96, executor=pool)
+    direct = evaluate_sets(gen, ref, points=96)
+    for key in ("mmd_cd", "cov_cd", "1nna_cd", "mmd_emd", "cov_emd", "1nna_emd", "jsd"):
+        assert blocked[key] == direct[key], key
+    assert blocked["cd_pairs"] == {"exact": 120, "total": 120}
+
+    class Broken(ThreadPoolExecutor):
+        def submit(self, fn, *args, **kwargs):
+            future = Future()
+            future.set_exception(RuntimeError("worker lost"))
+            return future
+
+    with Broken(1) as pool, pytest.raises(SdmError, match=r"the chamfer block of rows 0-3 and columns 0-3: its task "
+                                                          r"failed twice \(RuntimeError: worker lost\); no metric"):
+        pairwise_chamfer(A, executor=pool, block=4)
+    with pytest.raises(InvalidInputError, match="`block` must be an integer >= 1; got 0"):
+        blocked_matrix("chamfer", A, executor=ThreadPoolExecutor(1), block=0)
+    with pytest.raises(InvalidInputError, match="`executor` must be a concurrent.futures.Executor or a dask Client"):
+        pairwise_emd(A, executor="tcp://host:1")
+
+
+def test_sdm_evaluate_on_an_existing_dask_scheduler(tmp_path, capsys):
+    from tests.deps import need
+
+    distributed = need("distributed")
+    gen, ref = tmp_path / "gen", tmp_path / "ref"
+    gen.mkdir()
+    ref.mkdir()
+    rng = np.random.default_rng(8)
+    for k in range(5):
+        np.save(gen / f"g_{k}.npy", rng.normal(size=(128, 3)))
+        np.save(ref / f"r_{k}.npy", rng.normal(size=(128, 3)) * [1, 0.5, 1])
+    assert main(["evaluate", str(gen), str(ref), "-o", str(tmp_path / "one.json"), "--points", "128"]) == 0
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                                  silence_logs=50) as cluster:
+        assert main(["evaluate", str(gen), str(ref), "-o", str(tmp_path / "dask.json"), "--points", "128",
+                     "--scheduler", cluster.scheduler_address]) == 0
+    one, dask = (json.loads((tmp_path / f"{n}.json").read_text()) for n in ("one", "dask"))
+    assert dask["scheduler"] == cluster.scheduler_address
+    for key in ("mmd_cd", "cov_cd", "1nna_cd", "mmd_emd", "cov_emd", "1nna_emd", "jsd"):
+        assert dask[key] == one[key], key
+    capsys.readouterr()
+    assert main(["evaluate", str(gen), str(ref), "-o", str(tmp_path / "x.json"), "--scheduler", "tcp://x:1",
+                 "--workers", "2"]) == 1
+    assert "--scheduler and --workers exclude each other" in capsys.readouterr().err

@@ -1,0 +1,57 @@
+"""The one executor seam of the bulk work (prepare, import, refine_many, the set metrics, bulk generation).
+
+Each of them accepts any ``concurrent.futures.Executor`` or a ``dask.distributed.Client`` (an existing
+cluster) and sends its work out in chunks through :func:`run_tasks`: a task whose future fails (a lost
+worker, a killed process) is submitted once more, and a second failure is reported for that chunk
+alone, never losing the others. What a task takes and returns should be compact (arrays, bytes): a dask
+Client serializes the objects of a task argument with one frame per numpy array, which cost more than
+the work for thousands of small boxes (``refine_many``'s packing).
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import FIRST_COMPLETED, Executor, wait
+
+from .exceptions import InvalidInputError
+
+__all__ = ["as_executor", "is_dask_client", "run_tasks"]
+
+
+def is_dask_client(executor) -> bool:
+    return hasattr(executor, "get_executor") and hasattr(executor, "run") and not isinstance(executor, Executor)
+
+
+def as_executor(executor, *, on_each_worker=None):
+    """`executor` as something with ``submit`` returning concurrent futures: an Executor as it is, a dask
+    Client's executor (after running `on_each_worker` on every worker of its cluster, e.g. to set thread
+    counts). Anything else raises InvalidInputError naming its type."""
+    if is_dask_client(executor):
+        if on_each_worker is not None:
+            executor.run(on_each_worker)
+        return executor.get_executor()
+    if not hasattr(executor, "submit"):
+        raise InvalidInputError(f"`executor` must be a concurrent.futures.Executor or a dask Client; got "
+                                f"{type(executor).__name__}")
+    return executor
+
+
+def run_tasks(executor, function, payloads: list, *args, done=None) -> list[tuple[bool, object]]:
+    """``function(payload, *args)`` for every payload on `executor`, in any order; per payload, in
+    order: ``(True, result)``, or ``(False, reason)`` when its task failed twice (it is retried once).
+    ``done(k, ok, value)`` is called as each task finishes (a progress bar, say)."""
+    futures = {executor.submit(function, payload, *args): (k, 0) for k, payload in enumerate(payloads)}
+    out: list = [None] * len(payloads)
+    while futures:
+        finished, _ = wait(list(futures), return_when=FIRST_COMPLETED)
+        for future in finished:
+            k, tries = futures.pop(future)
+            try:
+                out[k] = (True, future.result())
+            except Exception as err:  # noqa: BLE001 - a task's failure is reported per chunk, never raised
+                if tries == 0:
+                    futures[executor.submit(function, payloads[k], *args)] = (k, 1)
+                    continue
+                out[k] = (False, f"its task failed twice ({type(err).__name__}: {err})")
+            if done is not None:
+                done(k, *out[k])
+    return out
