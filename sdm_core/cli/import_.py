@@ -30,6 +30,7 @@ def add_parser(sub) -> None:
     q.add_argument("--unmapped", choices=("drop", "keep"), default="drop",
                    help="nodes no rule maps: drop them (default) or keep them as label 'other'")
     q.add_argument("--workers", type=_args.count(1, 256), default=1, help="shapes imported in parallel (processes)")
+    _args.add_scheduler(q, "shapes imported (the input and output folders on a file system every worker sees)")
     q.add_argument("--quiet", action="store_true", help="no progress bar")
     q.set_defaults(run=run)
 
@@ -51,7 +52,14 @@ def run(args) -> int:
             raise InvalidInputError(f"--ids {args.ids!r} is not a file (one anno id per line)")
         ids = path.read_text(encoding="utf-8").split()
     map_doc = read_json_file(Path(args.map), what="PartNet map") if args.map else None
-    report = import_partnet(args.input, args.output, spec, ids=ids, map_doc=map_doc, front=args.front,
-                            unmapped=args.unmapped, workers=args.workers, progress=not args.quiet)
+    client = _args.dask_client(args)
+    try:
+        where = (lambda p: Path(p).resolve()) if client is not None else Path  # workers run elsewhere
+        report = import_partnet(where(args.input), where(args.output), spec, ids=ids,
+                                map_doc=map_doc, front=args.front, unmapped=args.unmapped, workers=args.workers,
+                                executor=client, progress=not args.quiet)
+    finally:
+        if client is not None:
+            client.close()
     print(report.summary())
     return 0 if report.n_ok else 1

@@ -45,7 +45,7 @@ import json
 import logging
 import time
 import traceback
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field
 from os import PathLike
 from pathlib import Path
@@ -53,7 +53,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .._executors import as_executor
+from .._executors import as_executor, run_tasks
 from .._extras import require
 from ..exceptions import InvalidInputError, SdmError
 from ..io._atomic import atomic_write_bytes, atomic_write_text
@@ -466,14 +466,12 @@ def _prepare_locked(sources, out: Path, cfg: PrepareConfig, executor, workers: i
                 entries[source.id] = prepare_shape(source, cfg, str(out))
                 bar.update(1)
         else:
-            futures = {pool.submit(prepare_shape, s, cfg, str(out)): s.id for s in sources}
-            for future in as_completed(futures):
-                sid = futures[future]
-                try:
-                    entries[sid] = future.result()
-                except Exception as err:  # a worker died (out of memory, killed): report, go on
-                    entries[sid] = {"id": sid, "status": "failed", "reason": f"worker failed: {err}"}
+            def finished(k: int, ok: bool, value) -> None:  # a worker died twice (out of memory, killed): go on
+                sid = sources[k].id
+                entries[sid] = value if ok else {"id": sid, "status": "failed", "reason": f"worker failed: {value}"}
                 bar.update(1)
+
+            run_tasks(pool, prepare_shape, list(sources), cfg, str(out), done=finished)
     finally:
         bar.close()
         if owned:

@@ -29,11 +29,12 @@ in ``objs/<stem>.obj``) and ``meta.json``. What the import does, per shape:
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import shutil
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from functools import lru_cache
 from importlib import resources
@@ -42,6 +43,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._executors import as_executor, run_tasks
 from .._extras import require
 from .._validation import check_name
 from ..exceptions import InvalidInputError, MeshError, SdmError
@@ -322,7 +324,7 @@ def import_partnet_shape(folder: str | PathLike, out_dir: str | PathLike, spec, 
 
 
 def import_partnet(data_dir: str | PathLike, out_dir: str | PathLike, category, *, ids=None, map_doc=None,
-                   front: str = "auto", unmapped: str = "drop", workers: int = 1,
+                   front: str = "auto", unmapped: str = "drop", workers: int = 1, executor=None,
                    progress: bool = True) -> PartNetReport:
     """Import the shapes of a PartNet ``data_v0`` folder (all, or the anno ids in `ids`) as part folders
     into `out_dir` (module docstring); writes ``out_dir/import_report.json``.
@@ -339,6 +341,10 @@ def import_partnet(data_dir: str | PathLike, out_dir: str | PathLike, category, 
     front, unmapped : str
     workers : int, default 1
         Shapes imported in parallel (processes).
+    executor : concurrent.futures.Executor or dask.distributed.Client, optional
+        Where the shapes are imported instead (one task per shape; each task reads its PartNet folder and
+        writes its part folder, so on a cluster both folders must be on a file system every worker
+        sees). A task that fails is retried once, then its shape is reported as failed with the cause.
     progress : bool, default True
     """
     from ..categories import as_category
@@ -379,20 +385,20 @@ def import_partnet(data_dir: str | PathLike, out_dir: str | PathLike, category, 
     options = dict(map_doc=map_doc, front=front, unmapped=unmapped)
     bar = tqdm(total=len(folders), desc="import", unit="shape", disable=not progress)
     try:
-        if workers == 1:
+        if workers == 1 and executor is None:
             for folder in folders:
                 entries[folder.name] = _checked(folder, out, spec, options)
                 bar.update(1)
         else:
-            with ProcessPoolExecutor(max_workers=workers) as pool:
-                futures = {pool.submit(_checked, f, out, spec, options): f.name for f in folders}
-                for future in as_completed(futures):
-                    sid = futures[future]
-                    try:
-                        entries[sid] = future.result()
-                    except Exception as err:  # a worker died: report it, go on
-                        entries[sid] = {"id": sid, "status": "failed", "reason": f"worker failed: {err}"}
-                    bar.update(1)
+            def finished(k: int, ok: bool, value) -> None:  # a lost task is the shape's failure, the rest go on
+                entries[folders[k].name] = value if ok else {"id": folders[k].name, "status": "failed",
+                                                             "reason": f"worker failed: {value}"}
+                bar.update(1)
+
+            with contextlib.ExitStack() as stack:
+                pool = (as_executor(executor) if executor is not None
+                        else stack.enter_context(ProcessPoolExecutor(max_workers=workers)))
+                run_tasks(pool, _checked, folders, out, spec, options, done=finished)
     finally:
         bar.close()
     for folder in folders:

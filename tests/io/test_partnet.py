@@ -160,3 +160,44 @@ def test_unknown_labels_bad_options_and_hostile_names_are_refused(tmp_path):
     (data / "3001" / "result_after_merging.json").write_text(json.dumps(tree))
     report = import_partnet(data, tmp_path / "out2", "table", progress=False)
     assert "must be a name that is safe as a file name" in report.failed["3001"]
+
+
+def test_import_on_executors_a_lost_task_retried_once_and_an_existing_dask_scheduler(tmp_path, capsys):
+    from concurrent.futures import Future, ThreadPoolExecutor
+
+    from tests.deps import need
+
+    data = tmp_path / "data_v0"
+    write_partnet(data / "3001", "chair", 4)
+    (data / "3002").mkdir()  # a broken shape: reported by name, the others imported
+    (data / "3002" / "result_after_merging.json").write_text("[{\"name\": \"chair\", \"children\": 3}]")
+
+    class Flaky(ThreadPoolExecutor):  # the first `fail` submissions are lost workers
+        def __init__(self, fail):
+            super().__init__(2)
+            self.fail, self.calls = fail, 0
+
+        def submit(self, fn, *args, **kwargs):
+            self.calls += 1
+            if self.calls <= self.fail:
+                future = Future()
+                future.set_exception(RuntimeError("worker lost"))
+                return future
+            return super().submit(fn, *args, **kwargs)
+
+    with Flaky(1) as pool:
+        report = import_partnet(data, tmp_path / "a", "chair", ids=["3001"], executor=pool, progress=False)
+    assert report.done == ["3001"] and pool.calls == 2
+    with Flaky(10) as pool:
+        report = import_partnet(data, tmp_path / "b", "chair", ids=["3001"], executor=pool, progress=False)
+    assert report.failed == {"3001": "worker failed: its task failed twice (RuntimeError: worker lost)"}
+    distributed = need("distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                                  silence_logs=50) as cluster:
+        assert main(["import", "partnet", str(data), "-o", str(tmp_path / "c"), "--category", "chair", "--quiet",
+                     "--scheduler", cluster.scheduler_address]) == 0
+    report = json.loads((tmp_path / "c" / "import_report.json").read_text())
+    assert [(s["id"], s["status"]) for s in report["shapes"]] == [("3001", "ok"), ("3002", "failed")]
+    assert report["shapes"][1]["reason"].startswith("MeshError: 3002/result_after_merging.json")
+    assert sorted(p.name for p in (tmp_path / "c" / "3001").iterdir()) == \
+        sorted(p.name for p in (tmp_path / "a" / "3001").iterdir())
