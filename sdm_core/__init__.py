@@ -8,8 +8,8 @@ import of every module against this line):
 
     structures < categories < refine < support < geometry < io < metrics < datasets < bench < nets < editing < cli
 
-The modules at the top (``exceptions``, ``_validation``, ``_json``, ``_extras``) are below every layer;
-this file re-exports from the layers and is above them.
+The modules at the top (``exceptions``, ``_validation``, ``_json``, ``_extras``, ``_defaults``,
+``_executors``) are below every layer; this file re-exports from the layers and is above them.
 """
 
 from .categories import builtin_categories, get_category, load_category

@@ -18,7 +18,15 @@ def add_parser(sub) -> None:
     p.add_argument("--no-refine", action="store_true", help="skip the structure refinement")
     p.add_argument("--device", type=_args.device, default="cpu", help="cpu (default), cuda or cuda:N")
     p.add_argument("--watertight", action="store_true", help="also write watertight.obj (the union of the parts)")
+    p.add_argument("--workers", type=_args.count(1, 256), default=1,
+                   help="local processes generating chunks of shapes side by side (default 1)")
+    _args.add_scheduler(p, "chunks of shapes generated (the model and output folders on a file system every "
+                        "worker sees)")
     p.set_defaults(run=run)
+
+
+INDEX_SHAPES = 64
+"""index.png shows at most this many shapes (the first that were made)."""
 
 
 def run(args) -> int:
@@ -26,26 +34,35 @@ def run(args) -> int:
 
     from ..exceptions import InvalidInputError
     from ..io.preview import render_meshes_png
-    from ..io.shape_folder import write_shape_folder
-    from ..nets.model import SDMNet
+    from ..io.shape_folder import read_shape_folder
+    from ..nets.bulk import generate_many
 
     if args.n < 1:
         raise InvalidInputError(f"-n must be >= 1; got {args.n}")
-    net = SDMNet.load(args.model, device=args.device)
+    if args.device != "cpu":
+        from ..nets.device import checked_device
+
+        checked_device(args.device)
     out = Path(args.output)
-    shapes = net.generate(args.n, seed=args.seed, refine=not args.no_refine)
-    panels, titles, written = [], [], 0
-    for k, shape in enumerate(shapes):
-        if shape.status != "ok":
-            print(f"shape_{k:03d}: skipped ({shape.message})")
-            continue
-        write_shape_folder(out / f"shape_{k:03d}", shape.layout, shape.parts, refinement=shape.refinement,
-                           preview=True, watertight=args.watertight)
-        status = shape.refinement.status.value if shape.refinement is not None else "not refined"
-        panels.append([m for _, _, m in shape.parts])
-        titles.append(f"shape_{k:03d} ({status})")
-        written += 1
+    client = _args.dask_client(args)
+    try:
+        rows = generate_many(args.model, args.n, out, seed=args.seed, refine=not args.no_refine,
+                             watertight=args.watertight, device=args.device, workers=args.workers,
+                             executor=client, progress=args.n > 1 and (args.workers > 1 or client is not None))
+    finally:
+        if client is not None:
+            client.close()
+    panels, titles = [], []
+    for row in rows:
+        if row["status"] != "ok":
+            print(f"{row['name']}: skipped ({row['message']})")
+        elif len(panels) < INDEX_SHAPES:
+            _, parts = read_shape_folder(out / row["name"])
+            panels.append([m for _, _, m in parts])
+            titles.append(f"{row['name']} ({row['refinement'] or 'not refined'})")
+    written = sum(row["status"] == "ok" for row in rows)
     if panels:
         render_meshes_png(panels, out / "index.png", titles=titles, columns=4)
-    print(f"wrote {written} of {len(shapes)} shapes to {out}" + (f" and {out / 'index.png'}" if panels else ""))
+    shown = f" (the first {len(panels)})" if written > len(panels) else ""
+    print(f"wrote {written} of {len(rows)} shapes to {out}" + (f" and {out / 'index.png'}{shown}" if panels else ""))
     return 0 if written else 1

@@ -15,3 +15,16 @@ def mug_data(tmp_path_factory):
     root = tmp_path_factory.mktemp("mugs") / "data"
     prepare(procedural_sources("mug", 5, seed=0), root, config=quick, progress=False)
     return load(root)
+
+
+@pytest.fixture(scope="session")
+def tiny_model(tmp_path_factory, mug_data):
+    """A barely trained mug model whose every slot decodes as existing (so generated shapes have parts)."""
+    from sdm_core.nets.separate import train_separate
+    from sdm_core.nets.training import TrainConfig
+    from tests.nets.test_nets import _pin_existence
+
+    model_dir = train_separate(mug_data, tmp_path_factory.mktemp("tiny") / "model",
+                               TrainConfig(partvae_steps=2, spvae_steps=2, batch_size=4))
+    _pin_existence(model_dir, 2)
+    return model_dir
