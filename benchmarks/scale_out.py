@@ -4,7 +4,13 @@ LocalCluster of 2 worker processes (what an existing cluster does through ``--sc
 - ``prepare``: procedural chairs at 4.8K, fresh output folders (no cache);
 - ``refine_many``: 1000 perturbed chairs (paper formulation), the forked pool and the dask cluster;
 - the Chamfer matrix of ``chamfer_set_metrics`` (64 generated against 64 reference clouds of 2048 points),
-  1 and 2 query threads.
+  1 and 2 query threads; every pair of the Chamfer matrix and of the approximate EMD matrix in one
+  process, 2 processes and in blocks on the dask cluster;
+- one training step (a PartVAE at 4.8K, an SP-VAE of chairs) on 1 process and on 2 gloo ranks sharing
+  each batch (``torch.distributed``);
+- the overhead of one task (a no-op round trip) on a process pool and on the dask cluster, and what the
+  machine gives two processes at this moment (the same numpy work alone and side by side): a speed-up
+  over 1 is bounded by it.
 
 Writes the section "Scale-out" of benchmarks/RESULTS.md with the per-item cost and a projection for 30,000
 PartNet chairs on N machines. Run: ``.venv/bin/python benchmarks/scale_out.py [--shapes 8]``.
@@ -27,6 +33,76 @@ RESULTS = Path(__file__).with_name("RESULTS.md")
 
 def peak_mib() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+def _noop(x):
+    return x
+
+
+def _numpy_work(_=None) -> float:
+    """A fixed amount of small dense algebra (what the refiner's QPs are made of); its seconds."""
+    a = np.random.default_rng(0).random((60, 60))
+    start = time.perf_counter()
+    for _ in range(4000):
+        np.linalg.qr(a @ a)
+    return time.perf_counter() - start
+
+
+def _train_steps(which: str, steps: int, batch: int, out: str) -> None:
+    """Train `which` for 3 warm-up steps, then time `steps` more (on each rank when in a process group);
+    rank 0 writes the seconds per step to `out`."""
+    import json
+
+    import torch
+
+    from sdm_core.geometry import get_template
+    from sdm_core.nets import SPVAE, PartVAE, PartVAEConfig, SPVAEConfig
+    from sdm_core.nets import distributed as ranks
+    from sdm_core.nets.training import TrainConfig, train_vae
+
+    torch.manual_seed(0)
+    if which == "partvae":
+        tpl = get_template("4.8k")
+        model = PartVAE(PartVAEConfig(n_vertices=tpl.n_vertices), tpl.neighbors)
+        data = torch.rand(256, tpl.n_vertices, 9) * 1.9 - 0.95
+    else:
+        model = SPVAE(SPVAEConfig(input_dim=1287))
+        data = torch.rand(2048, 1287)
+    config = TrainConfig(batch_size=batch, checkpoint_every=10 ** 6)
+    train_vae(model, data, 3, config)
+    ranks.barrier()
+    start = time.perf_counter()
+    train_vae(model, data, steps, config)
+    seconds = (time.perf_counter() - start) / steps
+    if ranks.is_main():
+        Path(out).write_text(json.dumps(seconds))
+
+
+def _training_rows(rows: list) -> None:
+    import json
+
+    import torch
+
+    from sdm_core.nets import distributed as ranks
+
+    with tempfile.TemporaryDirectory() as tmp:
+        out = str(Path(tmp) / "seconds.json")
+        for which, size, batch, steps in (("partvae", "PartVAE step at 4.8K", 32, 8),
+                                          ("spvae", "SP-VAE step (chairs)", 512, 30)):
+            threads = torch.get_num_threads()
+            torch.set_num_threads(1)
+            try:
+                _train_steps(which, steps, batch, out)
+            finally:
+                torch.set_num_threads(threads)
+            rows.append((f"training ({which})", f"{size}, batch {batch}", "1 process (1 thread)",
+                         json.loads(Path(out).read_text()), 1))
+            _train_steps(which, steps, batch, out)
+            rows.append((f"training ({which})", f"{size}, batch {batch}", f"one process ({threads} threads)",
+                         json.loads(Path(out).read_text()), 1))
+            ranks.launch(_train_steps, 2, which, steps, batch, out)
+            rows.append((f"training ({which})", f"{size}, batch {batch}", "2 gloo ranks (1 thread each)",
+                         json.loads(Path(out).read_text()), 1))
 
 
 def main(argv=None) -> int:
@@ -69,6 +145,19 @@ def main(argv=None) -> int:
                           ("dask, 2 worker processes", {"executor": client})):
             seconds = timing(lambda kw=kw: refine_many(batch, formulation="paper", **kw), 3)
             rows.append(("refine_many", f"{args.layouts} perturbed chairs", label, seconds, args.layouts))
+        # what one task costs, and what this machine gives two processes right now
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(2) as pool:
+            pool.submit(_noop, 0).result()
+            overhead_pool = timing(lambda: pool.submit(_noop, 0).result(), 50)
+        dask_exec = client.get_executor()
+        dask_exec.submit(_noop, 0).result()
+        overhead_dask = timing(lambda: dask_exec.submit(_noop, 0).result(), 50)
+        alone = _numpy_work()
+        with ProcessPoolExecutor(2) as pool:
+            side_by_side = max(pool.map(_numpy_work, [0, 1]))
+        calibration = 2 * alone / side_by_side
         # the Chamfer matrix of the set metrics
         rng = np.random.default_rng(0)
         generated = rng.normal(size=(64, 2048, 3)) * [0.4, 0.5, 0.3]
@@ -76,10 +165,21 @@ def main(argv=None) -> int:
         for label, workers in (("1 thread", 1), ("2 threads", 2)):
             seconds = timing(lambda w=workers: chamfer_set_metrics(generated, reference, workers=w), 3)
             rows.append(("Chamfer set metrics", "64 x 64 clouds of 2048 points", label, seconds, 128))
+        from sdm_core.metrics.pointclouds import pairwise_chamfer, pairwise_emd
+
+        small_gen, small_ref = generated[:32], reference[:32]
+        for label, kw in (("1 process", {"workers": 1}), ("dask, 2 worker processes", {"executor": client})):
+            seconds = timing(lambda kw=kw: pairwise_chamfer(generated, reference, **kw), 1)
+            rows.append(("Chamfer matrix, every pair", "64 x 64 clouds of 2048 points", label, seconds, 64 * 64))
+        for label, kw in (("1 process", {"workers": 1}), ("2 processes", {"workers": 2}),
+                          ("dask, 2 worker processes", {"executor": client})):
+            seconds = timing(lambda kw=kw: pairwise_emd(small_gen, small_ref, method="approx", **kw), 1)
+            rows.append(("EMD matrix (512-point approx)", "32 x 32 clouds", label, seconds, 32 * 32))
     finally:
         client.close()
         cluster.close()
-    base = {task: seconds for task, _, label, seconds, _ in rows if label in ("1 process", "1 thread")}
+    _training_rows(rows)
+    base = {task: seconds for task, _, label, seconds, _ in rows if label.startswith("1 ")}
     lines = ["| work | size | run | seconds | per item ms | speed-up over 1 |", "|---|---|---|---:|---:|---:|"]
     for task, size, label, seconds, items in rows:
         lines.append(f"| {task} | {size} | {label} | {seconds:.2f} | {1e3 * seconds / items:.2f} | "
@@ -94,11 +194,16 @@ def main(argv=None) -> int:
             f"{peak_mib():.0f} MiB (this process).\n\n" + "\n".join(lines) + "\n\n"
             f"Projection for 30,000 PartNet chairs from the measured per-item costs (prepare {per_chair:.1f} s per "
             f"chair at 4.8K, refine {1e3 * refine_per:.2f} ms per layout, one process each), on N machines of 2 "
-            "cores, assuming 90 % of linear scaling (the forked pools reach 1.7-2.1x on 2 processes above; the dask paths do not yet: refine_many's tasks of 64 chairs do 0.16 s of work and spend 0.2-0.4 s being shipped, and dask's prepare reached 1.26x although 2 dask workers are 2.06x faster than 1 on warm workers (6 mugs: 22.7 s against 11.0 s), so each dask worker is slower than the parent process here, not diagnosed further); a PartNet chair has more parts than these "
+            "cores, assuming 90 % of linear scaling (the speed-ups measured above are bounded by what this "
+            "machine gave two processes, below); a PartNet chair has more parts than these "
             "(registration is per part), and at 19.2K each part costs about 4x more:\n\n"
             "| machines | worker processes | prepare (4.8K) | refine |\n|---:|---:|---:|---:|\n" + projection + "\n\n"
-            "Training with 1 and 2 ranks (`torch.distributed`) is not measured: distributed training is not "
-            "built yet.")
+            f"One task's overhead (a no-op round trip, median of 50): {1e3 * overhead_pool:.2f} ms on a process "
+            f"pool, {1e3 * overhead_dask:.2f} ms on the dask cluster. What this machine gave two processes during "
+            f"the run: the same numpy work took {alone:.2f} s alone and {side_by_side:.2f} s each side by side, "
+            f"a capacity of {calibration:.2f}x; no speed-up over 1 above can exceed it. The training rows are "
+            "seconds per step (the per item column is the same); 2 ranks each compute half of every batch and "
+            "average their gradients (gloo), a step of the same arithmetic as one process's.")
     write_section("Scale-out", body)
     print(body)
     return 0

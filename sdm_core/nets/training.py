@@ -239,7 +239,7 @@ def train_vae(model, data: torch.Tensor, steps: int, config: TrainConfig, *, che
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", message=".*broadcast_buffers.*", category=FutureWarning)
             net = DistributedDataParallel(_LossOf(model), device_ids=[device] if device.type == "cuda" else None,
-                                          broadcast_buffers=False,
+                                          broadcast_buffers=False, gradient_as_bucket_view=True,
                                           find_unused_parameters=not isinstance(model, VAEBase))
     options = {"l2_grad": False} if decayed else {}
     if shard is not None:
