@@ -19,7 +19,9 @@ PartNet chairs on N machines. Run: ``.venv/bin/python benchmarks/scale_out.py [-
 from __future__ import annotations
 
 import argparse
+import os
 import resource
+import statistics
 import tempfile
 import time
 from pathlib import Path
@@ -43,9 +45,27 @@ def _numpy_work(_=None) -> float:
     """A fixed amount of small dense algebra (what the refiner's QPs are made of); its seconds."""
     a = np.random.default_rng(0).random((60, 60))
     start = time.perf_counter()
-    for _ in range(4000):
+    for _ in range(3000):
         np.linalg.qr(a @ a)
     return time.perf_counter() - start
+
+
+def _python_work(_=None) -> float:
+    """A fixed amount of interpreter work (what the refiner's bookkeeping is made of); its seconds."""
+    start = time.perf_counter()
+    total = 0
+    for i in range(4_000_000):
+        total += i * i
+    return time.perf_counter() - start
+
+
+def _capacity(work, pool, repeats: int = 5) -> float:
+    """What this machine gives two processes doing `work` (2 x alone / side by side), median of `repeats`."""
+    ratios = []
+    for _ in range(repeats):
+        alone = work()
+        ratios.append(2 * alone / max(pool.map(work, [0, 1], chunksize=1)))
+    return statistics.median(ratios)
 
 
 def _train_steps(which: str, steps: int, batch: int, out: str) -> None:
@@ -89,7 +109,9 @@ def _training_rows(rows: list) -> None:
         out = str(Path(tmp) / "seconds.json")
         for which, size, batch, steps in (("partvae", "PartVAE step at 4.8K", 32, 8),
                                           ("spvae", "SP-VAE step (chairs)", 512, 30)):
-            threads = torch.get_num_threads()
+            # torch's default is a thread per core; dask's nannies set OMP_NUM_THREADS=1 in this process's
+            # environment before torch was imported, so it is set here
+            threads = os.cpu_count() or 1
             torch.set_num_threads(1)
             try:
                 _train_steps(which, steps, batch, out)
@@ -97,6 +119,7 @@ def _training_rows(rows: list) -> None:
                 torch.set_num_threads(threads)
             rows.append((f"training ({which})", f"{size}, batch {batch}", "1 process (1 thread)",
                          json.loads(Path(out).read_text()), 1))
+            torch.set_num_threads(threads)
             _train_steps(which, steps, batch, out)
             rows.append((f"training ({which})", f"{size}, batch {batch}", f"one process ({threads} threads)",
                          json.loads(Path(out).read_text()), 1))
@@ -141,10 +164,17 @@ def main(argv=None) -> int:
         batch = [perturb(make_chair_layout(s), s) for s in range(args.layouts)]
         refine_many(batch[:50], workers=2, formulation="paper")  # the pool path warm
         refine_many(batch[:50], executor=client, formulation="paper")  # the workers' imports done
-        for label, kw in (("1 process", {"workers": 1}), ("2 processes", {"workers": 2}),
-                          ("dask, 2 worker processes", {"executor": client})):
-            seconds = timing(lambda kw=kw: refine_many(batch, formulation="paper", **kw), 3)
-            rows.append(("refine_many", f"{args.layouts} perturbed chairs", label, seconds, args.layouts))
+        # interleaved, so that each ratio compares runs of one moment (this machine's speed drifts)
+        runs: dict = {}
+        for _ in range(5):
+            for label, kw in (("1 process", {"workers": 1}), ("2 processes", {"workers": 2}),
+                              ("dask, 2 worker processes", {"executor": client})):
+                runs.setdefault(label, []).append(timing(lambda kw=kw: refine_many(batch, formulation="paper", **kw),
+                                                         1))
+        refine_ratio = statistics.median(a / b for a, b in zip(runs["1 process"], runs["2 processes"]))
+        for label, times in runs.items():
+            rows.append(("refine_many", f"{args.layouts} perturbed chairs", label, statistics.median(times),
+                         args.layouts))
         # what one task costs, and what this machine gives two processes right now
         from concurrent.futures import ProcessPoolExecutor
 
@@ -154,10 +184,8 @@ def main(argv=None) -> int:
         dask_exec = client.get_executor()
         dask_exec.submit(_noop, 0).result()
         overhead_dask = timing(lambda: dask_exec.submit(_noop, 0).result(), 50)
-        alone = _numpy_work()
         with ProcessPoolExecutor(2) as pool:
-            side_by_side = max(pool.map(_numpy_work, [0, 1]))
-        calibration = 2 * alone / side_by_side
+            capacity = {"numpy": _capacity(_numpy_work, pool), "python": _capacity(_python_work, pool)}
         # the Chamfer matrix of the set metrics
         rng = np.random.default_rng(0)
         generated = rng.normal(size=(64, 2048, 3)) * [0.4, 0.5, 0.3]
@@ -199,9 +227,13 @@ def main(argv=None) -> int:
             "(registration is per part), and at 19.2K each part costs about 4x more:\n\n"
             "| machines | worker processes | prepare (4.8K) | refine |\n|---:|---:|---:|---:|\n" + projection + "\n\n"
             f"One task's overhead (a no-op round trip, median of 50): {1e3 * overhead_pool:.2f} ms on a process "
-            f"pool, {1e3 * overhead_dask:.2f} ms on the dask cluster. What this machine gave two processes during "
-            f"the run: the same numpy work took {alone:.2f} s alone and {side_by_side:.2f} s each side by side, "
-            f"a capacity of {calibration:.2f}x; no speed-up over 1 above can exceed it. The training rows are "
+            f"pool, {1e3 * overhead_dask:.2f} ms on the dask cluster.\n\n"
+            "What this machine gives two processes (2 x the time of a fixed piece of work alone over its time "
+            "when two copies run side by side, median of 5): "
+            f"{capacity['numpy']:.2f}x for small dense algebra (60 x 60 QR), {capacity['python']:.2f}x for "
+            "interpreter work (a Python loop). The refiner's time is both (problem assembly and branch and "
+            "bound bookkeeping in Python, small factorizations in LAPACK), so its speed-up is bounded by "
+            f"them: the median of 5 interleaved ratios of refine_many is {refine_ratio:.2f}x. The training rows are "
             "seconds per step (the per item column is the same); 2 ranks each compute half of every batch and "
             "average their gradients (gloo), a step of the same arithmetic as one process's.")
     write_section("Scale-out", body)

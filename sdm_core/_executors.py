@@ -35,11 +35,17 @@ def as_executor(executor, *, on_each_worker=None):
     return executor
 
 
-def run_tasks(executor, function, payloads: list, *args, done=None) -> list[tuple[bool, object]]:
+def run_tasks(executor, function, payloads, *args, done=None) -> list[tuple[bool, object]]:
     """``function(payload, *args)`` for every payload on `executor`, in any order; per payload, in
     order: ``(True, result)``, or ``(False, reason)`` when its task failed twice (it is retried once).
-    ``done(k, ok, value)`` is called as each task finishes (a progress bar, say)."""
-    futures = {executor.submit(function, payload, *args): (k, 0) for k, payload in enumerate(payloads)}
+    `payloads` may be a generator: each is submitted as it is made, so the workers start on the first
+    while the others are being packed. ``done(k, ok, value)`` is called as each task finishes (a
+    progress bar, say)."""
+    kept, futures = [], {}
+    for k, payload in enumerate(payloads):
+        kept.append(payload)  # for its retry
+        futures[executor.submit(function, payload, *args)] = (k, 0)
+    payloads = kept
     out: list = [None] * len(payloads)
     while futures:
         finished, _ = wait(list(futures), return_when=FIRST_COMPLETED)

@@ -264,16 +264,21 @@ def _unpack(payload: bytes) -> list:
     return layouts
 
 
-def _refine_on(executor, layouts: list, chunksize: int, kwargs: dict, bar) -> list:
+def _refine_on(executor, layouts: list, chunksize: int, kwargs: dict, bar) -> list[RefineResult]:
     """The chunks of `layouts` refined on `executor` (:func:`~sdm_core._executors.run_tasks`: a chunk
-    whose task fails twice has each of its layouts reported as an ``error`` with the reason)."""
+    whose task fails twice has each of its layouts reported as an ``error`` with the reason). Each
+    chunk's results are put on the caller's layouts as it comes back, while the others are worked on."""
     chunks = [(lo, min(lo + chunksize, len(layouts))) for lo in range(0, len(layouts), chunksize)]
-    outcomes = run_tasks(executor, _refine_payload_chunk, [_pack(layouts[lo:hi]) for lo, hi in chunks], kwargs,
-                         done=lambda k, ok, value: bar.update(chunks[k][1] - chunks[k][0]))
-    items = []
-    for (lo, hi), (ok, value) in zip(chunks, outcomes):
-        items += pickle.loads(value) if ok else [(_failed(layout, value), None) for layout in layouts[lo:hi]]
-    return items
+    done: list = [None] * len(chunks)
+
+    def finished(k: int, ok: bool, value) -> None:
+        lo, hi = chunks[k]
+        items = pickle.loads(value) if ok else [(_failed(layout, value), None) for layout in layouts[lo:hi]]
+        done[k] = _rebuild(layouts[lo:hi], items)
+        bar.update(hi - lo)
+
+    run_tasks(executor, _refine_payload_chunk, (_pack(layouts[lo:hi]) for lo, hi in chunks), kwargs, done=finished)
+    return [result for part in done for result in part]
 
 
 def refine_many(layouts: Iterable[Layout], *, workers: int = 1, chunksize: int = 64, executor=None,
@@ -301,7 +306,7 @@ def refine_many(layouts: Iterable[Layout], *, workers: int = 1, chunksize: int =
     if executor is not None:
         executor = as_executor(executor)
         with _bar(progress, len(layouts)) as bar:
-            return _rebuild(layouts, _refine_on(executor, layouts, chunksize, kwargs, bar))
+            return _refine_on(executor, layouts, chunksize, kwargs, bar)
     import multiprocessing as mp
 
     context = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
@@ -318,13 +323,14 @@ def refine_many(layouts: Iterable[Layout], *, workers: int = 1, chunksize: int =
         _BATCH = (layouts, kwargs)
         try:
             with context.Pool(processes=workers) as pool:
-                parts = []
-                for part in pool.imap(_refine_chunk, chunks, chunksize=1):  # in order, as they finish
-                    parts.append(part)
+                results = []
+                # in order, as they finish; each chunk's layouts are rebuilt here while the workers go on
+                for (lo, hi), part in zip(chunks, pool.imap(_refine_chunk, chunks, chunksize=1)):
+                    results += _rebuild(layouts[lo:hi], part)
                     bar.update(len(part))
         finally:
             _BATCH = ()
-    return _rebuild(layouts, [item for part in parts for item in part])
+    return results
 
 
 class _NoBar:
