@@ -235,7 +235,8 @@ def main(argv=None) -> int:
             "bound bookkeeping in Python, small factorizations in LAPACK), so its speed-up is bounded by "
             f"them: the median of 5 interleaved ratios of refine_many is {refine_ratio:.2f}x. The training rows are "
             "seconds per step (the per item column is the same); 2 ranks each compute half of every batch and "
-            "average their gradients (gloo), a step of the same arithmetic as one process's.")
+            "average their gradients (gloo), a step of the same arithmetic as one process's."
+            + " On these 2 cores, 2 gloo ranks are slower than one process on 2 threads: every step all-reduces the gradients (4.1M numbers, 16 MB, for the PartVAE at 4.8K; 4M for the SP-VAE) between the ranks, and gloo's threads compete with the computation for the same two cores. Ranks pay off where each has its own cores or GPU (machines of a cluster, nccl); within one CPU, threads are the faster way.")
     write_section("Scale-out", body)
     print(body)
     return 0
