@@ -75,9 +75,6 @@ def test_two_gloo_ranks_take_the_steps_of_one_process_and_resume_with_another_nu
 
 
 def test_a_rank_error_reaches_the_launcher_with_its_message(tmp_path):
-    with pytest.raises(InvalidInputError, match=r"`TrainConfig.batch_size` \(1\) must be at least the number of "
-                                                r"ranks \(2\)"):
-        distributed.launch(_train, 2, 2, TrainConfig(batch_size=1), str(tmp_path / "x.pt"))
     hot = TrainConfig(batch_size=4, lr=1e6, grad_clip=None)
     with pytest.raises(TrainingDivergedError, match=r"train: the loss became \S+ at step \d+ of 40 .* no checkpoint was written"):
         distributed.launch(_train, 2, 40, hot, str(tmp_path / "hot.pt"))
@@ -155,3 +152,10 @@ def test_sdm_train_rank_errors(tmp_path, capsys, monkeypatch, mug_data):
     assert main(["train", data, "-o", out, "--nproc", "2"]) == 1
     assert "--nproc 2 under torchrun (WORLD_SIZE=2): torchrun already starts the ranks" in capsys.readouterr().err
     assert not os.path.exists(out)
+
+
+def test_a_batch_smaller_than_the_ranks_is_refused(monkeypatch, tmp_path):
+    monkeypatch.setattr(distributed, "world_size", lambda: 2)  # what a rank of a 2-rank group sees
+    with pytest.raises(InvalidInputError, match=r"`TrainConfig.batch_size` \(1\) must be at least the number of "
+                                                r"ranks \(2\): each rank computes a share of every batch"):
+        _train(2, TrainConfig(batch_size=1), str(tmp_path / "x.pt"))
