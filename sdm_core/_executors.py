@@ -28,7 +28,8 @@ def as_executor(executor, *, on_each_worker=None):
     if is_dask_client(executor):
         if on_each_worker is not None:
             executor.run(on_each_worker)
-        return executor.get_executor()
+        # pure=False: a retried task is a new task (dask would hand back the failed future of the same key)
+        return executor.get_executor(pure=False)
     if not hasattr(executor, "submit"):
         raise InvalidInputError(f"`executor` must be a concurrent.futures.Executor or a dask Client; got "
                                 f"{type(executor).__name__}")
@@ -41,23 +42,33 @@ def run_tasks(executor, function, payloads, *args, done=None) -> list[tuple[bool
     `payloads` may be a generator: each is submitted as it is made, so the workers start on the first
     while the others are being packed. ``done(k, ok, value)`` is called as each task finishes (a
     progress bar, say)."""
-    kept, futures = [], {}
+    kept, futures, out = [], {}, {}
+
+    def finish(k: int, ok: bool, value) -> None:
+        out[k] = (ok, value)
+        if done is not None:
+            done(k, ok, value)
+
+    def submit(k: int, tries: int) -> None:
+        try:
+            futures[executor.submit(function, kept[k], *args)] = (k, tries)
+        except Exception as err:  # noqa: BLE001 - e.g. a process pool broken by a killed worker: no more tasks
+            finish(k, False, f"its task could not be submitted ({type(err).__name__}: {err})")
+
     for k, payload in enumerate(payloads):
         kept.append(payload)  # for its retry
-        futures[executor.submit(function, payload, *args)] = (k, 0)
-    payloads = kept
-    out: list = [None] * len(payloads)
+        submit(k, 0)
     while futures:
         finished, _ = wait(list(futures), return_when=FIRST_COMPLETED)
         for future in finished:
             k, tries = futures.pop(future)
             try:
-                out[k] = (True, future.result())
+                value = future.result()
             except Exception as err:  # noqa: BLE001 - a task's failure is reported per chunk, never raised
                 if tries == 0:
-                    futures[executor.submit(function, payloads[k], *args)] = (k, 1)
-                    continue
-                out[k] = (False, f"its task failed twice ({type(err).__name__}: {err})")
-            if done is not None:
-                done(k, *out[k])
-    return out
+                    submit(k, 1)
+                else:
+                    finish(k, False, f"its task failed twice ({type(err).__name__}: {err})")
+                continue
+            finish(k, True, value)
+    return [out[k] for k in range(len(kept))]

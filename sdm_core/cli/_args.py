@@ -83,7 +83,7 @@ def dask_client(args):
 
     if not getattr(args, "scheduler", None):
         return None
-    if getattr(args, "workers", None) not in (None, 1):
+    if getattr(args, "workers", None) not in (None, 1, -1):  # (-1: sdm evaluate's "one per core", the default)
         raise InvalidInputError("--scheduler and --workers exclude each other: the cluster's workers do the work")
     distributed = require("distributed")
     try:

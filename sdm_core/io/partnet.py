@@ -362,7 +362,7 @@ def import_partnet(data_dir: str | PathLike, out_dir: str | PathLike, category, 
                                 "not have; drop them, or use a category file with an 'other' label")
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise InvalidInputError(f"`workers` must be an integer >= 1; got {workers!r}")
-    root = Path(data_dir)
+    root = Path(data_dir) if executor is None else Path(data_dir).resolve()  # workers run elsewhere
     if not root.is_dir():
         raise InvalidInputError(f"PartNet folder {str(root)!r} does not exist or is not a folder")
     if ids is None:
@@ -374,7 +374,7 @@ def import_partnet(data_dir: str | PathLike, out_dir: str | PathLike, category, 
         folders = [root / sid for sid in dict.fromkeys(ids)]
     if not folders:
         raise InvalidInputError(f"PartNet folder {str(root)!r} holds no shape folder (data_v0/<anno_id>/)")
-    out = Path(out_dir)
+    out = Path(out_dir) if executor is None else Path(out_dir).resolve()
     if out.exists() and not out.is_dir():
         raise InvalidInputError(f"`out_dir` {str(out)!r} is a file; give a folder for the part folders")
     out.mkdir(parents=True, exist_ok=True)

@@ -328,9 +328,12 @@ def pairwise_emd(A, B=None, *, method: str = "exact", points: int = 512, seed: i
     if method not in ("exact", "approx"):
         raise InvalidInputError(f"EMD method must be 'exact' or 'approx'; got {method!r}")
     if executor is not None:
-        if A is not None and B is not None and np.shape(A)[1:] != np.shape(B)[1:]:
-            raise InvalidInputError(f"EMD needs clouds of the same size; the sets have {np.shape(A)[1]} and "
-                                    f"{np.shape(B)[1]} points per cloud")
+        A = _clouds(A, "A")
+        if B is not None:
+            B = _clouds(B, "B")
+            if A.shape[1] != B.shape[1]:
+                raise InvalidInputError(f"EMD needs clouds of the same size; the sets have {A.shape[1]} and "
+                                        f"{B.shape[1]} points per cloud")
         return blocked_matrix("emd", A, B, executor=executor, block=block,
                               options={"method": method, "points": points, "seed": seed})
     workers = _worker_count(workers)

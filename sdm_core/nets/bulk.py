@@ -74,7 +74,9 @@ def generate_many(model_dir: str | PathLike, n: int, out_dir: str | PathLike, *,
     each); `executor` (a ``concurrent.futures.Executor`` or a dask Client) runs the chunks there. Returns
     one row per shape, in order: ``index``, ``name``, ``status`` (a
     :class:`~sdm_core.nets.model.GenerationStatus` value, or ``"failed"`` when its task failed twice),
-    ``message`` and ``refinement`` (the refinement's status). Shapes that are not ``ok`` have no folder.
+    ``message`` and ``refinement`` (the refinement's status). Shapes whose status is a GenerationStatus
+    other than ``ok`` have no folder; a ``failed`` chunk may have written some of its folders before its
+    task was lost (a re-run into the same folder writes them again).
     """
     from .._extras import require
 

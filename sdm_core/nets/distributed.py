@@ -8,8 +8,8 @@ What every rank does in one step of :func:`~sdm_core.nets.training.train_vae`:
 2. it computes the loss on its contiguous share of the batch (:func:`shard`), weighted by the share's
    size, and DDP averages the gradients: the step is that of one process on the whole batch, to
    float rounding (tested with 2 gloo ranks against one process);
-3. the loss terms are summed over the ranks, so the history, the divergence check and the progress bar
-   are the whole batch's on every rank.
+3. the loss terms are summed over the ranks (weighted by the shares), so the history, the divergence
+   check and the progress bar are the whole batch's, alike on every rank.
 
 Rank 0 alone reads and writes checkpoints (atomically, as without ranks) and broadcasts what it
 read; the output folder need not be shared between machines, the dataset must be on each. A checkpoint
@@ -22,8 +22,9 @@ holds nothing that depends on the number of ranks, so a run resumes with any num
     torchrun --nnodes 2 --nproc-per-node 4 --rdzv-backend c10d --rdzv-endpoint HOST:29400 \\
         -m sdm_core.cli.main train DATA -o MODEL --device cuda
 
-The end-to-end model is the exception to step 2: its PartVAE terms average over each rank's own
-parts, so its step is the mean of the ranks' steps (plain DDP), not exactly the whole batch's.
+The end-to-end model is the exception to steps 2 and 3: its PartVAE and chain terms average over each
+rank's own parts, so its step and its reported terms are the ranks' own weighted by their shares of
+the shapes, close to but not exactly the whole batch's.
 """
 
 from __future__ import annotations
@@ -114,6 +115,8 @@ def init_from_environment(device: str = "cpu") -> bool:
     if missing:
         raise InvalidInputError(f"WORLD_SIZE={size} is set but {', '.join(missing)} is not: start the ranks with "
                                 "torchrun (which sets them all), or unset WORLD_SIZE")
+    if device.startswith("cuda"):  # each rank its own GPU before the group exists (NCCL's collectives use it)
+        torch.cuda.set_device(int(os.environ.get("LOCAL_RANK", "0")))
     dist.init_process_group("nccl" if device.startswith("cuda") else "gloo", init_method="env://")
     return True
 
@@ -131,6 +134,8 @@ def _rank_main(index: int, function, args: tuple, nproc: int, backend: str, stor
     launcher finds it."""
     torch.set_num_threads(threads)
     os.environ["LOCAL_RANK"] = str(index)
+    if backend == "nccl":  # each rank its own GPU before the group exists (NCCL's collectives use it)
+        torch.cuda.set_device(index)
     dist.init_process_group(backend, init_method=f"file://{store}", rank=index, world_size=nproc)
     try:
         function(*args)

@@ -347,12 +347,15 @@ class _NoBar:
 
 
 def _bar(progress: bool, total: int):
-    """A progress bar over `total` layouts (tqdm, from the geometry extra), or :class:`_NoBar`."""
+    """A progress bar over `total` layouts (tqdm, from the geometry extra), or :class:`_NoBar` without
+    progress or without tqdm."""
     if not progress:
         return _NoBar()
-    from .._extras import require
-
-    return require("tqdm.auto").tqdm(total=total, desc="refine", unit="layout")
+    try:
+        from tqdm.auto import tqdm
+    except ImportError:  # tqdm comes with the geometry extra; refinement needs none
+        return _NoBar()
+    return tqdm(total=total, desc="refine", unit="layout")
 
 
 def _rebuild(layouts: list, items: list) -> list[RefineResult]:
