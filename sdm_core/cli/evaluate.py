@@ -46,7 +46,8 @@ def run(args) -> int:
     client = _args.dask_client(args)
     try:
         report = evaluate_sets(gen, ref, emd=args.emd, normalization=args.normalize, points=args.points,
-                               seed=args.seed, workers=-1 if args.workers is None else args.workers, executor=client)
+                               seed=args.seed, workers=-1 if args.workers is None else args.workers, executor=client,
+                               progress=client is not None)
     finally:
         if client is not None:
             client.close()

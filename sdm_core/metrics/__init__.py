@@ -125,7 +125,7 @@ def chamfer_set_metrics(generated, reference, *, workers: int = -1) -> dict:
 
 def evaluate_sets(generated, reference, *, emd: str = "exact", normalization: str = "unit-sphere",
                   points: int = 2048, seed: int = 0, emd_points: int = 512, workers: int = 1,
-                  executor=None) -> dict:
+                  executor=None, progress: bool = False) -> dict:
     """The set metrics of `generated` against `reference` (lists of (n_i, 3) clouds).
 
     Returns the report `sdm evaluate` writes: ``mmd_cd``, ``cov_cd``, ``1nna_cd``, ``mmd_emd``,
@@ -136,7 +136,7 @@ def evaluate_sets(generated, reference, *, emd: str = "exact", normalization: st
     assignments (:func:`~sdm_core.metrics.pointclouds.pairwise_emd`); the Chamfer queries use every core.
     `executor` (a ``concurrent.futures.Executor`` or a dask Client) computes the Chamfer and EMD matrices
     in blocks on it instead (:func:`~sdm_core.metrics.pointclouds.blocked_matrix`; every pair, the same
-    numbers).
+    numbers; ``progress=True`` shows a bar per matrix as its blocks finish).
     """
     if emd not in ("exact", "approx", "none"):
         raise InvalidInputError(f"emd must be 'exact', 'approx' or 'none'; got {emd!r}")
@@ -154,7 +154,8 @@ def evaluate_sets(generated, reference, *, emd: str = "exact", normalization: st
     else:
         from .pointclouds import pairwise_chamfer
 
-        crr, crg, cgg = (pairwise_chamfer(a, b, executor=executor) for a, b in ((ref, None), (ref, gen), (gen, None)))
+        crr, crg, cgg = (pairwise_chamfer(a, b, executor=executor, progress=progress)
+                         for a, b in ((ref, None), (ref, gen), (gen, None)))
         union = len(gen) + len(ref)
         report = {"mmd_cd": minimum_matching_distance(crg.T), "cov_cd": coverage(crg.T),
                   "1nna_cd": one_nna(crr, crg, cgg),
@@ -165,6 +166,8 @@ def evaluate_sets(generated, reference, *, emd: str = "exact", normalization: st
     else:
         t = time.perf_counter()
         options = {"method": emd, "points": emd_points, "seed": seed, "workers": workers, "executor": executor}
+        if executor is not None:
+            options["progress"] = progress
         erg = pairwise_emd(ref, gen, **options)
         err, egg = pairwise_emd(ref, **options), pairwise_emd(gen, **options)
         seconds["emd"] = time.perf_counter() - t

@@ -78,15 +78,17 @@ def _nearest_means(trees, points: np.ndarray, workers: int) -> np.ndarray:
     return np.stack([_cloud_means(tree, points, workers) for tree in trees])
 
 
-def pairwise_chamfer(A, B=None, *, workers: int = -1, executor=None, block: int = 32) -> np.ndarray:
+def pairwise_chamfer(A, B=None, *, workers: int = -1, executor=None, block: int = 32,
+                     progress: bool = False) -> np.ndarray:
     """(N, M) Chamfer distances between the clouds of `A` (N, n, 3) and `B` (M, m, 3) (``B=None``: `A`
     against itself, each tree built once). `workers` threads per KD-tree query (-1: all cores).
     `executor` (a ``concurrent.futures.Executor`` or a dask Client) computes the matrix in blocks of
-    `block` x `block` clouds, one task each (:func:`blocked_matrix`; the same values)."""
+    `block` x `block` clouds, one task each (:func:`blocked_matrix`; the same values; ``progress``: a bar
+    over the blocks)."""
     from scipy.spatial import cKDTree
 
     if executor is not None:
-        return blocked_matrix("chamfer", A, B, executor=executor, block=block)
+        return blocked_matrix("chamfer", A, B, executor=executor, block=block, progress=progress)
     A = _clouds(A, "A")
     trees_a = [cKDTree(c) for c in A]
     if B is None:
@@ -319,12 +321,13 @@ def _worker_count(workers, unit: str = "processes") -> int:
 
 
 def pairwise_emd(A, B=None, *, method: str = "exact", points: int = 512, seed: int = 0,
-                 workers: int = 1, executor=None, block: int = 8) -> np.ndarray:
+                 workers: int = 1, executor=None, block: int = 8, progress: bool = False) -> np.ndarray:
     """(N, M) EMDs between the clouds of `A` and `B` (``B=None``: `A` against itself, symmetric, zero
     diagonal). ``method`` is "exact" or "approx" (see :func:`emd_approx`). Each assignment is one
     single-threaded solve; ``workers`` > 1 spreads the rows over that many processes (-1: one per core),
     with the same values as one process. `executor` (a ``concurrent.futures.Executor`` or a dask
-    Client) solves blocks of `block` x `block` pairs, one task each (:func:`blocked_matrix`)."""
+    Client) solves blocks of `block` x `block` pairs, one task each (:func:`blocked_matrix`; ``progress``:
+    a bar over the blocks)."""
     if method not in ("exact", "approx"):
         raise InvalidInputError(f"EMD method must be 'exact' or 'approx'; got {method!r}")
     if executor is not None:
@@ -335,7 +338,7 @@ def pairwise_emd(A, B=None, *, method: str = "exact", points: int = 512, seed: i
                 raise InvalidInputError(f"EMD needs clouds of the same size; the sets have {A.shape[1]} and "
                                         f"{B.shape[1]} points per cloud")
         return blocked_matrix("emd", A, B, executor=executor, block=block,
-                              options={"method": method, "points": points, "seed": seed})
+                              options={"method": method, "points": points, "seed": seed}, progress=progress)
     workers = _worker_count(workers)
     A = _clouds(A, "A")
     same = B is None
@@ -367,12 +370,14 @@ def pairwise_emd(A, B=None, *, method: str = "exact", points: int = 512, seed: i
     return out
 
 
-def blocked_matrix(kind: str, A, B=None, *, executor, block: int, options: dict | None = None) -> np.ndarray:
+def blocked_matrix(kind: str, A, B=None, *, executor, block: int, options: dict | None = None,
+                   progress: bool = False) -> np.ndarray:
     """The pairwise ``"chamfer"`` or ``"emd"`` matrix of `A` and `B` (``B=None``: `A` against itself) as
     blocks of `block` x `block` clouds on `executor`, one task per block (only the blocks on and above the
     diagonal for one set). A task carries its two blocks of clouds as arrays and returns its block.
     The values equal the one-process matrix's (the same kernels per pair). A block whose task fails twice
-    raises an SdmError naming the block and the cause: a metric cannot be reported without all pairs."""
+    raises an SdmError naming the block and the cause: a metric cannot be reported without all pairs.
+    ``progress=True`` shows a bar over the blocks as they finish (when tqdm is installed)."""
     if isinstance(block, bool) or not isinstance(block, int) or block < 1:
         raise InvalidInputError(f"`block` must be an integer >= 1; got {block!r}")
     A = _clouds(A, "A")
@@ -383,7 +388,20 @@ def blocked_matrix(kind: str, A, B=None, *, executor, block: int, options: dict 
     cols = [(lo, min(lo + block, len(B))) for lo in range(0, len(B), block)]
     pairs = [(r, c) for i, r in enumerate(rows) for j, c in enumerate(cols) if not same or j >= i]
     payloads = [(A[r[0]:r[1]], None if same and r == c else B[c[0]:c[1]]) for r, c in pairs]
-    outcomes = run_tasks(executor, _block_task, payloads, kind, options or {})
+    bar = None
+    if progress:
+        try:
+            from tqdm.auto import tqdm
+
+            bar = tqdm(total=len(pairs), desc=f"{kind} blocks", unit="block")
+        except ImportError:  # tqdm comes with the geometry extra
+            pass
+    try:
+        outcomes = run_tasks(executor, _block_task, payloads, kind, options or {},
+                             done=None if bar is None else lambda k, ok, value: bar.update(1))
+    finally:
+        if bar is not None:
+            bar.close()
     out = np.zeros((len(A), len(B)))
     for (r, c), (ok, value) in zip(pairs, outcomes):
         if not ok:

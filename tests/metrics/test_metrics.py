@@ -301,7 +301,7 @@ def test_sdm_evaluate_on_meshes_and_point_clouds(tmp_path, capsys):
     assert not (tmp_path / "x.json").exists()
 
 
-def test_matrices_and_set_metrics_in_blocks_on_an_executor_equal_one_process():
+def test_matrices_and_set_metrics_in_blocks_on_an_executor_equal_one_process(capsys):
     from concurrent.futures import Future, ThreadPoolExecutor
 
     from sdm_core.exceptions import SdmError
@@ -315,11 +315,13 @@ def test_matrices_and_set_metrics_in_blocks_on_an_executor_equal_one_process():
         for B_ in (None, B):  # blocks that do not divide the sets, both shapes of matrix: the same values
             assert np.array_equal(pairwise_chamfer(A, B_, executor=pool, block=4), pairwise_chamfer(A, B_))
             assert np.array_equal(pairwise_emd(A, B_, executor=pool, block=2), pairwise_emd(A, B_))
-        blocked = evaluate_sets(gen, ref, points=96, executor=pool)
+        blocked = evaluate_sets(gen, ref, points=96, executor=pool, progress=True)
     direct = evaluate_sets(gen, ref, points=96)
     for key in ("mmd_cd", "cov_cd", "1nna_cd", "mmd_emd", "cov_emd", "1nna_emd", "jsd"):
         assert blocked[key] == direct[key], key
     assert blocked["cd_pairs"] == {"exact": 120, "total": 120}
+    err = capsys.readouterr().err  # a bar per matrix as its blocks finish
+    assert err.count("chamfer blocks: 100%") == 3 and err.count("emd blocks: 100%") == 3
 
     class Broken(ThreadPoolExecutor):
         def submit(self, fn, *args, **kwargs):
