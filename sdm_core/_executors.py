@@ -14,7 +14,7 @@ from concurrent.futures import FIRST_COMPLETED, Executor, wait
 
 from .exceptions import InvalidInputError
 
-__all__ = ["as_executor", "is_dask_client", "run_tasks"]
+__all__ = ["as_executor", "is_dask_client", "progress_bar", "run_tasks"]
 
 
 def is_dask_client(executor) -> bool:
@@ -72,3 +72,32 @@ def run_tasks(executor, function, payloads, *args, done=None) -> list[tuple[bool
                 continue
             finish(k, True, value)
     return [out[k] for k in range(len(kept))]
+
+
+class _NoBar:
+    """What :func:`progress_bar` gives without progress: the bar's calls, doing nothing."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+    def update(self, n: int = 1) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
+def progress_bar(enabled: bool, total: int, *, desc: str, unit: str):
+    """A tqdm bar over `total` items when `enabled` and tqdm is installed (it comes with the geometry
+    extra; refinement and the metrics need none), else one that does nothing. A context manager, with
+    ``update`` and ``close``."""
+    if enabled:
+        try:
+            from tqdm.auto import tqdm
+        except ImportError:
+            return _NoBar()
+        return tqdm(total=total, desc=desc, unit=unit)
+    return _NoBar()

@@ -24,7 +24,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from .._executors import as_executor, run_tasks
+from .._executors import as_executor, progress_bar, run_tasks
 from ..exceptions import InvalidInputError, SdmError
 
 __all__ = ["blocked_matrix", "chamfer", "emd_approx", "emd_exact", "nearest_chamfer", "pairwise_chamfer",
@@ -388,20 +388,9 @@ def blocked_matrix(kind: str, A, B=None, *, executor, block: int, options: dict 
     cols = [(lo, min(lo + block, len(B))) for lo in range(0, len(B), block)]
     pairs = [(r, c) for i, r in enumerate(rows) for j, c in enumerate(cols) if not same or j >= i]
     payloads = [(A[r[0]:r[1]], None if same and r == c else B[c[0]:c[1]]) for r, c in pairs]
-    bar = None
-    if progress:
-        try:
-            from tqdm.auto import tqdm
-
-            bar = tqdm(total=len(pairs), desc=f"{kind} blocks", unit="block")
-        except ImportError:  # tqdm comes with the geometry extra
-            pass
-    try:
+    with progress_bar(progress, len(pairs), desc=f"{kind} blocks", unit="block") as bar:
         outcomes = run_tasks(executor, _block_task, payloads, kind, options or {},
-                             done=None if bar is None else lambda k, ok, value: bar.update(1))
-    finally:
-        if bar is not None:
-            bar.close()
+                             done=lambda k, ok, value: bar.update(1))
     out = np.zeros((len(A), len(B)))
     for (r, c), (ok, value) in zip(pairs, outcomes):
         if not ok:

@@ -10,7 +10,7 @@ from collections.abc import Iterable, Sequence
 import numpy as np
 
 from .._defaults import REFINE
-from .._executors import as_executor, run_tasks
+from .._executors import as_executor, progress_bar, run_tasks
 from .._validation import check_array, check_positive
 from ..exceptions import InfeasibleError, InvalidInputError, RefinementFailedError, SolverTimeout
 from ..structures import Box, EqualLength, Layout, Part, Support, Symmetry
@@ -177,17 +177,22 @@ _BATCH_LOCK = threading.Lock()
 
 
 def _refine_chunk(bounds: tuple[int, int]) -> list:
-    """Refine layouts[lo:hi] of the inherited batch; send back results without layouts (the parent has the
-    inputs) and the refined boxes as two arrays: pickling whole layouts cost more than refining them."""
+    """Refine layouts[lo:hi] of the inherited batch; send back what :func:`_shipped` makes of the results."""
     layouts, kwargs = _BATCH
     out = []
     for layout in layouts[bounds[0]:bounds[1]]:
         result = refine(layout, **kwargs)
-        boxes = None if result.layout is None else (result.layout.centers, result.layout.half_sizes)
-        object.__setattr__(result, "input_layout", None)
-        object.__setattr__(result, "layout", None)
-        out.append((result, boxes))
+        out.append(_shipped(result))
     return out
+
+
+def _shipped(result: RefineResult) -> tuple:
+    """`result` as it goes back to the caller's process: without layouts (the caller has the inputs) and
+    with the refined boxes as two arrays (pickling whole layouts cost more than refining them)."""
+    boxes = None if result.layout is None else (result.layout.centers, result.layout.half_sizes)
+    object.__setattr__(result, "input_layout", None)
+    object.__setattr__(result, "layout", None)
+    return result, boxes
 
 
 def _refine_payload_chunk(payload: bytes, kwargs: dict) -> bytes:
@@ -201,10 +206,7 @@ def _refine_payload_chunk(payload: bytes, kwargs: dict) -> bytes:
         except Exception as err:  # a bad layout among good ones: reported per item, never the whole task
             out.append((_failed(layout, f"{type(err).__name__}: {err}"), None))
             continue
-        boxes = None if result.layout is None else (result.layout.centers, result.layout.half_sizes)
-        object.__setattr__(result, "input_layout", None)
-        object.__setattr__(result, "layout", None)
-        out.append((result, boxes))
+        out.append(_shipped(result))
     return pickle.dumps(out, protocol=pickle.HIGHEST_PROTOCOL)
 
 
@@ -305,21 +307,22 @@ def refine_many(layouts: Iterable[Layout], *, workers: int = 1, chunksize: int =
     layouts = list(layouts)
     if executor is not None:
         executor = as_executor(executor)
-        with _bar(progress, len(layouts)) as bar:
+        with progress_bar(progress, len(layouts), desc="refine", unit="layout") as bar:
             return _refine_on(executor, layouts, chunksize, kwargs, bar)
     import multiprocessing as mp
 
     context = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
     if workers == 1 or len(layouts) < 2 or context is None:
         # (no fork: one process; spawned workers would re-import and pickle everything)
-        with _bar(progress, len(layouts)) as bar:
+        with progress_bar(progress, len(layouts), desc="refine", unit="layout") as bar:
             out = []
             for layout in layouts:
                 out.append(refine(layout, **kwargs))
                 bar.update(1)
             return out
     chunks = [(lo, min(lo + chunksize, len(layouts))) for lo in range(0, len(layouts), chunksize)]
-    with _BATCH_LOCK, _bar(progress, len(layouts)) as bar:  # one batch at a time: workers read the global
+    # one batch at a time per process: the workers read it from the module global
+    with _BATCH_LOCK, progress_bar(progress, len(layouts), desc="refine", unit="layout") as bar:
         _BATCH = (layouts, kwargs)
         try:
             with context.Pool(processes=workers) as pool:
@@ -331,31 +334,6 @@ def refine_many(layouts: Iterable[Layout], *, workers: int = 1, chunksize: int =
         finally:
             _BATCH = ()
     return results
-
-
-class _NoBar:
-    """What :func:`_bar` gives without progress: the bar's calls, doing nothing."""
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        return False
-
-    def update(self, n: int) -> None:
-        pass
-
-
-def _bar(progress: bool, total: int):
-    """A progress bar over `total` layouts (tqdm, from the geometry extra), or :class:`_NoBar` without
-    progress or without tqdm."""
-    if not progress:
-        return _NoBar()
-    try:
-        from tqdm.auto import tqdm
-    except ImportError:  # tqdm comes with the geometry extra; refinement needs none
-        return _NoBar()
-    return tqdm(total=total, desc="refine", unit="layout")
 
 
 def _rebuild(layouts: list, items: list) -> list[RefineResult]:

@@ -163,32 +163,18 @@ def test_unknown_labels_bad_options_and_hostile_names_are_refused(tmp_path):
 
 
 def test_import_on_executors_a_lost_task_retried_once_and_an_existing_dask_scheduler(tmp_path, capsys):
-    from concurrent.futures import Future, ThreadPoolExecutor
-
     from tests.deps import need
+    from tests.executors import Lossy
 
     data = tmp_path / "data_v0"
     write_partnet(data / "3001", "chair", 4)
     (data / "3002").mkdir()  # a broken shape: reported by name, the others imported
     (data / "3002" / "result_after_merging.json").write_text("[{\"name\": \"chair\", \"children\": 3}]")
 
-    class Flaky(ThreadPoolExecutor):  # the first `fail` submissions are lost workers
-        def __init__(self, fail):
-            super().__init__(2)
-            self.fail, self.calls = fail, 0
-
-        def submit(self, fn, *args, **kwargs):
-            self.calls += 1
-            if self.calls <= self.fail:
-                future = Future()
-                future.set_exception(RuntimeError("worker lost"))
-                return future
-            return super().submit(fn, *args, **kwargs)
-
-    with Flaky(1) as pool:
+    with Lossy(1) as pool:
         report = import_partnet(data, tmp_path / "a", "chair", ids=["3001"], executor=pool, progress=False)
     assert report.done == ["3001"] and pool.calls == 2
-    with Flaky(10) as pool:
+    with Lossy(10) as pool:
         report = import_partnet(data, tmp_path / "b", "chair", ids=["3001"], executor=pool, progress=False)
     assert report.failed == {"3001": "worker failed: its task failed twice (RuntimeError: worker lost)"}
     distributed = need("distributed")

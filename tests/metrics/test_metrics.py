@@ -302,10 +302,11 @@ def test_sdm_evaluate_on_meshes_and_point_clouds(tmp_path, capsys):
 
 
 def test_matrices_and_set_metrics_in_blocks_on_an_executor_equal_one_process(capsys):
-    from concurrent.futures import Future, ThreadPoolExecutor
+    from concurrent.futures import ThreadPoolExecutor
 
     from sdm_core.exceptions import SdmError
     from sdm_core.metrics.pointclouds import blocked_matrix
+    from tests.executors import Lossy
 
     rng = np.random.default_rng(3)
     gen = [rng.normal(size=(96, 3)) * [1, 0.5, 0.3] for _ in range(9)]
@@ -323,13 +324,7 @@ def test_matrices_and_set_metrics_in_blocks_on_an_executor_equal_one_process(cap
     err = capsys.readouterr().err  # a bar per matrix as its blocks finish
     assert err.count("chamfer blocks: 100%") == 3 and err.count("emd blocks: 100%") == 3
 
-    class Broken(ThreadPoolExecutor):
-        def submit(self, fn, *args, **kwargs):
-            future = Future()
-            future.set_exception(RuntimeError("worker lost"))
-            return future
-
-    with Broken(1) as pool, pytest.raises(SdmError, match=r"the chamfer block of rows 0-3 and columns 0-3: its task "
+    with Lossy(10 ** 6, workers=1) as pool, pytest.raises(SdmError, match=r"the chamfer block of rows 0-3 and columns 0-3: its task "
                                                           r"failed twice \(RuntimeError: worker lost\); no metric"):
         pairwise_chamfer(A, executor=pool, block=4)
     with pytest.raises(InvalidInputError, match="`block` must be an integer >= 1; got 0"):

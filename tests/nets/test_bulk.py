@@ -2,12 +2,13 @@
 shape folders; a lost task is retried once, then its shapes are reported."""
 
 import json
-from concurrent.futures import Future, ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
 
 from tests.deps import need
+from tests.executors import Lossy
 
 torch = need("torch")
 
@@ -49,28 +50,16 @@ def test_chunks_in_processes_and_on_an_executor_write_what_one_process_writes(tm
     same_folders(tmp_path / "one", tmp_path / "spawned", ok)
 
 
-class Lost(ThreadPoolExecutor):
+def lost_first_chunk(fail):
     """Loses the first `fail` submissions of the chunk that starts at shape 0 (a killed worker)."""
-
-    def __init__(self, fail):
-        super().__init__(1)
-        self.fail, self.calls, self.lost = fail, 0, 0
-
-    def submit(self, fn, *args, **kwargs):
-        self.calls += 1
-        if args[0][0] == 0 and self.lost < self.fail:
-            self.lost += 1
-            future = Future()
-            future.set_exception(RuntimeError("worker lost"))
-            return future
-        return super().submit(fn, *args, **kwargs)
+    return Lossy(fail, workers=1, when=lambda args: args[0][0] == 0)
 
 
 def test_a_lost_task_is_retried_once_then_its_shapes_are_reported(tmp_path, tiny_model):
-    with Lost(1) as pool:
+    with lost_first_chunk(1) as pool:
         rows = generate_many(tiny_model, 3, tmp_path / "a", chunksize=2, executor=pool, preview=False)
     assert "failed" not in {r["status"] for r in rows} and pool.calls == 3
-    with Lost(2) as pool:  # the first chunk is lost twice: its two shapes reported, the third made
+    with lost_first_chunk(2) as pool:  # the first chunk is lost twice: its two shapes reported, the third made
         rows = generate_many(tiny_model, 3, tmp_path / "b", chunksize=2, executor=pool, preview=False)
     assert [r["status"] for r in rows[:2]] == ["failed", "failed"] and rows[2]["status"] != "failed"
     assert rows[0]["message"] == "its task failed twice (RuntimeError: worker lost)"

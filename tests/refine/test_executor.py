@@ -1,7 +1,7 @@
 """refine_many on an executor: any concurrent.futures.Executor or a dask Client (a real LocalCluster with two
 worker processes), the same results as one process, a bad layout or a failed task reported per item."""
 
-from concurrent.futures import Future, ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
@@ -11,6 +11,7 @@ from sdm_core.exceptions import InvalidInputError
 from sdm_core.refine import refine, refine_many
 from sdm_core.refine.api import _without_meshes
 from tests.deps import need
+from tests.executors import Lossy
 
 
 def batch(n=10):
@@ -47,29 +48,13 @@ def test_a_thread_pool_gives_what_one_process_gives_and_a_bad_layout_is_its_own_
     assert all(r.input_layout is layout for r, layout in zip(got, layouts))
 
 
-class Flaky(ThreadPoolExecutor):
-    """Fails the first `fail` submissions (a lost worker), then runs them."""
-
-    def __init__(self, fail):
-        super().__init__(2)
-        self.fail, self.calls = fail, 0
-
-    def submit(self, fn, *args, **kwargs):
-        self.calls += 1
-        if self.calls <= self.fail:
-            future = Future()
-            future.set_exception(RuntimeError("worker lost"))
-            return future
-        return super().submit(fn, *args, **kwargs)
-
-
 def test_a_failed_task_is_retried_once_then_its_layouts_are_reported_and_the_rest_kept():
     layouts = batch(6)
     want = [refine(layout) for layout in layouts]
-    with Flaky(fail=1) as pool:  # the first chunk's task fails once: retried, nothing lost
+    with Lossy(1) as pool:  # the first chunk's task fails once: retried, nothing lost
         same(refine_many(layouts, executor=pool, chunksize=2), want)
         assert pool.calls == 4
-    with Flaky(fail=10 ** 6) as pool:  # every task fails twice: every layout reported, by name of the cause
+    with Lossy(10 ** 6) as pool:  # every task fails twice: every layout reported, by name of the cause
         got = refine_many(layouts, executor=pool, chunksize=4)
     assert [r.status.value for r in got] == ["error"] * 6
     assert all("its task failed twice (RuntimeError: worker lost)" in r.message for r in got)
