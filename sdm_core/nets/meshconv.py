@@ -127,6 +127,8 @@ class MeshConv(nn.Module):
         c, v, b = x.shape
         ring = self.ring_mean(x).view(c, v * b)
         y = torch.addmm(self.own.bias[:, None], self.own.weight, x.reshape(c, v * b))
+        if not torch.is_grad_enabled():  # inference: accumulate in place (one pass over the output fewer)
+            return y.addmm_(self.ring.weight, ring).view(-1, v, b)
         return torch.addmm(y, self.ring.weight, ring).view(-1, v, b)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:

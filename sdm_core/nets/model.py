@@ -242,6 +242,7 @@ class SDMNet:
         pipeline with its own structure generator can hand them in directly)."""
         from ..exceptions import InvalidInputError
         from ..geometry import place_in_box, reconstruct
+        from ..geometry.reconstruction import bounds
         from ..refine import refine as refine_layout
         from ..structures import Box
         from ..support import decode_layout, vector_blocks
@@ -295,8 +296,8 @@ class SDMNet:
             rep[[s for s in range(n) if s not in present], vb.existence] = 0.0  # no geometry: no part
             half = np.ones((n, 3))
             for s in present:
-                v = meshes[(b, s)]
-                half[s] = np.maximum((v.max(axis=0) - v.min(axis=0)) / 2.0, 1e-6)
+                lo, hi = bounds(meshes[(b, s)])
+                half[s] = np.maximum((hi - lo) / 2.0, 1e-6)
             try:
                 layout = decode_layout(rep, self.spec, half_sizes=half, threshold=threshold, valid=valid,
                                        exists=np.isin(np.arange(n), present))

@@ -84,5 +84,25 @@ class PartVAE(VAEBase):
         return self.mu(h), self.logvar(h)
 
     def decode(self, z: torch.Tensor) -> torch.Tensor:
-        h = self.expand(z).view(len(z), self.config.n_vertices, self.config.channels).permute(2, 1, 0).contiguous()
-        return self.dec2.channel_major(torch.tanh(self.dec1.channel_major(h))).permute(2, 1, 0).contiguous()
+        c, v = self.config.channels, self.config.n_vertices
+        if torch.is_grad_enabled():
+            h = self.expand(z).view(len(z), v, c).permute(2, 1, 0).contiguous()
+            h = torch.tanh(self.dec1.channel_major(h))
+        else:  # inference: the expand's rows reordered once (cached) make its product channel-major already,
+            # and the layers work in place: 36 -> 16 ms for 16 parts at 19.2K (benchmarks/RESULTS.md, "Generation")
+            weight, bias = self._channel_major_expand()
+            h = self.dec1.channel_major(torch.addmm(bias[:, None], weight, z.t()).view(c, v, len(z))).tanh_()
+        return self.dec2.channel_major(h).permute(2, 1, 0).contiguous()
+
+    def _channel_major_expand(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """The expand layer's weight ``(C * V, latent)`` and bias with rows in channel-major order, rebuilt
+        when the parameters change (an optimizer step, a loaded state, a move to another device)."""
+        w, b = self.expand.weight, self.expand.bias
+        key = (w.data_ptr(), w._version, b.data_ptr(), b._version, w.device, w.dtype)
+        cached = self.__dict__.get("_expand_cm")
+        if cached is None or cached[0] != key:
+            c, v = self.config.channels, self.config.n_vertices
+            weight = w.detach().view(v, c, -1).permute(1, 0, 2).reshape(c * v, -1)
+            cached = (key, weight, b.detach().view(v, c).t().reshape(-1))
+            self.__dict__["_expand_cm"] = cached
+        return cached[1], cached[2]

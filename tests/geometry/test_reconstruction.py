@@ -6,7 +6,7 @@ import trimesh
 
 from sdm_core.exceptions import InvalidInputError
 from sdm_core.geometry.features import extract_features
-from sdm_core.geometry.reconstruction import place_in_box, reconstruct
+from sdm_core.geometry.reconstruction import bounds, place_in_box, reconstruct
 from sdm_core.geometry.registration import register_part
 from sdm_core.geometry.template import get_template
 from sdm_core.structures import Box
@@ -59,6 +59,21 @@ def test_placement_in_boxes():
     assert np.allclose(centred.min(axis=0), [0.0, 1.5, 2.75]) and np.allclose(centred.max(axis=0), [2.0, 2.5, 3.25])
     scaled = reconstruct(f, template=t, boxes=box, fit="scale")
     assert np.allclose(scaled.min(axis=0), box.lower) and np.allclose(scaled.max(axis=0), box.upper)
+
+
+def test_bounds_and_placement_equal_the_row_wise_formulas():
+    """bounds and place_in_box work column by column; the numbers are numpy's row-wise ones, also for a
+    flat axis (kept, only moved) and for a strided view."""
+    rng = np.random.default_rng(5)
+    v = rng.normal(size=(500, 3)) * [1.0, 0.0, 3.0] + [0.5, 2.0, -1.0]
+    for arr in (v, np.asfortranarray(v), np.repeat(v, 2, axis=0)[::2]):
+        lo, hi = bounds(arr)
+        assert np.array_equal(lo, arr.min(axis=0)) and np.array_equal(hi, arr.max(axis=0))
+        box = Box([1.0, -2.0, 0.25], [0.5, 0.1, 2.0])
+        mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+        scale = np.where(half > 0, box.half_size / np.where(half > 0, half, 1.0), 1.0)
+        assert np.allclose(place_in_box(arr, box, fit="scale"), (arr - mid) * scale + box.center, rtol=0, atol=1e-13)
+        assert np.allclose(place_in_box(arr, box), arr - mid + box.center, rtol=0, atol=1e-13)
 
 
 def test_bad_inputs():

@@ -97,6 +97,34 @@ def test_partvae_shapes_gradients_and_training(tpl):
         PartVAE(PartVAEConfig(n_vertices=10), tpl.neighbors)
 
 
+def test_partvae_inference_decode_equals_the_training_decode_through_updates_and_loads(tpl):
+    """Under no_grad the decoder reads a channel-major copy of its expand layer (cached); it must give the
+    autograd path's numbers before and after an optimizer step, a state load and a channel count of 16."""
+    torch.manual_seed(0)
+    for channels in (9, 16):
+        vae = PartVAE(PartVAEConfig(n_vertices=tpl.n_vertices, channels=channels), tpl.neighbors)
+        z = torch.randn(5, 64)
+
+        def both():
+            with torch.no_grad():
+                fast = vae.decode(z)
+            return fast, vae.decode(z).detach()
+
+        fast, ref = both()
+        assert fast.shape == (5, tpl.n_vertices, 9)
+        assert torch.allclose(fast, ref, atol=1e-6)
+        opt = torch.optim.SGD(vae.parameters(), lr=0.05)
+        (vae.decode(z) ** 2).mean().backward()
+        opt.step()  # in place: the cache must notice
+        stepped, ref = both()
+        assert torch.allclose(stepped, ref, atol=1e-6) and not torch.allclose(stepped, fast, atol=1e-3)
+        other = PartVAE(PartVAEConfig(n_vertices=tpl.n_vertices, channels=channels), tpl.neighbors)
+        vae.load_state_dict(other.state_dict())
+        loaded, ref = both()
+        with torch.no_grad():
+            assert torch.allclose(loaded, ref, atol=1e-6) and torch.allclose(loaded, other.decode(z), atol=1e-6)
+
+
 def test_spvae_shapes_gradients_training_and_determinism():
     def make():
         torch.manual_seed(3)
