@@ -330,7 +330,7 @@ def _entry(record: dict) -> dict:
 
 
 def prepare_source(source: ShapeSource, config: PrepareConfig):
-    from ..geometry import extract_features, get_template, register_part
+    from ..geometry import extract_features, get_template, register_parts
     from ..io import layout_to_dict
     from ..io.meshes import load_shape
     from ..support import analyze_layout
@@ -356,8 +356,8 @@ def prepare_source(source: ShapeSource, config: PrepareConfig):
     layout = analyze_layout(shape, category=unbounded(spec) if spec else None, tolerance=config.tolerance)
     tpl = get_template(config.resolution)
     reg_config = config.registration
-    regs = [register_part(p.mesh, resolution=tpl, config=reg_config, name=p.name, min_extent=0.01)
-            for p in shape.parts]
+    regs = register_parts([p.mesh for p in shape.parts], resolution=tpl, config=reg_config,
+                          names=[p.name for p in shape.parts], min_extent=0.01)
     vertices = np.stack([r.vertices for r in regs])
     features = extract_features(vertices, template=tpl)
     arrays = {"features": features.astype(np.float32), "vertices": vertices.astype(np.float32),
@@ -369,7 +369,8 @@ def prepare_source(source: ShapeSource, config: PrepareConfig):
                           "rule": "normalized = (original - offset) * scale"},
         "parts": list(layout.names), "labels": [p.label for p in layout.parts], "merged": merged,
         "layout": layout_to_dict(layout),
-        "registration": {p.name: {"chamfer_relative": r.chamfer_relative, "flipped_share": r.flipped_share}
+        "registration": {p.name: {"chamfer_relative": r.chamfer_relative, "flipped_share": r.flipped_share,
+                                  **({"copy_of": r.copy_of} if r.copy_of else {})}
                          for p, r in zip(shape.parts, regs)},
     }
     if truth is not None:

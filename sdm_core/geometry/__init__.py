@@ -14,10 +14,10 @@ from .features import (
            polar_decompose,
 )
 from .reconstruction import carry_mesh, map_between_boxes, place_in_box, reconstruct
-from .registration import Registration, RegistrationConfig, flipped_share, register_part
+from .registration import Registration, RegistrationConfig, flipped_share, register_part, register_parts
 from .template import RESOLUTIONS, Template, get_template, parse_resolution
 
 __all__ = ["N_FEATURES", "RESOLUTIONS", "Registration", "RegistrationConfig", "Template", "carry_mesh", "chamfer_distance",
            "deformation_gradients", "extract_features", "features_to_gradients", "flipped_share", "get_template",
            "map_between_boxes", "parse_resolution", "place_in_box", "polar_decompose", "reconstruct",
-           "register_part", "sample_surface"]
+           "register_part", "register_parts", "sample_surface"]

@@ -28,7 +28,7 @@ register to within 1-2x the sampling floor of the Chamfer estimate (``Registrati
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import scipy.sparse as sp
@@ -43,7 +43,7 @@ from . import _mat3
 from .chamfer import chamfer_distance, sample_surface
 from .template import RESOLUTIONS, Template, get_template, parse_resolution
 
-__all__ = ["Registration", "RegistrationConfig", "register_part"]
+__all__ = ["Registration", "RegistrationConfig", "register_part", "register_parts"]
 
 
 def validate_registration(cfg, owner: str) -> None:
@@ -128,6 +128,10 @@ class Registration:
         Share of triangles folded over (normal opposite to the mean of its edge neighbours').
     iterations : int
     seconds : float
+    name : str
+    copy_of : str or None
+        Set by :func:`register_parts` on a part whose mesh repeats an earlier one: that part's name (its
+        registration, moved).
     """
 
     vertices: np.ndarray
@@ -140,6 +144,7 @@ class Registration:
     iterations: int
     seconds: float
     name: str = field(default="part")
+    copy_of: str | None = None  # set by register_parts: the part whose registration this one moved
 
     def mesh(self):
         """The registered mesh as a ``trimesh.Trimesh``."""
@@ -243,6 +248,55 @@ def register_part(mesh, *, resolution="19.2k", config: RegistrationConfig | None
     x.flags.writeable = False
     return Registration(x, tpl, box, chamfer, chamfer / diagonal ** 2, floor, flipped_share(tpl, x), iterations,
                         time.perf_counter() - start, name)
+
+
+#: two parts are copies when their faces are equal and their vertices differ by one translation to within
+#: this fraction of the part's bounding-box diagonal
+COPY_TOLERANCE = 1e-9
+
+
+def register_parts(meshes, *, resolution="19.2k", config: RegistrationConfig | None = None, names=None,
+                   min_extent: float | None = None) -> list[Registration]:
+    """:func:`register_part` for each of `meshes`, each distinct mesh registered once.
+
+    Shapes repeat parts: the four legs of a chair are often one mesh at four places (41 % of the parts of
+    the 40 procedural chairs of ``sdm demo``). A mesh with the same faces as an earlier one and the same
+    vertices moved by one translation (to within ``COPY_TOLERANCE`` of its diagonal) gets that mesh's
+    registration moved by the difference of their bounding-box centres: every step of the registration
+    commutes with a translation, so this is what its own registration would give, up to rounding and
+    ties between equidistant correspondences; and copies get equal features. Its ``seconds`` is 0 and
+    ``copy_of`` names the part whose registration it moved.
+
+    Parameters
+    ----------
+    meshes : sequence of trimesh.Trimesh
+    names : sequence of str, optional
+        One per mesh (default ``part0``, ``part1``, ...).
+    resolution, config, min_extent
+        As :func:`register_part`.
+    """
+    meshes = list(meshes)
+    names = [f"part{k}" for k in range(len(meshes))] if names is None else list(names)
+    if len(names) != len(meshes):
+        raise InvalidInputError(f"names must give one name per mesh; got {len(names)} names for {len(meshes)} meshes")
+    out: list[Registration] = []
+    originals: list[tuple[np.ndarray, np.ndarray, Registration]] = []  # (faces, vertices from the box centre, result)
+    for mesh, name in zip(meshes, names):
+        box, diagonal = _check_mesh(mesh, name, min_extent)
+        faces = np.asarray(mesh.faces)
+        centred = np.asarray(mesh.vertices, dtype=float) - box.center
+        for faces0, centred0, reg in originals:
+            if (faces0.shape == faces.shape and centred0.shape == centred.shape and np.array_equal(faces0, faces)
+                    and np.abs(centred0 - centred).max() <= COPY_TOLERANCE * diagonal):
+                moved = reg.vertices + (box.center - reg.box.center)
+                moved.flags.writeable = False
+                out.append(replace(reg, vertices=moved, box=box, seconds=0.0, name=name, copy_of=reg.name))
+                break
+        else:
+            reg = register_part(mesh, resolution=resolution, config=config, name=name, min_extent=min_extent)
+            originals.append((faces, centred, reg))
+            out.append(reg)
+    return out
 
 
 def _morton_order(points: np.ndarray, bits: int = 10) -> np.ndarray:

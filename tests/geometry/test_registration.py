@@ -165,3 +165,37 @@ def test_samples_are_queried_in_z_order_and_pool_workers_use_one_thread(monkeypa
     monkeypatch.setattr(registration, "QUERY_WORKERS", -1)
     _one_thread_per_worker()
     assert registration.QUERY_WORKERS == 1
+
+
+def test_register_parts_registers_each_distinct_mesh_once_and_moves_it_onto_its_copies(monkeypatch):
+    """Copies (same faces, vertices moved by one translation) get the first one's registration moved by
+    the difference of their box centres: equal to their own registration to rounding (the oracle), with
+    `copy_of` naming the original; a mesh that is not a copy (scaled, or moved beyond the tolerance in one
+    vertex only) is registered itself."""
+    from sdm_core.geometry import registration as reg_module
+    from sdm_core.geometry.registration import register_parts
+
+    cfg = RegistrationConfig(stiffness=(10.0, 1.0), iterations=3, samples=3000, quality_points=500)
+    leg = turned_leg()
+    moved = leg.copy()
+    moved.apply_translation([0.7, -0.2, 1.3])
+    scaled = leg.copy()
+    scaled.apply_scale(1.5)
+    bent = moved.copy()
+    vertices = bent.vertices.copy()
+    vertices[0] += 1e-6
+    bent = trimesh.Trimesh(vertices, bent.faces, process=False)
+    calls = []
+    original = reg_module.register_part
+    monkeypatch.setattr(reg_module, "register_part", lambda mesh, **kw: calls.append(kw["name"]) or original(mesh, **kw))
+    regs = register_parts([leg, moved, scaled, bent, moved], resolution="4.8k", config=cfg,
+                          names=["a", "b", "c", "d", "e"])
+    assert calls == ["a", "c", "d"]
+    assert [r.copy_of for r in regs] == [None, "a", None, None, "a"] and [r.name for r in regs] == list("abcde")
+    own = original(moved, resolution="4.8k", config=cfg, name="b")
+    for r in (regs[1], regs[4]):
+        assert np.abs(r.vertices - own.vertices).max() < 1e-12 and not r.vertices.flags.writeable
+        assert np.allclose(r.box.center, own.box.center) and r.chamfer_relative == pytest.approx(own.chamfer_relative)
+        assert r.seconds == 0.0
+    with pytest.raises(InvalidInputError, match="names must give one name per mesh; got 1 names for 2 meshes"):
+        register_parts([leg, moved], resolution="4.8k", config=cfg, names=["a"])
