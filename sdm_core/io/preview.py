@@ -96,7 +96,10 @@ def _render_sheet(count: int, path, *, columns: int, dpi: int, draw) -> Path:
             ax.set_axis_off()
             if title:
                 ax.set_title(title, fontsize=8)
-        fig.tight_layout()
+        # fixed margins: the panels have no axes, only a title each; tight_layout drew the whole figure
+        # once more to measure them (a third of the time of a mesh preview)
+        fig.subplots_adjust(left=0.01, right=0.99, bottom=0.01, top=1.0 - 0.3 / (3.2 * rows), wspace=0.02,
+                            hspace=0.3 / 3.2)
         buffer = _io.BytesIO()
         fig.savefig(buffer, format="png", dpi=dpi)
     finally:

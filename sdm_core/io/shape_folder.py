@@ -77,14 +77,15 @@ def write_shape_folder(path: str | PathLike, layout, parts, *, refinement=None, 
     for stale in (root / "parts").glob("*.obj"):  # a part removed by an edit must not come back when read
         if stale.name not in keep and stale.is_file() and not stale.is_symlink():
             stale.unlink()
-    lines, offset = [], 0
+    blocks, offset = [], 0
     for name, _, mesh in parts:
         atomic_write_text(inside(root, "parts", f"{name}.obj"), mesh.export(file_type="obj"))
-        lines.append(f"g {name}")
-        lines += [f"v {x:.9g} {y:.9g} {z:.9g}" for x, y, z in mesh.vertices]
-        lines += [f"f {a + 1 + offset} {b + 1 + offset} {c + 1 + offset}" for a, b, c in mesh.faces]
-        offset += len(mesh.vertices)
-    atomic_write_text(root / "shape.obj", "\n".join(lines) + "\n")
+        vertices, faces = np.asarray(mesh.vertices, dtype=float), np.asarray(mesh.faces, dtype=np.int64)
+        # one %-format per block (the same text as f"{x:.9g}" per number, 20x faster than a loop of f-strings)
+        blocks.append(f"g {name}\n" + ("v %.9g %.9g %.9g\n" * len(vertices)) % tuple(vertices.ravel().tolist())
+                      + ("f %d %d %d\n" * len(faces)) % tuple((faces + 1 + offset).ravel().tolist()))
+        offset += len(vertices)
+    atomic_write_text(root / "shape.obj", "".join(blocks))
     coloured = []
     for k, (_, _, mesh) in enumerate(parts):
         m = trimesh.Trimesh(mesh.vertices, mesh.faces, process=False)
