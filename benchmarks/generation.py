@@ -31,7 +31,6 @@ from sdm_core.geometry.reconstruction import bounds
 from sdm_core.nets import SPVAE, PartVAE, PartVAEConfig, SPVAEConfig
 from sdm_core.support.representation import decode_layout, decoded_existence, encode_layout
 
-
 #: what was tried on the reconstruction's solve (measured 2026-12-20, side by side, 24 right-hand sides at 19.2K)
 RECONSTRUCTION_NOTE = (
     "Where the reconstruction's time goes (cProfile, 180 parts): the SuperLU solves with the cached factor "
