@@ -105,7 +105,7 @@ def test_partvae_inference_decode_equals_the_training_decode_through_updates_and
         vae = PartVAE(PartVAEConfig(n_vertices=tpl.n_vertices, channels=channels), tpl.neighbors)
         z = torch.randn(5, 64)
 
-        def both():
+        def both(vae=vae, z=z):
             with torch.no_grad():
                 fast = vae.decode(z)
             return fast, vae.decode(z).detach()
