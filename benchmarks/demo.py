@@ -57,8 +57,9 @@ def main(argv=None) -> int:
         f"| **total (summary.json)** | **{sec['total']:.1f}** |",
         f"| wall time of the command (with interpreter start) | {wall:.1f} |",
         "",
-        f"Peak memory of the command: {peak:.0f} MiB. Target: under 10 minutes "
-        f"({'met' if wall < 600 else 'not met'}).",
+        f"Peak memory of the command: {peak:.0f} MiB. Targets: under 10 minutes on 2 busy cores "
+        f"({'met' if wall < 600 else 'not met'}), at most 6 minutes on an idle machine (issue 20: "
+        f"{'met' if wall <= 360 else 'not met'}, {wall:.0f} s; a run is idle when nothing else runs beside it).",
         "",
         "| figure | value |", "|---|---:|",
         f"| held-out shapes decoded | {rec['decoded']} of {rec['shapes']} |",

@@ -1,4 +1,4 @@
-"""`sdm demo`: the whole method on the embedded procedural data, in about seven minutes on two cores.
+"""`sdm demo`: the whole method on the embedded procedural data, in about six minutes on two cores.
 
 Stages (each prints its time; the long ones show progress bars):
 

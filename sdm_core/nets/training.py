@@ -82,7 +82,10 @@ class TrainConfig:
 # the paper gives no count for its end-to-end ablation: the SP-VAE's is used
 PAPER = TrainConfig("paper", partvae_steps=20000, spvae_steps=120000, end_to_end_steps=120000, batch_size=512,
                     lr=1e-3, partvae_lr=None, checkpoint_every=1000)
-DEMO = TrainConfig()
+# a checkpoint of a 4.8K PartVAE or of the chair SP-VAE (weights and Adam's moments) is 50 MB and takes 0.13 to
+# 0.3 s to write: every 500 steps instead of every 100 saves about 10 s of the demo's six minutes, and an
+# interrupted demo loses at most half a minute of training
+DEMO = TrainConfig(checkpoint_every=500)
 # a longer CPU schedule (benchmarks/generation_quality.py): both categories' data of BENCH_SHAPES shapes
 # prepared and trained in about an hour on 2 cores
 BENCH = TrainConfig("bench", partvae_steps=1500, spvae_steps=8000, checkpoint_every=500)
