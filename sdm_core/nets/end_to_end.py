@@ -125,7 +125,7 @@ class JointSDMNet(nn.Module):
         recon, mu, logvar = self.spvae(inputs, sample=sample, generator=generator, within=(n_batch, lo))
         sp = self.spvae.config
         target = inputs.detach()
-        terms = {"recon": squared_error(recon, target, sp.recon_reduction),
+        terms = {"recon": self.spvae.reconstruction_error(recon, target),
                  "mse": nn.functional.mse_loss(recon, target).detach(), "kl": kl_divergence(mu, logvar),
                  "l2": sum(p.pow(2).sum() for n, p in self.spvae.named_parameters() if n.endswith("weight"))}
         decoded = recon.view(batch, n_slots, -1)[:, :, width:]
@@ -160,8 +160,8 @@ def train_end_to_end(dataset, out_dir: str | PathLike, config: TrainConfig, *, j
     part_cfg, sp_fields = network_configs(tpl.n_vertices, partvae, spvae)
     partvaes = {label: PartVAE(part_cfg, tpl.neighbors) for label in sorted(train.features)}
     n_slots = len(slot_labels)
-    sp_cfg = dataclasses.replace(SPVAEConfig(input_dim=n_slots * (train.structure.shape[2] + part_cfg.latent)),
-                                 **sp_fields)
+    sp_cfg = dataclasses.replace(SPVAEConfig(input_dim=n_slots * (train.structure.shape[2] + part_cfg.latent),
+                                             slots=n_slots, structure_width=train.structure.shape[2]), **sp_fields)
     model = JointSDMNet(joint, partvaes, SPVAE(sp_cfg), slot_labels, train.structure, train.features, train.owners)
     path = out / "end_to_end.pt"
     steps = config.end_to_end_steps

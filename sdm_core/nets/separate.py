@@ -85,18 +85,19 @@ def network_configs(n_vertices: int, partvae=None, spvae=None) -> tuple[PartVAEC
     """The PartVAE config (defaults with `partvae`'s fields over them) and the SP-VAE fields to apply once
     its input size is known; sizes that follow from the data (``n_vertices``, ``input_dim``) may not be set.
     Every value is checked by the config classes."""
-    for given, derived, name in ((partvae, "n_vertices", "partvae"), (spvae, "input_dim", "spvae")):
+    for given, derived, name in ((partvae, {"n_vertices"}, "partvae"),
+                                 (spvae, {"input_dim", "slots", "structure_width"}, "spvae")):
         if given is None:
             continue
         if not isinstance(given, dict):
             raise InvalidInputError(f"`{name}` must be a dict of {name.replace('vae', 'VAE').replace('sp', 'SP')}Config "
                                     f"fields; got {type(given).__name__}")
-        if derived in given:
-            raise InvalidInputError(f"`{name}.{derived}` follows from the data and cannot be set; leave it out")
+        for field in sorted(derived & set(given)):
+            raise InvalidInputError(f"`{name}.{field}` follows from the data and cannot be set; leave it out")
         known = {f.name for f in dataclasses.fields(PartVAEConfig if name == "partvae" else SPVAEConfig)}
         unknown = sorted(set(given) - known)
         if unknown:
-            raise InvalidInputError(f"`{name}` has no field {unknown[0]!r}; its fields are {sorted(known - {derived})}")
+            raise InvalidInputError(f"`{name}` has no field {unknown[0]!r}; its fields are {sorted(known - derived)}")
     return dataclasses.replace(PartVAEConfig(n_vertices=n_vertices), **(partvae or {})), dict(spvae or {})
 
 
@@ -220,7 +221,8 @@ def train_separate(dataset, out_dir: str | PathLike, config: TrainConfig, *, res
             part_configs[label] = asdict(cfg)
             files[label] = path.name
     inputs = torch.as_tensor(spvae_inputs(train.structure, latents))
-    sp_cfg = dataclasses.replace(SPVAEConfig(input_dim=inputs.shape[1]), **sp_fields)
+    sp_cfg = dataclasses.replace(SPVAEConfig(input_dim=inputs.shape[1], slots=n_slots,
+                                             structure_width=train.structure.shape[2]), **sp_fields)
     torch.manual_seed(config.seed)
     spvae = SPVAE(sp_cfg)
     sp_path = out / "spvae.pt"

@@ -39,13 +39,31 @@ class SPVAEConfig:
     kl_weight: float = 1.0
     l2_weight: float = 1e-5
     recon_reduction: str = "sum"  # squared error summed per sample ("sum") or averaged per number ("mean")
+    # The weight of each slot's structure numbers (existence, relations, box) in the squared error, the
+    # PartVAE latents keeping 1. A slot holds 2n + 9 structure numbers against 64 latent numbers of 10x
+    # the scale, so at 1 a wrong existence flag is cheap: the demo model decodes held-out armless chairs
+    # with arms (existence 0.51-0.86). Measured once on 120 procedural chairs at the bench schedule
+    # (issue 20's note): held-out shapes decoded with exactly their parts 18/30 at 1, 28/30 at 32. Not the
+    # default until the set metrics and the tables are measured with it.
+    structure_weight: float = 1.0
+    slots: int = 0  # the slots the input vector splits into; set by the training code (0: not split)
+    structure_width: int = 0  # leading structure numbers of each slot's block; set by the training code
 
     def __post_init__(self):
-        from .._validation import check_int, check_nonnegative
+        from .._validation import check_int, check_nonnegative, check_positive
         from ..exceptions import InvalidInputError
         from .partvae import validate_network_config
 
         validate_network_config(self, ("input_dim", "latent"))
+        object.__setattr__(self, "structure_weight", check_positive(self.structure_weight, "SPVAEConfig.structure_weight"))
+        for name in ("slots", "structure_width"):
+            object.__setattr__(self, name, check_int(getattr(self, name), f"SPVAEConfig.{name}", minimum=0))
+        if self.slots and (self.input_dim % self.slots or not 0 < self.structure_width < self.input_dim // self.slots):
+            raise InvalidInputError(f"`SPVAEConfig.slots` ({self.slots}) must divide input_dim ({self.input_dim}) "
+                                    f"into blocks longer than structure_width ({self.structure_width} >= 1)")
+        if self.structure_weight != 1.0 and not self.slots:
+            raise InvalidInputError(f"`SPVAEConfig.structure_weight` ({self.structure_weight}) needs `slots` and "
+                                    "`structure_width` (the training code sets them from the dataset)")
         hidden = self.hidden
         if isinstance(hidden, (str, bytes)) or not isinstance(hidden, (list, tuple)) or not hidden:
             raise InvalidInputError(f"`SPVAEConfig.hidden` must be a non-empty list of layer widths; got {hidden!r}")
@@ -107,6 +125,10 @@ class VAEBase(nn.Module):
             noise = noise.to(mu.device)
         return self.decode(mu + noise * (0.5 * logvar).exp()), mu, logvar
 
+    def reconstruction_error(self, recon: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+        """The ``recon`` term: :func:`squared_error` under ``config.recon_reduction``."""
+        return squared_error(recon, target, self.config.recon_reduction)
+
     def decayed_parameters(self) -> list:
         """The parameters the ``l2`` term sums over: every layer's weights (no biases)."""
         return [p for n, p in self.named_parameters() if n.endswith("weight")]
@@ -135,7 +157,7 @@ class VAEBase(nn.Module):
         else:
             with torch.no_grad():
                 l2 = sum(torch.linalg.vector_norm(p).square() for p in weights)
-        terms = {"recon": squared_error(recon, x, c.recon_reduction), "mse": nn.functional.mse_loss(recon, x).detach(),
+        terms = {"recon": self.reconstruction_error(recon, x), "mse": nn.functional.mse_loss(recon, x).detach(),
                  "kl": kl_divergence(mu, logvar), "l2": l2}
         terms["total"] = c.recon_weight * terms["recon"] + c.kl_weight * terms["kl"] + c.l2_weight * terms["l2"]
         return terms
@@ -153,6 +175,20 @@ class SPVAE(VAEBase):
         self.logvar = nn.Linear(sizes[-1], config.latent)
         self.decoder = _mlp((config.latent, *reversed(config.hidden)), config.slope)
         self.out = nn.Linear(sizes[1], config.input_dim)
+        if config.structure_weight != 1.0:
+            block = torch.ones(config.input_dim // config.slots)
+            block[:config.structure_width] = config.structure_weight
+            self.register_buffer("column_weights", block.repeat(config.slots), persistent=False)
+
+    def reconstruction_error(self, recon: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+        """:func:`squared_error` with each slot's structure numbers weighted by ``config.structure_weight``
+        (the plain squared error at 1)."""
+        if self.config.structure_weight == 1.0:
+            return squared_error(recon, target, self.config.recon_reduction)
+        weighted = (recon - target).pow(2) * self.column_weights
+        if self.config.recon_reduction == "mean":
+            return weighted.mean()
+        return weighted.flatten(1).sum(dim=1).mean()
 
     def encode(self, x: torch.Tensor):
         h = self.encoder(x)

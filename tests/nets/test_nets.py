@@ -678,3 +678,41 @@ def test_generated_shape_status_is_an_enum_with_the_reason_apart():
     assert ok.status is GenerationStatus.OK and ok.status == "ok" and ok.message == ""
     assert failed.status.value == "no_parts" and failed.status != "ok" and "no part" in failed.message
     assert {s.value for s in GenerationStatus} == {"ok", "invalid_structure", "no_parts"}
+
+
+def test_spvae_structure_weight_weights_each_slots_structure_numbers(tmp_path, mug_data):
+    """structure_weight multiplies the squared error of each slot's leading structure numbers (an oracle
+    with explicit weights), is the plain squared error at 1 (bit for bit), reaches model.json through
+    train_separate, and its fields are checked by name."""
+    import json
+
+    from sdm_core.exceptions import InvalidInputError
+    from sdm_core.nets.model import SDMNet
+    from sdm_core.nets.separate import train_separate
+    from sdm_core.nets.spvae import squared_error
+    from sdm_core.nets.training import TrainConfig
+
+    torch.manual_seed(0)
+    recon, target = torch.randn(5, 12), torch.randn(5, 12)
+    plain = SPVAE(SPVAEConfig(input_dim=12, hidden=(8,), latent=2, slots=3, structure_width=1))
+    assert torch.equal(plain.reconstruction_error(recon, target), squared_error(recon, target))
+    weights = torch.tensor([7.0, 1, 1, 1] * 3)
+    for reduction, reduce in (("sum", lambda e: e.sum(dim=1).mean()), ("mean", lambda e: e.mean())):
+        net = SPVAE(SPVAEConfig(input_dim=12, hidden=(8,), latent=2, slots=3, structure_width=1, structure_weight=7.0,
+                                recon_reduction=reduction))
+        assert torch.allclose(net.reconstruction_error(recon, target), reduce((recon - target) ** 2 * weights))
+    cfg = TrainConfig(partvae_steps=2, spvae_steps=2, batch_size=4)
+    model_dir = train_separate(mug_data, tmp_path / "m", cfg, spvae={"structure_weight": 4.0, "hidden": [16]})
+    doc = json.loads((model_dir / "model.json").read_text())["spvae_config"]
+    n = doc["slots"]
+    assert doc["structure_weight"] == 4.0 and doc["structure_width"] == 2 * n + 9 and doc["input_dim"] == n * (2 * n + 9 + 64)
+    assert SDMNet.load(model_dir).spvae.config.structure_weight == 4.0
+    with pytest.raises(InvalidInputError, match=r"`spvae.slots` follows from the data and cannot be set"):
+        train_separate(mug_data, tmp_path / "x", cfg, spvae={"slots": 2})
+    with pytest.raises(InvalidInputError, match=r"`SPVAEConfig.structure_weight` must be a float in the range \(0, inf\); got 0.0"):
+        SPVAEConfig(input_dim=12, structure_weight=0.0)
+    with pytest.raises(InvalidInputError, match=r"`SPVAEConfig.structure_weight` \(2.0\) needs `slots` and `structure_width`"):
+        SPVAEConfig(input_dim=12, structure_weight=2.0)
+    with pytest.raises(InvalidInputError, match=r"`SPVAEConfig.slots` \(5\) must divide input_dim \(12\) into blocks longer "
+                                                r"than structure_width \(1 >= 1\)"):
+        SPVAEConfig(input_dim=12, slots=5, structure_width=1)
