@@ -716,3 +716,28 @@ def test_spvae_structure_weight_weights_each_slots_structure_numbers(tmp_path, m
     with pytest.raises(InvalidInputError, match=r"`SPVAEConfig.slots` \(5\) must divide input_dim \(12\) into blocks longer "
                                                 r"than structure_width \(1 >= 1\)"):
         SPVAEConfig(input_dim=12, slots=5, structure_width=1)
+
+
+def test_a_checkpoint_from_before_the_structure_weight_resumes_and_a_changed_weight_is_refused(tmp_path):
+    """Checkpoints written before SPVAEConfig had structure_weight, slots and structure_width lack them:
+    they resume (trained at weight 1, with the data's slots), and asking for another weight names it."""
+    from sdm_core.exceptions import CheckpointError
+    from sdm_core.nets.training import TrainConfig, load_checkpoint, save_checkpoint, train_vae
+
+    cfg = TrainConfig(batch_size=4, checkpoint_every=2, seed=1)
+    data = torch.randn(6, 12)
+    config = SPVAEConfig(input_dim=12, hidden=(8,), latent=2, slots=3, structure_width=1)
+    path = tmp_path / "sp.pt"
+    train_vae(SPVAE(config), data, 2, cfg, checkpoint=path)
+    state = load_checkpoint(path)
+    for key in ("structure_weight", "slots", "structure_width"):
+        del state["model_config"][key]
+    save_checkpoint(path, state)
+    assert len(train_vae(SPVAE(config), data, 4, cfg, checkpoint=path, resume=True)) == 4
+    state = load_checkpoint(path)
+    for key in ("structure_weight", "slots", "structure_width"):
+        del state["model_config"][key]
+    save_checkpoint(path, state)
+    heavier = SPVAEConfig(input_dim=12, hidden=(8,), latent=2, slots=3, structure_width=1, structure_weight=2.0)
+    with pytest.raises(CheckpointError, match=r"was trained with structure_weight=1.0; this run asks for structure_weight=2.0"):
+        train_vae(SPVAE(heavier), data, 6, cfg, checkpoint=path, resume=True)
