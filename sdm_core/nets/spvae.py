@@ -42,9 +42,10 @@ class SPVAEConfig:
     # The weight of each slot's structure numbers (existence, relations, box) in the squared error, the
     # PartVAE latents keeping 1. A slot holds 2n + 9 structure numbers against 64 latent numbers of 10x
     # the scale, so at 1 a wrong existence flag is cheap: the demo model decodes held-out armless chairs
-    # with arms (existence 0.51-0.86). Measured once on 120 procedural chairs at the bench schedule
-    # (issue 20's note): held-out shapes decoded with exactly their parts 18/30 at 1, 28/30 at 32. Not the
-    # default until the set metrics and the tables are measured with it.
+    # with arms (existence 0.51-0.86). Measured once at the bench schedule (120 procedural shapes, issue
+    # 20's note): held-out shapes decoded with exactly their parts 18/30 -> 28/30 (chairs) and 27/30 ->
+    # 29/30 (tables) at 32, COV and JSD better, 1-NNA better for chairs and worse for tables. Not the
+    # default until a study over seeds (benchmarks/spvae_kl.py's pattern) and the quality benchmark agree.
     structure_weight: float = 1.0
     slots: int = 0  # the slots the input vector splits into; set by the training code (0: not split)
     structure_width: int = 0  # leading structure numbers of each slot's block; set by the training code
