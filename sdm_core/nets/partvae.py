@@ -89,7 +89,7 @@ class PartVAE(VAEBase):
             h = self.expand(z).view(len(z), v, c).permute(2, 1, 0).contiguous()
             h = torch.tanh(self.dec1.channel_major(h))
         else:  # inference: the expand's rows reordered once (cached) make its product channel-major already,
-            # and the layers work in place: 36 -> 16 ms for 16 parts at 19.2K (benchmarks/RESULTS.md, "Generation")
+            # and the layers work in place: 1.22x per decode at 19.2K, side by side (benchmarks/RESULTS.md, "Generation")
             weight, bias = self._channel_major_expand()
             h = self.dec1.channel_major(torch.addmm(bias[:, None], weight, z.t()).view(c, v, len(z))).tanh_()
         return self.dec2.channel_major(h).permute(2, 1, 0).contiguous()

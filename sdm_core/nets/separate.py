@@ -92,8 +92,9 @@ def network_configs(n_vertices: int, partvae=None, spvae=None) -> tuple[PartVAEC
         if not isinstance(given, dict):
             raise InvalidInputError(f"`{name}` must be a dict of {name.replace('vae', 'VAE').replace('sp', 'SP')}Config "
                                     f"fields; got {type(given).__name__}")
-        for field in sorted(derived & set(given)):
-            raise InvalidInputError(f"`{name}.{field}` follows from the data and cannot be set; leave it out")
+        taken = sorted(derived & set(given))
+        if taken:
+            raise InvalidInputError(f"`{name}.{taken[0]}` follows from the data and cannot be set; leave it out")
         known = {f.name for f in dataclasses.fields(PartVAEConfig if name == "partvae" else SPVAEConfig)}
         unknown = sorted(set(given) - known)
         if unknown:

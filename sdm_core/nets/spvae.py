@@ -185,7 +185,7 @@ class SPVAE(VAEBase):
         """:func:`squared_error` with each slot's structure numbers weighted by ``config.structure_weight``
         (the plain squared error at 1)."""
         if self.config.structure_weight == 1.0:
-            return squared_error(recon, target, self.config.recon_reduction)
+            return super().reconstruction_error(recon, target)
         weighted = (recon - target).pow(2) * self.column_weights
         if self.config.recon_reduction == "mean":
             return weighted.mean()
