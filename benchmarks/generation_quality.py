@@ -6,17 +6,24 @@ training, about an hour for both categories on 2 CPU cores):
 
 - **reference**: `--reference` procedural shapes from seeds that no training set uses (100000 on), the
   input meshes themselves (nothing registered): the set generated shapes are compared with;
-- **structural validity**: the share of `--shapes` generated shapes (latents from N(0, I), one seed)
-  that decode and whose part set and relations break none of the category's rules
-  (:func:`sdm_core.support.validity.structure_violations`);
+- **samplers** (`--samplers`): each model generates `--shapes` shapes from one latent seed twice, with
+  latents from N(0, I) (``prior``, the paper's) and from the training shapes' aggregate posterior
+  (``posterior``, :meth:`sdm_core.nets.model.SDMNet.sample_latents`); every figure below but the held-out
+  one is given for each;
+- **structural validity**: the share of the generated shapes that decode and whose part set and
+  relations break none of the category's rules (:func:`sdm_core.support.validity.structure_violations`);
 - **exact held-out part sets**: the share of the held-out shapes of the data that come back from
   encode and decode with exactly their parts (slot by slot);
 - **set metrics** against the reference (2048 points, unit sphere): MMD, COV and 1-NNA with the Chamfer
   distance, JSD (:func:`sdm_core.metrics.evaluate_sets`);
+- **distance to the training shapes**: the mean Chamfer distance from each generated shape to its
+  nearest training shape, beside the same for the reference shapes (new data from the same source):
+  a generator that copies its training shapes scores far below the reference's figure;
 - **shapes that stand** (:func:`sdm_core.metrics.physical_stability`) and the largest constraint
   violation after refinement;
 - a contact sheet per category and schedule, ``benchmarks/generation_quality_<category>_<schedule>.png``:
-  the first 16 generated shapes, then reference shapes for comparison.
+  the first 16 generated shapes, then reference shapes for comparison (``..._posterior.png`` for the
+  posterior sampler).
 
 Data and models are cached under ``--root`` (the demo-schedule data is the ablations' and the demo's);
 a re-run measures again without training. Writes the section "Generation quality" of RESULTS.md. Run:
@@ -32,7 +39,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from ablation_common import PLURAL, cloud
+from ablation_common import PLURAL, cloud, data_clouds
 from refine_solvers import write_section
 
 from sdm_core.datasets import load, prepare, procedural_sources
@@ -72,9 +79,11 @@ def reference_clouds(category: str, count: int, points: int) -> tuple[list, list
     return [cloud(m, points, 10_000 + k) for k, m in enumerate(meshes)], meshes
 
 
-def measure(category: str, schedule: str, args) -> dict:
+def measure(category: str, schedule: str, args) -> list:
+    """One result per sampler of `args.samplers` (the model, its held-out reconstructions and the
+    reference are shared)."""
     from sdm_core.nets.evaluation import reconstruction_errors
-    from sdm_core.nets.model import SDMNet
+    from sdm_core.nets.model import POSTERIOR_FILE, SDMNet
     from sdm_core.nets.separate import train_separate
     from sdm_core.support.validity import structure_violations
 
@@ -86,35 +95,48 @@ def measure(category: str, schedule: str, args) -> dict:
                            resume=True, progress=True, workers=2)
     train_s = time.perf_counter() - t
     net = SDMNet.load(model)
-    t = time.perf_counter()
-    shapes = net.generate(args.shapes, seed=args.seed)
-    generate_s = time.perf_counter() - t
-    ok = [s for s in shapes if s.status == "ok"]
-    violations = [structure_violations(s.layout, net.spec) for s in ok]
-    valid = [s for s, v in zip(ok, violations) if not v]
-    refined = [s for s in ok if s.refinement is not None and s.refinement.layout is not None]
-    stand = [physical_stability(s.layout, s.parts)["stable"] for s in ok]
-    clouds = [cloud([m for _, _, m in s.parts], args.points, 100 + k) for k, s in enumerate(ok)]
+    if not (model / POSTERIOR_FILE).is_file():  # a model cached from before the posterior file
+        net.write_posterior(dataset)
     reference, reference_meshes = reference_clouds(category, args.reference, args.points)
-    metrics = evaluate_sets(clouds, reference, emd="none", points=args.points, seed=args.seed)
+    train = data_clouds(dataset, args.points)[:len(dataset.train)]
+    # how near new data lies to the training shapes: the yardstick of the generated shapes' distance
+    novelty = evaluate_sets(train, reference, emd="none", points=args.points, seed=args.seed)["mmd_cd"]
     rows = reconstruction_errors(net, dataset, split="test")
     exact = [r for r in rows if r["status"] == "ok" and r["parts_in"] == r["parts_out"]]
-    panels = [[m for _, _, m in s.parts] for s in ok[:16]]
-    titles = [f"generated {k}" + ("" if not v else f" (invalid: {v[0][:40]})") for k, v in enumerate(violations[:16])]
-    panels += reference_meshes[:8]
-    titles += [f"reference {k}" for k in range(min(8, len(reference_meshes)))]
-    png = render_meshes_png(panels, HERE / f"generation_quality_{category}_{schedule}.png", titles=titles, columns=8)
-    first_broken = next((v for v in violations if v), None)
-    return {
-        "category": category, "schedule": schedule, "train_shapes": len(dataset.train),
-        "held_out": len(dataset.test), "generated": len(shapes), "decoded": len(ok),
-        "validity": len(valid) / len(shapes), "first_violation": first_broken[0] if first_broken else None,
-        "exact_parts": len(exact) / len(rows) if rows else float("nan"),
-        "stand": float(np.mean(stand)) if stand else float("nan"),
-        "violation_after": max((s.refinement.max_violation_after for s in refined), default=float("nan")),
-        "refined": len(refined), **{k: metrics[k] for k in ("mmd_cd", "cov_cd", "1nna_cd", "jsd")},
-        "seconds": {"prepare": prepare_s, "train": train_s, "generate": generate_s}, "png": png.name,
-    }
+    results = []
+    for sampler in args.samplers:
+        t = time.perf_counter()
+        shapes = net.generate(args.shapes, seed=args.seed, sampler=sampler)
+        generate_s = time.perf_counter() - t
+        ok = [s for s in shapes if s.status == "ok"]
+        violations = [structure_violations(s.layout, net.spec) for s in ok]
+        valid = [s for s, v in zip(ok, violations) if not v]
+        refined = [s for s in ok if s.refinement is not None and s.refinement.layout is not None]
+        stand = [physical_stability(s.layout, s.parts)["stable"] for s in ok]
+        clouds = [cloud([m for _, _, m in s.parts], args.points, 100 + k) for k, s in enumerate(ok)]
+        metrics = evaluate_sets(clouds, reference, emd="none", points=args.points, seed=args.seed)
+        nearest = evaluate_sets(train, clouds, emd="none", points=args.points, seed=args.seed)["mmd_cd"]
+        panels = [[m for _, _, m in s.parts] for s in ok[:16]]
+        titles = [f"generated {k}" + ("" if not v else f" (invalid: {v[0][:40]})")
+                  for k, v in enumerate(violations[:16])]
+        panels += reference_meshes[:8]
+        titles += [f"reference {k}" for k in range(min(8, len(reference_meshes)))]
+        suffix = "" if sampler == "prior" else f"_{sampler}"
+        png = render_meshes_png(panels, HERE / f"generation_quality_{category}_{schedule}{suffix}.png",
+                                titles=titles, columns=8)
+        first_broken = next((v for v in violations if v), None)
+        results.append({
+            "category": category, "schedule": schedule, "sampler": sampler, "train_shapes": len(dataset.train),
+            "held_out": len(dataset.test), "generated": len(shapes), "decoded": len(ok),
+            "validity": len(valid) / len(shapes), "first_violation": first_broken[0] if first_broken else None,
+            "exact_parts": len(exact) / len(rows) if rows else float("nan"),
+            "stand": float(np.mean(stand)) if stand else float("nan"),
+            "violation_after": max((s.refinement.max_violation_after for s in refined), default=float("nan")),
+            "refined": len(refined), **{k: metrics[k] for k in ("mmd_cd", "cov_cd", "1nna_cd", "jsd")},
+            "nearest_train": nearest, "nearest_train_reference": novelty,
+            "seconds": {"prepare": prepare_s, "train": train_s, "generate": generate_s}, "png": png.name,
+        })
+    return results
 
 
 def _verdict(value: float, key: str, schedule: str) -> str:
@@ -126,7 +148,7 @@ def _verdict(value: float, key: str, schedule: str) -> str:
 
 
 def table(results: list) -> list:
-    head = "| | " + " | ".join(f"{PLURAL[r['category']]}, {r['schedule']}" for r in results) + " |"
+    head = "| | " + " | ".join(f"{PLURAL[r['category']]}, {r['schedule']}, {r['sampler']}" for r in results) + " |"
     rows = [head, "|---|" + "---:|" * len(results)]
 
     def row(label, fmt, key):
@@ -143,6 +165,8 @@ def table(results: list) -> list:
     row("COV-CD", ".3f", "cov_cd")
     row("1-NNA-CD (0.5 ideal)", ".3f", "1nna_cd")
     row("JSD", ".4f", "jsd")
+    rows.append("| mean CD to the nearest training shape: generated / reference | " + " | ".join(
+        f"{r['nearest_train']:.5f} / {r['nearest_train_reference']:.5f}" for r in results) + " |")
     row("shapes that stand", ".0%", "stand")
     row("largest violation after refinement", ".2g", "violation_after")
     rows.append("| seconds: prepare / train / generate | " + " | ".join(
@@ -160,23 +184,25 @@ def main(argv=None) -> int:
     parser.add_argument("--reference", type=int, default=64, help="reference shapes per category")
     parser.add_argument("--points", type=int, default=2048)
     parser.add_argument("--seed", type=int, default=7, help="seed of the latents")
+    parser.add_argument("--samplers", nargs="+", default=["prior", "posterior"], choices=["prior", "posterior"],
+                        help="where the generated latents come from (SDMNet.sample_latents)")
     parser.add_argument("--no-write", action="store_true", help="print, do not write RESULTS.md")
     args = parser.parse_args(argv)
     started = time.time()
     results = []
     for schedule in args.schedules:
         for category in args.categories:
-            results.append(measure(category, schedule, args))
-            print(results[-1], flush=True)
-    broken = [f"{PLURAL[r['category']]} ({r['schedule']}): \"{r['first_violation']}\"" for r in results
+            results += measure(category, schedule, args)
+            print(results[-len(args.samplers):], flush=True)
+    broken = [f"{PLURAL[r['category']]} ({r['schedule']}, {r['sampler']}): \"{r['first_violation']}\"" for r in results
               if r["first_violation"]]
     from sdm_core.nets.training import BENCH
 
     body = (f"`benchmarks/generation_quality.py`, {time.strftime('%Y-%m-%d')}, 2 CPU cores, 4.8K. Per category and "
             f"schedule: the model trained on the schedule's data (demo: the demo's 40 procedural shapes; bench: "
             f"`BENCH` = {BENCH.partvae_steps} PartVAE / {BENCH.spvae_steps} SP-VAE steps, batches of "
-            f"{BENCH.batch_size}), {args.shapes} shapes generated (latent seed {args.seed}, valid decoding, refined "
-            f"under `contact`), and a reference of {args.reference} procedural shapes from seeds {REFERENCE_SEED} on "
+            f"{BENCH.batch_size}), {args.shapes} shapes generated per sampler (latent seed {args.seed}; `prior`: N(0, I), the paper's; "
+            f"`posterior`: the training shapes' aggregate posterior; valid decoding, refined under `contact`), and a reference of {args.reference} procedural shapes from seeds {REFERENCE_SEED} on "
             f"(never trained on; their input meshes); {args.points} points, unit sphere.\n\n"
             + "\n".join(table(results)) + "\n\n"
             + ("First rule broken, where any: " + "; ".join(broken) + ". " if broken else "")

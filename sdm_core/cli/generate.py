@@ -15,6 +15,9 @@ def add_parser(sub) -> None:
     p.add_argument("-n", type=_args.count(0, 100_000), default=16, help="number of shapes (default 16)")
     p.add_argument("-o", "--output", required=True, help="output folder")
     p.add_argument("--seed", type=_args.seed, default=0, help="seed of the latent draws (default 0)")
+    p.add_argument("--sampler", choices=("prior", "posterior"), default="prior",
+                   help="latents from N(0, I) (prior, the paper's; default) or from the training shapes' "
+                        "aggregate posterior (posterior: closer to the data, benchmarks/RESULTS.md)")
     p.add_argument("--no-refine", action="store_true", help="skip the structure refinement")
     p.add_argument("--device", type=_args.device, default="cpu", help="cpu (default), cuda or cuda:N")
     p.add_argument("--watertight", action="store_true", help="also write watertight.obj (the union of the parts)")
@@ -46,7 +49,7 @@ def run(args) -> int:
     out = Path(args.output)
     client = _args.dask_client(args)
     try:
-        rows = generate_many(args.model, args.n, out, seed=args.seed, refine=not args.no_refine,
+        rows = generate_many(args.model, args.n, out, seed=args.seed, sampler=args.sampler, refine=not args.no_refine,
                              watertight=args.watertight, device=args.device, workers=args.workers,
                              executor=client, progress=args.n > 1 and (args.workers > 1 or client is not None))
     finally:

@@ -65,9 +65,11 @@ def _generate_chunk(payload: tuple, model: str, out: str, options: dict) -> list
 
 
 def generate_many(model_dir: str | PathLike, n: int, out_dir: str | PathLike, *, seed: int = 0,
-                  refine: bool = True, watertight: bool = False, preview: bool = True, device: str = "cpu",
+                  sampler: str = "prior", refine: bool = True, watertight: bool = False, preview: bool = True, device: str = "cpu",
                   workers: int = 1, executor=None, chunksize: int = 16, progress: bool = False) -> list[dict]:
-    """`n` shapes of the model in `model_dir` from latents drawn from N(0, I) with `seed`, each written to
+    """`n` shapes of the model in `model_dir` from latents drawn with `seed` by `sampler` (``prior``:
+    N(0, I); ``posterior``: the training shapes' aggregate posterior, :meth:`SDMNet.sample_latents
+    <sdm_core.nets.model.SDMNet.sample_latents>`), each written to
     ``out_dir/shape_<k>/`` (:func:`~sdm_core.io.shape_folder.write_shape_folder`) as it is made.
 
     ``workers > 1`` runs that many local processes (spawned: each loads the model once, one thread
@@ -92,9 +94,7 @@ def generate_many(model_dir: str | PathLike, n: int, out_dir: str | PathLike, *,
         raise InvalidInputError(f"{str(model_dir)!r} is not a model directory (no model.json); train one with "
                                 "`sdm train`")
     net = _model(model, device)  # a broken model fails here, once, by name
-    import torch
-
-    z = torch.randn(n, net.latent_dim, generator=torch.Generator().manual_seed(seed)).numpy()
+    z = net.sample_latents(n, seed=seed, sampler=sampler).numpy()
     out = Path(out_dir).resolve()
     out.mkdir(parents=True, exist_ok=True)
     chunks = [(lo, z[lo:lo + chunksize]) for lo in range(0, n, chunksize)]

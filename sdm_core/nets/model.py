@@ -22,17 +22,23 @@ import torch
 
 from .._json import read_json_file
 from ..datasets.dataset import denormalize_features, normalize_features
-from ..exceptions import CheckpointError, LayoutError
+from ..exceptions import CheckpointError, InvalidInputError, LayoutError
 from .device import to_model, to_numpy
 from .partvae import PartVAE, PartVAEConfig
 from .spvae import SPVAE, SPVAEConfig
 from .training import load_checkpoint
 
-__all__ = ["GeneratedShape", "GenerationStatus", "SDMNet"]
+__all__ = ["SAMPLERS", "GeneratedShape", "GenerationStatus", "SDMNet"]
 
 
 DECODE_BATCH = 64
 """Shapes decoded together; larger requests are decoded in batches of this size (the same results)."""
+
+POSTERIOR_FILE = "posterior.npz"
+"""The SP-VAE posterior of the training shapes in a model directory (``sampler="posterior"`` draws from it)."""
+
+SAMPLERS = ("prior", "posterior")
+"""Where generated latents come from: N(0, I) (the paper's), or the training shapes' aggregate posterior."""
 
 
 class GenerationStatus(str, Enum):
@@ -139,6 +145,8 @@ class SDMNet:
             name = files.get(label, f"partvae_{label}.pt")
             save_checkpoint(out / name, {"model": vae.state_dict(), "step": self._step(name)})
         save_checkpoint(out / "spvae.pt", {"model": self.spvae.state_dict(), "step": self._step("spvae.pt")})
+        if (self.path / POSTERIOR_FILE).is_file():
+            atomic_write_bytes(out / POSTERIOR_FILE, (self.path / POSTERIOR_FILE).read_bytes())
         buffer = io.BytesIO()
         np.savez(buffer, **{f"{k}.min": v for k, v in self.minimum.items()},
                  **{f"{k}.max": v for k, v in self.maximum.items()})
@@ -189,6 +197,11 @@ class SDMNet:
         own units, ``part_labels``, ``slots`` and ``structure``, as :meth:`Dataset.arrays
         <sdm_core.datasets.Dataset.arrays>` returns them (no registration is run again). Parts are encoded
         in one PartVAE pass per label."""
+        return self.posterior_of_arrays(shapes)[0]
+
+    def posterior_of_arrays(self, shapes) -> tuple[torch.Tensor, torch.Tensor]:
+        """The SP-VAE posterior of prepared shapes (as :meth:`encode_arrays` takes them): means and
+        log-variances ``(N, 128)`` on the CPU."""
         from .separate import spvae_inputs
 
         shapes = list(shapes)
@@ -208,17 +221,81 @@ class SDMNet:
                 latents[b, slot] = m
         structure = np.stack([np.asarray(a["structure"], dtype=np.float32) for a in shapes])
         with torch.no_grad():
-            mu, _ = self.spvae.encode(to_model(spvae_inputs(structure, latents), self.spvae))
-        return torch.as_tensor(to_numpy(mu))  # on the CPU, wherever the networks are
+            mu, logvar = self.spvae.encode(to_model(spvae_inputs(structure, latents), self.spvae))
+        return torch.as_tensor(to_numpy(mu)), torch.as_tensor(to_numpy(logvar))  # on the CPU, wherever the networks are
+
+    def write_posterior(self, dataset) -> Path:
+        """Encode the training shapes of `dataset` (the data the model was trained on) and write their
+        SP-VAE posterior to ``posterior.npz`` in the model directory, atomically; ``sdm train`` does this
+        itself, so only model directories written before it need the call."""
+        from ..io._atomic import atomic_write_bytes
+
+        ids = list(dataset.train.ids)
+        if not ids:
+            raise InvalidInputError(f"dataset {str(dataset.path)!r} has no training shapes to take the posterior of; "
+                                    "give the dataset the model was trained on")
+        if list(dataset.slots) != list(self.doc["slots"]):
+            raise InvalidInputError(f"dataset {str(dataset.path)!r} has slots {list(dataset.slots)}, the model "
+                                    f"{list(self.doc['slots'])}; give the dataset the model was trained on")
+        mu, logvar = [], []
+        for lo in range(0, len(ids), DECODE_BATCH):
+            m, v = self.posterior_of_arrays([dataset.arrays(i) for i in ids[lo:lo + DECODE_BATCH]])
+            mu.append(m.numpy())
+            logvar.append(v.numpy())
+        buffer = io.BytesIO()
+        np.savez(buffer, ids=np.asarray(ids, dtype=str), mu=np.concatenate(mu), logvar=np.concatenate(logvar))
+        atomic_write_bytes(self.path / POSTERIOR_FILE, buffer.getvalue())
+        self.__dict__.pop("_posterior", None)
+        return self.path / POSTERIOR_FILE
+
+    def training_posterior(self) -> tuple[np.ndarray, np.ndarray]:
+        """Means and log-variances ``(N, latent)`` of the training shapes' SP-VAE posterior, as
+        :meth:`write_posterior` stored them."""
+        if "_posterior" not in self.__dict__:
+            path = self.path / POSTERIOR_FILE
+            if not path.is_file():
+                raise CheckpointError(f"model {str(self.path)!r} has no {POSTERIOR_FILE} (written by `sdm train` "
+                                      "since the posterior sampler exists); write it with "
+                                      "`SDMNet.load(model).write_posterior(load(data))`, or use sampler='prior'")
+            try:
+                with np.load(path) as data:
+                    mu, logvar = np.asarray(data["mu"], np.float32), np.asarray(data["logvar"], np.float32)
+            except (OSError, ValueError, KeyError) as err:
+                raise CheckpointError(f"{path} is damaged ({type(err).__name__}: {err}); write it again with "
+                                      "`SDMNet.write_posterior`") from None
+            if mu.ndim != 2 or mu.shape != logvar.shape or mu.shape[1] != self.latent_dim or not len(mu) \
+                    or not (np.isfinite(mu).all() and np.isfinite(logvar).all()):
+                raise CheckpointError(f"{path} holds means {mu.shape} and log-variances {logvar.shape}; the model "
+                                      f"needs (N >= 1, {self.latent_dim}) finite arrays: write it again with "
+                                      "`SDMNet.write_posterior`")
+            self.__dict__["_posterior"] = (mu, logvar)
+        return self.__dict__["_posterior"]
+
+    def sample_latents(self, n: int, *, seed: int = 0, sampler: str = "prior") -> torch.Tensor:
+        """`n` SP-VAE latents drawn with `seed`: ``prior``, N(0, I) as the paper samples; ``posterior``, the
+        training shapes' aggregate posterior (a training shape drawn uniformly, then its latent from its
+        posterior N(mu, sigma^2)), which is what the SP-VAE's decoder was trained on. The same seed gives
+        both samplers the same normal draws."""
+        from .._validation import check_int
+
+        n = check_int(n, "n", minimum=0)
+        if sampler not in SAMPLERS:
+            raise InvalidInputError(f"sampler must be one of {', '.join(SAMPLERS)}; got {sampler!r}")
+        generator = torch.Generator().manual_seed(seed)
+        eps = torch.randn(n, self.latent_dim, generator=generator)
+        if sampler == "prior":
+            return eps
+        mu, logvar = (torch.as_tensor(a) for a in self.training_posterior())
+        pick = torch.randint(len(mu), (n,), generator=generator)
+        return mu[pick] + torch.exp(0.5 * logvar[pick]) * eps
 
     def reconstruct(self, source, *, refine: bool = True) -> GeneratedShape:
         """Encode a shape and decode it again (the network's reconstruction of it)."""
         return self.decode(self.encode(source)[None], refine=refine)[0]
 
-    def generate(self, n: int, *, seed: int = 0, refine: bool = True) -> list[GeneratedShape]:
-        """`n` shapes from latents drawn from N(0, I) with `seed`."""
-        z = torch.randn(n, self.latent_dim, generator=torch.Generator().manual_seed(seed))
-        return self.decode(z, refine=refine)
+    def generate(self, n: int, *, seed: int = 0, refine: bool = True, sampler: str = "prior") -> list[GeneratedShape]:
+        """`n` shapes from latents drawn with `seed` by `sampler` (:meth:`sample_latents`)."""
+        return self.decode(self.sample_latents(n, seed=seed, sampler=sampler), refine=refine)
 
     def interpolate(self, z_a, z_b, steps: int, *, refine: bool = True) -> list[GeneratedShape]:
         """Shapes along the straight line between two latents (both ends included)."""

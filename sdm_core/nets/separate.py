@@ -8,6 +8,8 @@ empty slot), flattened. A model directory holds::
     normalization.npz    the dataset's per-label feature statistics (the model is self-contained)
     partvae_<label>.pt   one checkpoint per part type
     spvae.pt             the SP-VAE checkpoint
+    posterior.npz        the training shapes' SP-VAE posterior means and log-variances (``ids``, ``mu``,
+                         ``logvar``): what ``generate(sampler="posterior")`` draws from
 
 Re-running with ``resume=True`` continues every unfinished checkpoint and skips finished ones.
 """
@@ -236,7 +238,8 @@ def train_separate(dataset, out_dir: str | PathLike, config: TrainConfig, *, res
 
 def write_model(out: Path, dataset, config: TrainConfig, mode: str, part_configs: dict, sp_cfg: SPVAEConfig, *,
                 extra: dict | None = None) -> Path:
-    """Write ``normalization.npz`` and ``model.json`` (last, so a model directory with it is complete).
+    """Write ``normalization.npz``, ``posterior.npz`` (the training shapes' SP-VAE posterior) and
+    ``model.json`` (last, so a model directory with it is complete).
     On several ranks, rank 0 calls it (:func:`~sdm_core.nets.distributed.on_main`)."""
     shutil.copyfile(dataset.path / "normalization.npz", out / "normalization.npz")
     doc = {"format": "sdm-model", "version": MODEL_FORMAT_VERSION, "mode": mode,
@@ -246,5 +249,10 @@ def write_model(out: Path, dataset, config: TrainConfig, mode: str, part_configs
            "train_config": asdict(config), "partvae_configs": part_configs, "spvae_config": asdict(sp_cfg),
            "prepare_config": dataset.manifest.get("config"), "train_shapes": list(dataset.train.ids),
            **(extra or {})}
+    from .model import SDMNet
+
+    # the training shapes' SP-VAE posterior, what sampler="posterior" draws from (before model.json: a
+    # model directory with model.json is complete)
+    SDMNet._from_doc(out, json.loads(json.dumps(doc, default=list))).write_posterior(dataset)
     atomic_write_text(out / "model.json", json.dumps(doc, indent=1, default=list))
     return out

@@ -91,3 +91,85 @@ def test_sdm_generate_on_an_existing_dask_scheduler(tmp_path, capsys, tiny_model
     assert made == sorted(p.name for p in (tmp_path / "dask").glob("shape_*"))
     same_folders(tmp_path / "one", tmp_path / "dask", made)
     json.loads((tmp_path / "dask" / made[0] / "layout.json").read_text())  # complete files
+
+
+def test_the_posterior_sampler_draws_from_the_training_shapes_posterior(tmp_path, tiny_model, mug_data):
+    from sdm_core.nets.model import POSTERIOR_FILE
+
+    net = SDMNet.load(tiny_model)
+    with np.load(tiny_model / POSTERIOR_FILE) as data:  # written by training: the training shapes, encoded
+        assert list(data["ids"]) == list(mug_data.train.ids)
+        mu, logvar = data["mu"], data["logvar"]
+    oracle = net.encode_arrays([mug_data.arrays(i) for i in mug_data.train.ids]).numpy()
+    assert np.allclose(mu, oracle, atol=1e-6) and logvar.shape == mu.shape
+    # one normal draw per latent for either sampler: the posterior's is that draw scaled and moved into
+    # the posterior of one training shape
+    prior = net.sample_latents(40, seed=5).numpy()
+    post = net.sample_latents(40, seed=5, sampler="posterior").numpy()
+    sigma = np.exp(0.5 * logvar)
+    owner = [int(np.argmin(np.abs((post[k] - mu) / sigma - prior[k]).max(axis=1))) for k in range(40)]
+    assert np.allclose(post, mu[owner] + sigma[owner] * prior, atol=1e-5)
+    assert len(set(owner)) == len(mu)  # 40 uniform picks among 4 shapes reach every one
+    # the law of total variance: mean and variance of the mixture of the training posteriors
+    many = net.sample_latents(40_000, seed=1, sampler="posterior").numpy().astype(np.float64)
+    assert np.allclose(many.mean(axis=0), mu.mean(axis=0), atol=0.05)
+    assert np.allclose(many.var(axis=0), mu.var(axis=0) + (sigma ** 2).mean(axis=0), rtol=0.06)
+    shapes = net.generate(3, seed=5, sampler="posterior", refine=False)
+    again = net.generate(3, seed=5, sampler="posterior", refine=False)
+    assert [s.status for s in shapes] == [s.status for s in again]
+    assert all(np.array_equal(a.layout.centers, b.layout.centers) for a, b in zip(shapes, again) if a.layout)
+    # bulk generation and `sdm generate --sampler posterior` draw the same latents
+    rows = generate_many(tiny_model, 3, tmp_path / "bulk", seed=5, sampler="posterior", preview=False)
+    assert [r["status"] for r in rows] == [s.status.value for s in net.generate(3, seed=5, sampler="posterior")]
+    assert main(["generate", str(tiny_model), "-n", "3", "--seed", "5", "--sampler", "posterior",
+                 "-o", str(tmp_path / "cli")]) == 0
+    same_folders(tmp_path / "bulk", tmp_path / "cli", [r["name"] for r in rows if r["status"] == "ok"])
+    # a saved copy keeps the posterior
+    copy = SDMNet.load(net.save(tmp_path / "copy"))
+    assert np.array_equal(copy.sample_latents(4, seed=2, sampler="posterior"),
+                          net.sample_latents(4, seed=2, sampler="posterior"))
+
+
+def test_posterior_sampler_errors(tmp_path, tiny_model, mug_data):
+    import shutil
+
+    from sdm_core.datasets import load
+    from sdm_core.exceptions import CheckpointError
+    from sdm_core.nets.model import POSTERIOR_FILE
+
+    model = tmp_path / "model"
+    shutil.copytree(tiny_model, model)
+    net = SDMNet.load(model)
+    with pytest.raises(InvalidInputError, match="sampler must be one of prior, posterior; got 'aggregate'"):
+        net.sample_latents(2, sampler="aggregate")
+    with pytest.raises(InvalidInputError, match="`n` must be an integer >= 0; got -1"):
+        net.generate(-1, sampler="posterior")
+    with pytest.raises(SystemExit):  # argparse refuses the choice by name
+        main(["generate", str(model), "-o", str(tmp_path / "x"), "--sampler", "aggregate"])
+    (model / POSTERIOR_FILE).unlink()  # a model directory from before the posterior file
+    with pytest.raises(CheckpointError, match="has no posterior.npz .*write it with `SDMNet.load\\(model\\)"
+                                              ".write_posterior\\(load\\(data\\)\\)`, or use sampler='prior'"):
+        SDMNet.load(model).sample_latents(2, sampler="posterior")
+    assert SDMNet.load(model).sample_latents(2).shape == (2, net.latent_dim)  # the prior needs no file
+    written = SDMNet.load(model).write_posterior(mug_data)
+    assert np.array_equal(SDMNet.load(model).sample_latents(3, seed=4, sampler="posterior"),
+                          SDMNet.load(tiny_model).sample_latents(3, seed=4, sampler="posterior"))
+    np.savez(written, ids=np.array(["a"]), mu=np.zeros((1, 3)), logvar=np.zeros((1, 3)))
+    with pytest.raises(CheckpointError, match=f"holds means \\(1, 3\\) and log-variances \\(1, 3\\); the model "
+                                              f"needs \\(N >= 1, {net.latent_dim}\\) finite arrays"):
+        SDMNet.load(model).sample_latents(2, sampler="posterior")
+    written.write_bytes(b"not an npz")
+    with pytest.raises(CheckpointError, match="posterior.npz is damaged"):
+        SDMNet.load(model).sample_latents(2, sampler="posterior")
+    other = tmp_path / "other"
+    shutil.copytree(mug_data.path, other)
+    manifest = json.loads((other / "manifest.json").read_text())
+    manifest["split"].update(train=[], test=manifest["split"]["train"] + manifest["split"]["test"])
+    (other / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(InvalidInputError, match="has no training shapes to take the posterior of"):
+        net.write_posterior(load(other))
+    widened = load(mug_data.path)
+    widened.manifest = {**widened.manifest, "slots": widened.slots + ["handle_2"]}
+    with pytest.raises(InvalidInputError, match="has slots .*'handle_2'\\], the model .*; give the dataset the "
+                                                "model was trained on"):
+        net.write_posterior(widened)
