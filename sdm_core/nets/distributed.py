@@ -22,9 +22,10 @@ holds nothing that depends on the number of ranks, so a run resumes with any num
     torchrun --nnodes 2 --nproc-per-node 4 --rdzv-backend c10d --rdzv-endpoint HOST:29400 \\
         -m sdm_core.cli.main train DATA -o MODEL --device cuda
 
-The end-to-end model is the exception to steps 2 and 3: its PartVAE and chain terms average over each
-rank's own parts, so its step and its reported terms are the ranks' own weighted by their shares of
-the shapes, close to but not exactly the whole batch's.
+The end-to-end model follows steps 2 and 3 too: its PartVAE and chain terms are means over each part
+type's parts, so a rank weights its parts of a type by their share of the batch's parts of that type
+(every rank sees the whole batch's index) and divides by its share of the shapes, by which its terms
+are weighted; the ranks' sum is the whole batch's term, uneven part counts included (tested).
 """
 
 from __future__ import annotations

@@ -101,17 +101,20 @@ class JointSDMNet(nn.Module):
         struct = self.structure[index[lo:hi]].to(device)
         batch, n_slots, width = struct.shape
         latents = torch.zeros(batch, n_slots, self.latent, device=device)
-        parts, part_totals = [], []
+        parts, part_totals, shares = [], [], []
+        labels = 0  # labels with parts anywhere in the batch (every rank sees the whole batch's index)
         for label, vae in self.partvaes.items():
             sub = rows[:, self.slots[label]]
             b, k = (sub >= 0).nonzero(as_tuple=True)  # row-major: the shard's parts are b in [lo, hi)
             if not len(b):
                 continue
+            labels += 1
             p_lo, p_hi = int((b < lo).sum()), int((b < hi).sum())
             x_all = self.features[label][sub[b, k]]
             if p_hi > p_lo:
                 terms = vae.loss(x_all.to(device), sample=sample, generator=generator, shard=(p_lo, p_hi))
                 part_totals.append(terms["total"])
+                shares.append((p_hi - p_lo) / len(b))
             elif sample and generator is not None:  # no part here: the noise the others draw, drawn alike
                 torch.randn((len(b), self.latent), generator=generator)
             if p_hi == p_lo:
@@ -132,8 +135,18 @@ class JointSDMNet(nn.Module):
         chain = [squared_error(vae.decode(decoded[b.to(device), slot.to(device)]), x, vae.config.recon_reduction)
                  for vae, b, slot, x in parts]
         zero = torch.zeros((), device=device)
-        terms["part"] = torch.stack(part_totals).mean() if part_totals else zero
-        terms["chain"] = torch.stack(chain).mean() if chain else zero
+        if shard is None:  # the mean over the labels of each label's mean over its parts
+            terms["part"] = torch.stack(part_totals).mean() if part_totals else zero
+            terms["chain"] = torch.stack(chain).mean() if chain else zero
+        else:
+            # this shard's part of those means: each label's term weighted by the share of its parts
+            # here, over every label of the batch; divided by the shard's share of the shapes, by which
+            # training weights every term of a rank (training.train_vae), so that the ranks' weighted
+            # sum is the whole batch's term, uneven shares included
+            scale = n_batch / ((hi - lo) * labels) if labels else 0.0
+            weights = torch.tensor(shares, device=device) * scale
+            terms["part"] = (torch.stack(part_totals) * weights).sum() if part_totals else zero
+            terms["chain"] = (torch.stack(chain) * weights).sum() if chain else zero
         c = self.config
         terms["total"] = (sp.recon_weight * terms["recon"] + sp.kl_weight * terms["kl"] + sp.l2_weight * terms["l2"]
                           + c.part_weight * terms["part"] + c.chain_weight * terms["chain"])

@@ -128,11 +128,15 @@ def test_sdm_train_on_two_ranks_equals_one_process(tmp_path, capsys, mug_data):
         assert run.returncode == 0, run.stderr[-2000:]
         assert "separate, 2 ranks)" in run.stdout
         assert distance(SDMNet.load(tmp_path / "torchrun").spvae, two.spvae) < 1e-3
-    # the end-to-end ablation runs on ranks too (its step is the mean of the ranks' steps: not compared)
-    assert main(["train", str(mug_data.path), "-o", str(tmp_path / "joint"), "--nproc", "2", "--mode",
-                 "end-to-end", *steps]) == 0
+    # the end-to-end ablation runs on ranks too, with the losses of one process (its shard weighting is
+    # tested term by term in test_the_end_to_end_terms_of_the_shards_sum_to_the_whole_batch)
+    for run, ranks in (("joint_one", []), ("joint", ["--nproc", "2"])):
+        assert main(["train", str(mug_data.path), "-o", str(tmp_path / run), *ranks, "--mode", "end-to-end",
+                     *steps]) == 0
     joint = load_checkpoint(tmp_path / "joint" / "end_to_end.pt")
     assert joint["step"] == 3 and len(joint["history"]) == 3
+    assert [h["total"] for h in joint["history"]] == pytest.approx(
+        [h["total"] for h in load_checkpoint(tmp_path / "joint_one" / "end_to_end.pt")["history"]], rel=1e-5)
     assert json.loads((tmp_path / "joint" / "model.json").read_text())["mode"] == "end-to-end"
     assert SDMNet.load(tmp_path / "joint").spvae is not None
 
@@ -159,3 +163,42 @@ def test_a_batch_smaller_than_the_ranks_is_refused(monkeypatch, tmp_path):
     with pytest.raises(InvalidInputError, match=r"`TrainConfig.batch_size` \(1\) must be at least the number of "
                                                 r"ranks \(2\): each rank computes a share of every batch"):
         _train(2, TrainConfig(batch_size=1), str(tmp_path / "x.pt"))
+
+
+def test_the_end_to_end_terms_of_the_shards_sum_to_the_whole_batch(mug_data):
+    """Shards with unequal part counts (one shape lacks its handle): the shard terms, weighted as training
+    weights a rank's terms (its share of the shapes), sum to the whole batch's terms and gradients."""
+    import numpy as np
+
+    from sdm_core.geometry import get_template
+    from sdm_core.nets.end_to_end import EndToEndConfig, JointSDMNet
+    from sdm_core.nets.partvae import PartVAE, PartVAEConfig
+
+    train = mug_data.train
+    tpl = get_template("4.8k")
+    owners = {k: np.asarray(v) for k, v in train.owners.items()}
+    features = dict(train.features)
+    keep = owners["handle"][:, 0] != 0  # shape 0 without its handle
+    owners["handle"], features["handle"] = owners["handle"][keep], features["handle"][keep]
+    torch.manual_seed(3)
+    vaes = {k: PartVAE(PartVAEConfig(n_vertices=tpl.n_vertices, channels=2, latent=8), tpl.neighbors) for k in features}
+    width = train.structure.shape[2] + 8
+    model = JointSDMNet(EndToEndConfig(chain_weight=2.0), vaes, SPVAE(SPVAEConfig(input_dim=2 * width, latent=8)),
+                        ["body", "handle"], train.structure, features, owners)
+    index = torch.tensor([0, 0, 1, 2, 3])  # shards of 2 and 3 shapes: 2 and 3 bodies, 0 and 3 handles
+
+    def terms_and_grad(shard):
+        model.zero_grad()
+        terms = model.loss(index, sample=False, shard=shard)
+        weight = 1.0 if shard is None else (shard[1] - shard[0]) / len(index)
+        (terms["total"] * weight).backward()
+        param = model.partvaes["handle"].mu.weight
+        grad = param.grad.clone() if param.grad is not None else torch.zeros_like(param)  # None: not used
+        return {k: float(v.detach()) * weight for k, v in terms.items()}, grad
+
+    whole, grad = terms_and_grad(None)
+    (a, grad_a), (b, grad_b) = terms_and_grad((0, 2)), terms_and_grad((2, 5))
+    for key in ("part", "chain", "recon", "kl", "total"):
+        assert a[key] + b[key] == pytest.approx(whole[key], rel=1e-5), key
+    assert torch.allclose(grad_a + grad_b, grad, rtol=1e-4, atol=1e-7)
+    assert grad.abs().sum() > 0 and grad_a.abs().sum() == 0  # the first shard has no handle
