@@ -23,6 +23,11 @@ from torch import nn
 __all__ = ["SPVAE", "SPVAEConfig", "VAEBase", "kl_divergence", "squared_error"]
 
 
+STRUCTURE_WEIGHT = 32.0
+"""The default weight of each slot's structure numbers in the SP-VAE's squared error (benchmarks/RESULTS.md,
+"SP-VAE structure weight")."""
+
+
 @dataclass(frozen=True)
 class SPVAEConfig:
     input_dim: int
@@ -42,11 +47,11 @@ class SPVAEConfig:
     # The weight of each slot's structure numbers (existence, relations, box) in the squared error, the
     # PartVAE latents keeping 1. A slot holds 2n + 9 structure numbers against 64 latent numbers of 10x
     # the scale, so at 1 a wrong existence flag is cheap: the demo model decodes held-out armless chairs
-    # with arms (existence 0.51-0.86). Measured once at the bench schedule (120 procedural shapes, issue
-    # 20's note): held-out shapes decoded with exactly their parts 18/30 -> 28/30 (chairs) and 27/30 ->
-    # 29/30 (tables) at 32, COV and JSD better, 1-NNA better for chairs and worse for tables. Not the
-    # default until a study over seeds (benchmarks/spvae_kl.py's pattern) and the quality benchmark agree.
-    structure_weight: float = 1.0
+    # with arms (existence 0.51-0.86). None (the default) is STRUCTURE_WEIGHT when the input is split
+    # into slots (as the training code splits it) and 1 (the plain squared error) otherwise.
+    # benchmarks/spvae_structure.py measured 1, 32 and 128 over 3 seeds (RESULTS "SP-VAE structure
+    # weight"); 32 was chosen on the held-out split.
+    structure_weight: float | None = None
     slots: int = 0  # the slots the input vector splits into; set by the training code (0: not split)
     structure_width: int = 0  # leading structure numbers of each slot's block; set by the training code
 
@@ -56,9 +61,11 @@ class SPVAEConfig:
         from .partvae import validate_network_config
 
         validate_network_config(self, ("input_dim", "latent"))
-        object.__setattr__(self, "structure_weight", check_positive(self.structure_weight, "SPVAEConfig.structure_weight"))
         for name in ("slots", "structure_width"):
             object.__setattr__(self, name, check_int(getattr(self, name), f"SPVAEConfig.{name}", minimum=0))
+        if self.structure_weight is None:
+            object.__setattr__(self, "structure_weight", STRUCTURE_WEIGHT if self.slots else 1.0)
+        object.__setattr__(self, "structure_weight", check_positive(self.structure_weight, "SPVAEConfig.structure_weight"))
         if self.slots and (self.input_dim % self.slots or not 0 < self.structure_width < self.input_dim // self.slots):
             raise InvalidInputError(f"`SPVAEConfig.slots` ({self.slots}) must divide input_dim ({self.input_dim}) "
                                     f"into blocks longer than structure_width ({self.structure_width} >= 1)")

@@ -21,7 +21,7 @@ import logging
 import math
 import pickle
 import warnings
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from os import PathLike
 from pathlib import Path
 
@@ -115,17 +115,16 @@ def _parameter_groups(model) -> tuple[list, bool]:
             {"params": rest, "weight_decay": 0.0}], True
 
 
-#: config fields a checkpoint may lack because they came later: settings take their default (what the run
-#: was trained with), fields derived from the data take the asked value
-_LATER_FIELDS = {"structure_weight": "default", "slots": "asked", "structure_width": "asked"}
+#: config fields a checkpoint may lack because they came later: settings take the value the run was
+#: trained with before they existed, fields derived from the data take the asked value
+_LATER_FIELDS = {"structure_weight": 1.0, "slots": "asked", "structure_width": "asked"}
 
 
 def check_model_config(path, state: dict, config) -> None:
     """Refuse (CheckpointError) a checkpoint whose network settings differ from `config`'s, naming both."""
     stored, asked = state.get("model_config"), asdict(config)
     if isinstance(stored, dict):
-        defaults = {f.name: f.default for f in fields(config)}
-        stored = {**{k: (asked[k] if how == "asked" else defaults[k]) for k, how in _LATER_FIELDS.items()
+        stored = {**{k: (asked[k] if how == "asked" else how) for k, how in _LATER_FIELDS.items()
                      if k in asked and k not in stored}, **stored}
     if isinstance(stored, dict) and stored != asked:
         differ = sorted(k for k in set(stored) | set(asked) if stored.get(k) != asked.get(k))

@@ -692,10 +692,15 @@ def test_spvae_structure_weight_weights_each_slots_structure_numbers(tmp_path, m
     from sdm_core.nets.spvae import squared_error
     from sdm_core.nets.training import TrainConfig
 
+    from sdm_core.nets.spvae import STRUCTURE_WEIGHT
+
     torch.manual_seed(0)
     recon, target = torch.randn(5, 12), torch.randn(5, 12)
-    plain = SPVAE(SPVAEConfig(input_dim=12, hidden=(8,), latent=2, slots=3, structure_width=1))
+    plain = SPVAE(SPVAEConfig(input_dim=12, hidden=(8,), latent=2, slots=3, structure_width=1, structure_weight=1.0))
     assert torch.equal(plain.reconstruction_error(recon, target), squared_error(recon, target))
+    # the default: STRUCTURE_WEIGHT on an input split into slots, the plain squared error on one that is not
+    assert SPVAEConfig(input_dim=12, slots=3, structure_width=1).structure_weight == STRUCTURE_WEIGHT == 32.0
+    assert SPVAEConfig(input_dim=12).structure_weight == 1.0
     weights = torch.tensor([7.0, 1, 1, 1] * 3)
     for reduction, reduce in (("sum", lambda e: e.sum(dim=1).mean()), ("mean", lambda e: e.mean())):
         net = SPVAE(SPVAEConfig(input_dim=12, hidden=(8,), latent=2, slots=3, structure_width=1, structure_weight=7.0,
@@ -707,6 +712,14 @@ def test_spvae_structure_weight_weights_each_slots_structure_numbers(tmp_path, m
     n = doc["slots"]
     assert doc["structure_weight"] == 4.0 and doc["structure_width"] == 2 * n + 9 and doc["input_dim"] == n * (2 * n + 9 + 64)
     assert SDMNet.load(model_dir).spvae.config.structure_weight == 4.0
+    # training's default is written out as its value; a model.json from before the field loads at 1
+    default = json.loads((train_separate(mug_data, tmp_path / "d", cfg, spvae={"hidden": [16]}) / "model.json")
+                         .read_text())
+    assert default["spvae_config"]["structure_weight"] == STRUCTURE_WEIGHT
+    for key in ("structure_weight", "slots", "structure_width"):
+        del default["spvae_config"][key]
+    (tmp_path / "d" / "model.json").write_text(json.dumps(default))
+    assert SDMNet.load(tmp_path / "d").spvae.config.structure_weight == 1.0
     with pytest.raises(InvalidInputError, match=r"`spvae.slots` follows from the data and cannot be set"):
         train_separate(mug_data, tmp_path / "x", cfg, spvae={"slots": 2})
     with pytest.raises(InvalidInputError, match=r"`SPVAEConfig.structure_weight` must be a float in the range \(0, inf\); got 0.0"):
@@ -726,7 +739,7 @@ def test_a_checkpoint_from_before_the_structure_weight_resumes_and_a_changed_wei
 
     cfg = TrainConfig(batch_size=4, checkpoint_every=2, seed=1)
     data = torch.randn(6, 12)
-    config = SPVAEConfig(input_dim=12, hidden=(8,), latent=2, slots=3, structure_width=1)
+    config = SPVAEConfig(input_dim=12, hidden=(8,), latent=2, slots=3, structure_width=1, structure_weight=1.0)
     path = tmp_path / "sp.pt"
     train_vae(SPVAE(config), data, 2, cfg, checkpoint=path)
     state = load_checkpoint(path)
@@ -738,6 +751,7 @@ def test_a_checkpoint_from_before_the_structure_weight_resumes_and_a_changed_wei
     for key in ("structure_weight", "slots", "structure_width"):
         del state["model_config"][key]
     save_checkpoint(path, state)
-    heavier = SPVAEConfig(input_dim=12, hidden=(8,), latent=2, slots=3, structure_width=1, structure_weight=2.0)
-    with pytest.raises(CheckpointError, match=r"was trained with structure_weight=1.0; this run asks for structure_weight=2.0"):
+    # today's default (32) is not what such a checkpoint was trained with: refused by name
+    heavier = SPVAEConfig(input_dim=12, hidden=(8,), latent=2, slots=3, structure_width=1)
+    with pytest.raises(CheckpointError, match=r"was trained with structure_weight=1.0; this run asks for structure_weight=32.0"):
         train_vae(SPVAE(heavier), data, 6, cfg, checkpoint=path, resume=True)
