@@ -689,10 +689,8 @@ def test_spvae_structure_weight_weights_each_slots_structure_numbers(tmp_path, m
     from sdm_core.exceptions import InvalidInputError
     from sdm_core.nets.model import SDMNet
     from sdm_core.nets.separate import train_separate
-    from sdm_core.nets.spvae import squared_error
+    from sdm_core.nets.spvae import STRUCTURE_WEIGHT, squared_error
     from sdm_core.nets.training import TrainConfig
-
-    from sdm_core.nets.spvae import STRUCTURE_WEIGHT
 
     torch.manual_seed(0)
     recon, target = torch.randn(5, 12), torch.randn(5, 12)
