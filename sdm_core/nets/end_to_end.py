@@ -35,7 +35,7 @@ from ..exceptions import InvalidInputError
 from . import distributed
 from .partvae import PartVAE
 from .spvae import SPVAE, SPVAEConfig, kl_divergence, squared_error
-from .training import TrainConfig, load_checkpoint, save_checkpoint, train_vae
+from .training import TrainConfig, check_model_config, load_checkpoint, save_checkpoint, train_vae
 
 __all__ = ["EndToEndConfig", "JointSDMNet", "train_end_to_end"]
 
@@ -180,6 +180,9 @@ def train_end_to_end(dataset, out_dir: str | PathLike, config: TrainConfig, *, j
     steps = config.end_to_end_steps
     done = distributed.on_main(lambda: load_checkpoint(path) if resume and path.exists() else None)
     if done is not None and int(done["step"]) >= steps:
+        written = out / "spvae.pt"  # the finished run's SP-VAE as written: with this run's settings?
+        if written.exists():
+            check_model_config(written, distributed.on_main(load_checkpoint, written), sp_cfg)
         model.load_state_dict(done["model"])
     else:
         train_vae(model, torch.arange(len(train)), steps, config, checkpoint=path, resume=resume, progress=progress,

@@ -229,7 +229,9 @@ def train_separate(dataset, out_dir: str | PathLike, config: TrainConfig, *, res
     torch.manual_seed(config.seed)
     spvae = SPVAE(sp_cfg)
     sp_path = out / "spvae.pt"
-    if not (resume and _finished(sp_path, config.spvae_steps)):
+    if resume and _finished(sp_path, config.spvae_steps):  # trained already: with this run's settings?
+        check_model_config(sp_path, distributed.on_main(load_checkpoint, sp_path), sp_cfg)
+    else:
         train_vae(spvae, inputs, config.spvae_steps, config, checkpoint=sp_path, resume=resume, progress=progress,
                   desc="SP-VAE")
     return distributed.on_main(write_model, out, dataset, config, "separate", part_configs, sp_cfg,

@@ -710,6 +710,21 @@ def test_spvae_structure_weight_weights_each_slots_structure_numbers(tmp_path, m
     n = doc["slots"]
     assert doc["structure_weight"] == 4.0 and doc["structure_width"] == 2 * n + 9 and doc["input_dim"] == n * (2 * n + 9 + 64)
     assert SDMNet.load(model_dir).spvae.config.structure_weight == 4.0
+    # resuming a finished run with other SP-VAE settings is refused by name (not relabeled in model.json)
+    from sdm_core.exceptions import CheckpointError
+
+    with pytest.raises(CheckpointError, match=r"spvae.pt' was trained with structure_weight=4.0; this run asks for "
+                                              r"structure_weight=32.0"):
+        train_separate(mug_data, model_dir, cfg, resume=True, spvae={"hidden": [16]})
+    assert json.loads((model_dir / "model.json").read_text())["spvae_config"]["structure_weight"] == 4.0
+    train_separate(mug_data, model_dir, cfg, resume=True, spvae={"structure_weight": 4.0, "hidden": [16]})
+    from sdm_core.nets.end_to_end import train_end_to_end
+
+    joint = TrainConfig(end_to_end_steps=1, batch_size=2)
+    train_end_to_end(mug_data, tmp_path / "e", joint, spvae={"structure_weight": 4.0, "hidden": [16]})
+    with pytest.raises(CheckpointError, match=r"was trained with structure_weight=4.0; this run asks for "
+                                              r"structure_weight=32.0"):
+        train_end_to_end(mug_data, tmp_path / "e", joint, resume=True, spvae={"hidden": [16]})
     # training's default is written out as its value; a model.json from before the field loads at 1
     default = json.loads((train_separate(mug_data, tmp_path / "d", cfg, spvae={"hidden": [16]}) / "model.json")
                          .read_text())
