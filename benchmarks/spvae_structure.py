@@ -4,9 +4,9 @@ Each slot of the SP-VAE's input holds its structure numbers (existence, relation
 PartVAE latent of its part, which is about ten times their scale; ``SPVAEConfig.structure_weight``
 weights the structure numbers in the squared error. On each category's data and PartVAEs of
 ``benchmarks/generation_quality.py`` (trained if missing, shared by every run), the SP-VAE is trained
-again for each weight of `--weights` (`--bench-weights` at the bench schedule, whose runs take 3x
-longer) and each training seed of `--seeds` (the schedule's steps and batches, everything else equal),
-and measured:
+again for each weight of `--weights` and each training seed of `--seeds` (`--bench-weights` and
+`--bench-seeds` at the bench schedule, whose runs take 3x longer; the schedule's steps and batches,
+everything else equal), and measured:
 
 - the training and **held-out** shapes reconstructed with exactly their parts, and the held-out
   shapes' median Chamfer distance after encode and decode (the held-out split is the selection
@@ -17,7 +17,7 @@ and measured:
 Each run's figures are cached as JSON under ``--root``/spvae_structure, so an interrupted study
 resumes where it stopped. Writes the section "SP-VAE structure weight" of benchmarks/RESULTS.md. Run:
     .venv/bin/python benchmarks/spvae_structure.py [--schedules demo bench] [--weights 1 32 128]
-        [--bench-weights 1 32] [--seeds 0 1 2] [--categories chair table]
+        [--bench-weights 1 32] [--seeds 0 1 2] [--bench-seeds 0 1] [--categories chair table]
 """
 
 from __future__ import annotations
@@ -87,8 +87,9 @@ def study(category: str, schedule_name: str, args, reference) -> list:
     x = training_inputs(net, dataset)
     z = torch.randn(args.shapes, net.latent_dim, generator=torch.Generator().manual_seed(args.latent_seed))
     rows = []
-    for weight in args.weights if schedule_name == "demo" else args.bench_weights:
-        for seed in args.seeds:
+    demo = schedule_name == "demo"
+    for weight in args.weights if demo else args.bench_weights:
+        for seed in args.seeds if demo else args.bench_seeds:
             path = cache / f"{category}_{schedule_name}_w{weight:g}_s{seed}_{args.shapes}x{args.points}.json"
             if path.exists():
                 row = json.loads(path.read_text())
@@ -136,6 +137,7 @@ def main(argv=None) -> int:
     parser.add_argument("--bench-weights", nargs="+", type=float, default=[1.0, 32.0],
                         help="weights at the bench schedule (a run there trains 3x longer)")
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2], help="SP-VAE training seeds")
+    parser.add_argument("--bench-seeds", nargs="+", type=int, default=[0, 1], help="training seeds at the bench schedule")
     parser.add_argument("--shapes", type=int, default=64)
     parser.add_argument("--points", type=int, default=2048)
     parser.add_argument("--latent-seed", type=int, default=7, help="seed of the generated shapes' latents")
@@ -148,7 +150,8 @@ def main(argv=None) -> int:
             rows += study(category, schedule, args, reference[category])
     body = (f"`benchmarks/spvae_structure.py`, {time.strftime('%Y-%m-%d')}, 2 CPU cores: on each category's data "
             f"and PartVAEs of `generation_quality.py`, the SP-VAE trained again for each structure weight and each "
-            f"training seed ({', '.join(map(str, args.seeds))}), the schedule's steps and batches; cells are the mean "
+            f"training seed (demo {', '.join(map(str, args.seeds))}; bench {', '.join(map(str, args.bench_seeds))}), "
+            f"the schedule's steps and batches; cells are the mean "
             f"over the seeds with the range in brackets. Held out: the data's held-out split (never trained on, "
             f"encode and decode, no refinement), the criterion for the choice. Generated: {args.shapes} shapes from "
             f"one latent seed ({args.latent_seed}) against the 64-shape reference of `generation_quality.py`, "
