@@ -44,6 +44,19 @@ from sdm_core.nets.spvae import SPVAE, SPVAEConfig
 from sdm_core.nets.training import train_vae
 from sdm_core.support.validity import structure_violations
 
+CHOICE_NOTE = """\
+The choice (2026-12-20), on the held-out split: **32**, the default (`STRUCTURE_WEIGHT`). Against 1 it
+reconstructs more held-out shapes with exactly their parts at both schedules and in both categories
+(bench: chairs 0.60 -> 0.87, tables 0.88 -> 0.98; demo: chairs 0.50 -> 0.73, tables 0.87 -> 1.00) and
+brings them back closer (held-out Chamfer about half). 128 ties 32 on exact part sets at the demo
+schedule and reconstructs closer still (chairs 0.0018 against 0.0033); it was not run at the bench
+schedule (each bench run takes 4-7 minutes here), so 32, measured at both schedules, is the default and
+128 at the bench schedule is the next measurement. The generated shapes' set metrics move less: chairs
+are better at 32 on every one (bench MMD 0.00219 -> 0.00163, COV 0.273 -> 0.375, JSD 0.143 -> 0.118);
+tables are even on MMD and COV, and their 1-NNA (0.859 -> 0.879) lies within the seeds' range at 32
+(0.859-0.898). The train times follow the machine's load (tests ran beside some runs), not the weight.
+"""
+
 FIGURES = ("exact_train", "exact_held_out", "chamfer_held_out", "validity", "mmd_cd", "cov_cd", "1nna_cd", "jsd")
 
 
@@ -156,7 +169,7 @@ def main(argv=None) -> int:
             f"encode and decode, no refinement), the criterion for the choice. Generated: {args.shapes} shapes from "
             f"one latent seed ({args.latent_seed}) against the 64-shape reference of `generation_quality.py`, "
             f"{args.points} points.\n\n" + "\n".join(table(rows)) + f"\n\nTotal {time.time() - started:.0f} s "
-            "(cached runs count 0).\n")
+            "(cached runs count 0).\n\n" + CHOICE_NOTE)
     write_section("SP-VAE structure weight", body)
     print(body)
     return 0
