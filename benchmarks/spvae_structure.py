@@ -168,8 +168,9 @@ def main(argv=None) -> int:
             f"over the seeds with the range in brackets. Held out: the data's held-out split (never trained on, "
             f"encode and decode, no refinement), the criterion for the choice. Generated: {args.shapes} shapes from "
             f"one latent seed ({args.latent_seed}) against the 64-shape reference of `generation_quality.py`, "
-            f"{args.points} points.\n\n" + "\n".join(table(rows)) + f"\n\nTotal {time.time() - started:.0f} s "
-            "(cached runs count 0).\n\n" + CHOICE_NOTE)
+            f"{args.points} points.\n\n" + "\n".join(table(rows)) + f"\n\nThe {len(rows)} runs took "
+            f"{sum(r['seconds'] for r in rows) / 60:.0f} min in all; this invocation {time.time() - started:.0f} s "
+            "(cached runs are read back).\n\n" + CHOICE_NOTE)
     write_section("SP-VAE structure weight", body)
     print(body)
     return 0
