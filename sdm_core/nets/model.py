@@ -97,14 +97,19 @@ class SDMNet:
 
         target = checked_device(device)
         try:
-            return cls._from_doc(root, doc).to(target)
+            return cls.from_document(root, doc).to(target)
         except (KeyError, TypeError, ValueError, AttributeError) as err:
             raise CheckpointError(f"{doc_path} is damaged or not written by `sdm train` "
                                   f"({type(err).__name__}: {err}); train the model again") from None
 
     @classmethod
-    def _from_doc(cls, root: Path, doc: dict) -> SDMNet:
+    def from_document(cls, root: str | PathLike, doc: dict) -> SDMNet:
+        """The model that `doc` (the contents of a ``model.json``) describes, its network files read from
+        `root`, on the CPU; :meth:`load` checks the document first. Training uses it to write
+        ``posterior.npz`` before ``model.json``."""
         from ..geometry import get_template
+
+        root = Path(root)
 
         tpl = get_template(doc["resolution"])
         partvaes, steps, by_file = {}, {}, {}

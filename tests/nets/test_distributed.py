@@ -15,21 +15,23 @@ from sdm_core.nets.spvae import SPVAE, SPVAEConfig  # noqa: E402
 from sdm_core.nets.training import TrainConfig, load_checkpoint, train_vae  # noqa: E402
 
 
-def _fresh() -> SPVAE:
+def _fresh(slots: int = 0) -> SPVAE:
     torch.manual_seed(11)
     # a strong l2 (Adam's weight decay): with it a wrongly scaled gradient changes the steps (Adam alone
-    # is blind to a gradient's scale)
-    return SPVAE(SPVAEConfig(input_dim=37, hidden=(64, 32, 16), latent=8, l2_weight=0.05))
+    # is blind to a gradient's scale). slots: the input split into slots whose structure numbers weigh
+    # 32x (the training code's default)
+    split = {"slots": slots, "structure_width": 4} if slots else {}
+    return SPVAE(SPVAEConfig(input_dim=36 if slots else 37, hidden=(64, 32, 16), latent=8, l2_weight=0.05, **split))
 
 
-def _data() -> torch.Tensor:
+def _data(slots: int = 0) -> torch.Tensor:
     torch.manual_seed(0)
-    return torch.rand(40, 37)
+    return torch.rand(40, 36 if slots else 37)
 
 
-def _train(steps: int, config: TrainConfig, path: str, resume: bool = False) -> None:
+def _train(steps: int, config: TrainConfig, path: str, resume: bool = False, slots: int = 0) -> None:
     """What each rank runs (module level: spawned ranks import it)."""
-    train_vae(_fresh(), _data(), steps, config, checkpoint=path, resume=resume)
+    train_vae(_fresh(slots), _data(slots), steps, config, checkpoint=path, resume=resume)
 
 
 def _close(a: dict, b: dict) -> bool:
@@ -62,6 +64,14 @@ def test_two_gloo_ranks_take_the_steps_of_one_process_and_resume_with_another_nu
     assert torch.equal(a["generator"], b["generator"])
     assert [h["total"] for h in b["history"]] == pytest.approx([h["total"] for h in a["history"]], rel=1e-5)
     assert not [p for p in os.listdir(tmp_path) if p not in ("one.pt", "two.pt")]  # no temporaries left
+    # the structure weight (slots of 12 numbers, 4 of them weighted 32x): the same steps
+    _train(6, CFG, str(tmp_path / "w1.pt"), False, 3)
+    distributed.launch(_train, 2, 6, CFG, str(tmp_path / "w2.pt"), False, 3)
+    a, b = load_checkpoint(tmp_path / "w1.pt"), load_checkpoint(tmp_path / "w2.pt")
+    assert a["model_config"]["structure_weight"] == 32.0 and _close(a["model"], b["model"])
+    assert [h["total"] for h in b["history"]] == pytest.approx([h["total"] for h in a["history"]], rel=1e-5)
+    for name in ("w1.pt", "w2.pt"):
+        os.remove(tmp_path / name)
 
     # resumed with another number of ranks: 2 ranks -> 1 process, and 1 process -> 2 ranks
     straight = str(tmp_path / "straight.pt")
@@ -101,9 +111,13 @@ def test_sdm_train_on_two_ranks_equals_one_process(tmp_path, capsys, mug_data):
     assert main(["train", str(mug_data.path), "-o", str(tmp_path / "two"), "--nproc", "2", *steps]) == 0
     assert "(4 training shapes, demo schedule, separate, 2 ranks)" in capsys.readouterr().out
     one, two = SDMNet.load(tmp_path / "one"), SDMNet.load(tmp_path / "two")
-    for name in ("partvae_body.pt", "partvae_handle.pt", "spvae.pt"):  # the same losses, step by step
+    for name in ("partvae_body.pt", "partvae_handle.pt"):  # the same losses, step by step
         a, b = (load_checkpoint(tmp_path / run / name)["history"] for run in ("one", "two"))
         assert [h["total"] for h in b] == pytest.approx([h["total"] for h in a], rel=1e-5)
+    # the SP-VAE's inputs are the PartVAEs' latents, which differ at rounding level (below): its losses
+    # follow them (measured rel 2e-4 after 4 steps); its exact steps on ranks are tested above
+    a, b = (load_checkpoint(tmp_path / run / "spvae.pt")["history"] for run in ("one", "two"))
+    assert [h["total"] for h in b] == pytest.approx([h["total"] for h in a], rel=2e-3)
 
     def distance(a, b):  # relative, over all parameters
         a, b = (torch.cat([p.flatten() for p in net.state_dict().values()]) for net in (a, b))
@@ -114,7 +128,9 @@ def test_sdm_train_on_two_ranks_equals_one_process(tmp_path, capsys, mug_data):
     # 4M weights differ by up to lr after 3 steps (measured distance 1e-5 to 2e-4; another seed gives 1.4)
     for label in ("body", "handle"):
         assert distance(one.partvaes[label], two.partvaes[label]) < 1e-3
-    assert distance(one.spvae, two.spvae) < 1e-3
+    # the SP-VAE trains on those latents: its distance follows theirs (measured 1.6e-3 with the structure
+    # weight of 32, which scales the gradients of the structure columns' weights)
+    assert distance(one.spvae, two.spvae) < 1e-2
     # under torchrun (what runs across machines): the same command joins the group torchrun describes
     import shutil
     import subprocess
