@@ -255,6 +255,7 @@ def write_model(out: Path, dataset, config: TrainConfig, mode: str, part_configs
 
     # the training shapes' SP-VAE posterior, what sampler="posterior" draws from (before model.json: a
     # model directory with model.json is complete)
-    SDMNet.from_document(out, json.loads(json.dumps(doc, default=list))).write_posterior(dataset)
-    atomic_write_text(out / "model.json", json.dumps(doc, indent=1, default=list))
+    text = json.dumps(doc, indent=1, default=list)
+    SDMNet.from_document(out, json.loads(text)).write_posterior(dataset)
+    atomic_write_text(out / "model.json", text)
     return out

@@ -63,9 +63,8 @@ class SPVAEConfig:
         validate_network_config(self, ("input_dim", "latent"))
         for name in ("slots", "structure_width"):
             object.__setattr__(self, name, check_int(getattr(self, name), f"SPVAEConfig.{name}", minimum=0))
-        if self.structure_weight is None:
-            object.__setattr__(self, "structure_weight", STRUCTURE_WEIGHT if self.slots else 1.0)
-        object.__setattr__(self, "structure_weight", check_positive(self.structure_weight, "SPVAEConfig.structure_weight"))
+        weight = self.structure_weight if self.structure_weight is not None else STRUCTURE_WEIGHT if self.slots else 1.0
+        object.__setattr__(self, "structure_weight", check_positive(weight, "SPVAEConfig.structure_weight"))
         if self.slots and (self.input_dim % self.slots or not 0 < self.structure_width < self.input_dim // self.slots):
             raise InvalidInputError(f"`SPVAEConfig.slots` ({self.slots}) must divide input_dim ({self.input_dim}) "
                                     f"into blocks longer than structure_width ({self.structure_width} >= 1)")
