@@ -10,6 +10,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from scipy.sparse import csgraph
 
+from ._poisson import FacePoisson, build_face_poisson
 from .template import Template
 
 #: weight of the (otherwise unobserved) normal column at vertices whose one-ring is planar
@@ -34,6 +35,8 @@ class TemplateOperators:
     schur: object  # factor of C H^-1 C^T (splu)
     rhs_from_gradients: sp.csr_matrix  # (V, 9V): vec(T[:, r, :]) -> (L q)[:, r]
     pinned_laplacian: object  # splu of L[1:, 1:]
+    poisson: FacePoisson | None  # the fast exact solver of L[1:, 1:] (None: not the cube's grid stencil)
+    rhs_ordered: sp.csr_matrix | None  # rows 1.. of rhs_from_gradients in the order of poisson.order
     bfs_levels: tuple  # ((vertices, parents), ...) from vertex 0 outwards
     face_fill: tuple  # per cube face: (interior vertices, boundary vertices, factor, coupling)
 
@@ -88,6 +91,8 @@ def template_operators(template: Template) -> TemplateOperators:
 
     # reconstruction: b[:, r] = K vec(T[:, r, :]) with K = gradients_to_rhs (same map, all rows)
     pinned = spla.splu(laplacian[1:, 1:].tocsc(), permc_spec="MMD_AT_PLUS_A")
+    poisson = build_face_poisson(template, laplacian[1:, 1:])
+    rhs_ordered = None if poisson is None else gradients_to_rhs[1:][poisson.order].tocsr()
 
     # breadth-first levels from vertex 0 for the rotation-consistency pass
     order, pred = csgraph.breadth_first_order(template.adjacency, 0, directed=False, return_predecessors=True)
@@ -102,7 +107,7 @@ def template_operators(template: Template) -> TemplateOperators:
     face_fill = tuple(_face_fill(template, axis, side) for axis in range(3) for side in (0, template.cells))
     h_inv.flags.writeable = False
     return TemplateOperators(template, grad_rhs.tocsr(), h_inv, constraint, laplacian[1:], schur_lu,
-                             gradients_to_rhs, pinned, tuple(levels), face_fill)
+                             gradients_to_rhs, pinned, poisson, rhs_ordered, tuple(levels), face_fill)
 
 
 def _face_fill(template: Template, axis: int, side: int):

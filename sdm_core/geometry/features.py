@@ -213,11 +213,12 @@ def gradient_columns(f: np.ndarray) -> np.ndarray:
     contiguous; vertices go in blocks that keep the temporaries of Rodrigues' formula in cache.
     """
     n_batch, v_count = f.shape[:2]
-    comp = np.ascontiguousarray(f.transpose(2, 1, 0))  # (9, V, B)
     out = np.empty((v_count, 3, 3, n_batch))  # [v, s, r, b]
     step = max(1, _mat3.BLOCK // n_batch)
     for v0 in range(0, v_count, step):
-        _rs_product(comp[:, v0:v0 + step], out[v0:v0 + step], lambda r, s: (slice(None), s, r))
+        # (9, step, B) per block: transposing all of f at once (4.6 MB at 60 parts) runs at a fifth of the speed
+        comp = np.ascontiguousarray(f[:, v0:v0 + step].transpose(2, 1, 0))
+        _rs_product(comp, out[v0:v0 + step], lambda r, s: (slice(None), s, r))
     return out.reshape(3 * v_count, 3 * n_batch)
 
 

@@ -1,10 +1,12 @@
-"""Vertex positions from deformation features: one sparse Laplacian solve, factored once per template.
+"""Vertex positions from deformation features: one Laplacian solve with a solver built once per template.
 
 The positions ``q`` solve ``L q = b`` where ``L`` is the template's cotangent Laplacian and
 ``b_k = sum_j w_kj (T_k + T_j)(p_k - p_j) / 2`` collects the deformation gradients ``T = R S`` rebuilt
-from the features. ``L`` depends only on the template, so its factorization (vertex 0 pinned: the
-solution is defined up to translation) is computed once and reused for every part of every shape, with
-all parts of a batch as right-hand sides of one solve.
+from the features. ``L`` depends only on the template, so its solver (vertex 0 pinned: the solution is
+defined up to translation) is built once and reused for every part of every shape, with the parts of a
+batch as right-hand sides of one solve. The built-in templates are cubes whose faces are regular grids,
+and their system is solved by sine transforms on the faces (``sdm_core.geometry._poisson``, exact and
+about 3x faster than sparse LU); any other template by SuperLU's factor.
 """
 
 from __future__ import annotations
@@ -21,14 +23,18 @@ from ._operators import template_operators
 from .features import N_FEATURES, check_features, gradient_columns
 from .template import Template, get_template
 
-__all__ = ["bounds", "carry_mesh", "map_between_boxes", "place_in_box", "reconstruct"]
+__all__ = ["SOLVERS", "bounds", "carry_mesh", "map_between_boxes", "place_in_box", "reconstruct"]
 
+#: the solvers of the reconstruction's Laplacian system (``"auto"`` takes the first that applies)
+SOLVERS = ("sine", "superlu")
 #: parts per solve: 24 right-hand sides is where SuperLU's multi-column solve is fastest per column
 _CHUNK = 8
+#: parts per solve with the sine-transform solver: its matrix products gain up to about 64 parts
+_CHUNK_SINE = 64
 
 
-def reconstruct(features, *, template="19.2k", boxes=None, fit: str = "center", threads: int | None = None
-                ) -> np.ndarray:
+def reconstruct(features, *, template="19.2k", boxes=None, fit: str = "center", threads: int | None = None,
+                solver: str = "auto") -> np.ndarray:
     """Vertex positions of the template deformed by `features`.
 
     Parameters
@@ -43,8 +49,13 @@ def reconstruct(features, *, template="19.2k", boxes=None, fit: str = "center", 
         ``"scale"`` also scales each axis so that the mesh fills the box exactly (after a refinement has
         changed the box).
     threads : int, optional
-        Chunks of parts solved at the same time (default: one per core, at most one per chunk of
-        ``_CHUNK`` parts); the results do not depend on it.
+        Chunks of parts solved at the same time. Default: one chunk at a time for ``"sine"`` (its matrix
+        products use every core), one per core for ``"superlu"``. The results do not depend on it.
+    solver : {"auto", "sine", "superlu"}, default "auto"
+        How the Laplacian system is solved; both are exact (they agree to rounding). ``"sine"``: the
+        template's cube faces by sine transforms and its edges by a dense Schur complement, for the
+        built-in templates; ``"superlu"``: the sparse LU factor, for any template. ``"auto"`` takes
+        ``"sine"`` when the template allows it.
 
     Returns
     -------
@@ -61,11 +72,18 @@ def reconstruct(features, *, template="19.2k", boxes=None, fit: str = "center", 
 
     Notes
     -----
-    Per batch: ``3B`` sparse triangular solves with the cached factor and one sparse product; at 19.2K
-    triangles a few milliseconds per part.
+    Per batch: Rodrigues' formula per vertex, one sparse product and the solve of ``3B`` right-hand sides
+    with the solver built once per template; at 19.2K triangles about 2-3 ms per part on 2 cores
+    (RESULTS.md "Generation").
     """
     tpl = template if isinstance(template, Template) else get_template(template)
     ops = template_operators(tpl)
+    if solver not in ("auto", *SOLVERS):
+        raise InvalidInputError(f"solver must be 'auto', 'sine' or 'superlu'; got {solver!r}")
+    if solver == "sine" and ops.poisson is None:
+        raise InvalidInputError(f"solver='sine' needs a template whose cube faces carry the grid's 5-point "
+                                f"stencil; the {tpl.name} template does not: use solver='superlu' or 'auto'")
+    sine = ops.poisson is not None and solver != "superlu"
     f = np.asarray(features, dtype=float)
     single = f.ndim == 2
     if single:
@@ -77,24 +95,42 @@ def reconstruct(features, *, template="19.2k", boxes=None, fit: str = "center", 
     check_features(f)
     n_batch = len(f)
     pos = np.empty((n_batch, v_count, 3))
+    size = _CHUNK_SINE if sine else _CHUNK
 
     def solve(start: int) -> None:
-        chunk = f[start:start + _CHUNK]
+        chunk = f[start:start + size]
         cols = gradient_columns(chunk)  # row 3v + s, column r B + b: T_b[v][r, s]
-        rhs = np.asfortranarray((ops.rhs_from_gradients @ cols)[1:])
-        q = np.zeros((v_count, 3 * len(chunk)))
-        q[1:] = ops.pinned_laplacian.solve(rhs)
-        q -= 0.5 * (q.min(axis=0) + q.max(axis=0))  # bounding-box centre at the origin, per part and axis
-        pos[start:start + _CHUNK] = q.reshape(v_count, 3, len(chunk)).transpose(2, 0, 1)
+        out = pos[start:start + size]
+        if not sine:
+            q = np.zeros((v_count, 3 * len(chunk)))
+            q[1:] = ops.pinned_laplacian.solve(np.asfortranarray((ops.rhs_from_gradients @ cols)[1:]))
+            q -= 0.5 * (q.min(axis=0) + q.max(axis=0))  # bounding-box centre at the origin, per part and axis
+            out[:] = q.reshape(v_count, 3, len(chunk)).transpose(2, 0, 1)
+            return
+        rhs = ops.rhs_ordered @ cols  # rows in the solver's order: the system is never gathered or scattered
+        n_int = ops.poisson.n_interior
+        x_int, x_skel = ops.poisson.solve_ordered(rhs[:n_int], rhs[n_int:])
+        lo = np.minimum(np.minimum(x_int.min(axis=0), x_skel.min(axis=0)), 0.0)  # vertex 0 is pinned at 0
+        hi = np.maximum(np.maximum(x_int.max(axis=0), x_skel.max(axis=0)), 0.0)
+        centre = 0.5 * (lo + hi)
+        x_int -= centre
+        x_skel -= centre
+        vertex = ops.poisson.order + 1
+        out[:, vertex[:n_int]] = x_int.reshape(n_int, 3, len(chunk)).transpose(2, 0, 1)
+        out[:, vertex[n_int:]] = x_skel.reshape(-1, 3, len(chunk)).transpose(2, 0, 1)
+        out[:, 0] = -centre.reshape(3, len(chunk)).T
 
-    starts = range(0, n_batch, _CHUNK)
-    n_threads = min(len(starts), os.cpu_count() or 1) if threads is None else int(threads)
+    starts = range(0, n_batch, size)
+    if threads is None:
+        n_threads = 1 if sine else min(len(starts), os.cpu_count() or 1)
+    else:
+        n_threads = int(threads)
     if n_threads < 1:
         raise InvalidInputError(f"threads must be >= 1; got {threads}")
     if n_threads == 1:
         for start in starts:
             solve(start)
-    else:  # SuperLU's solve and numpy's array loops release the GIL: chunks solve side by side
+    else:  # the solves and numpy's array loops release the GIL: chunks solve side by side
         with ThreadPoolExecutor(n_threads) as pool:
             list(pool.map(solve, starts))
     if boxes is not None:

@@ -1,7 +1,10 @@
 """Reconstruction from features: exact round trips, batching, placement in boxes."""
 
+import dataclasses
+
 import numpy as np
 import pytest
+import scipy.sparse as sp
 import trimesh
 
 from sdm_core.exceptions import InvalidInputError
@@ -87,14 +90,54 @@ def test_bad_inputs():
         place_in_box(t.vertices, Box([0, 0, 0], [1, 1, 1]), fit="stretch")
 
 
-def test_chunks_solved_in_threads_equal_one_thread():
+@pytest.mark.parametrize("solver", ["sine", "superlu"])
+def test_chunks_solved_in_threads_equal_one_thread(solver, monkeypatch):
+    monkeypatch.setattr("sdm_core.geometry.reconstruction._CHUNK_SINE", 8)  # several chunks for both solvers
     tpl = get_template("4.8k")
     rng = np.random.default_rng(3)
     stretched = np.stack([tpl.vertices * rng.uniform(0.2, 2.0, 3) + 0.01 * rng.normal(size=tpl.vertices.shape)
                           for _ in range(19)])  # three chunks of parts, the last one short
     feats = extract_features(stretched, template=tpl)
-    one = reconstruct(feats, template=tpl, threads=1)
-    assert np.array_equal(reconstruct(feats, template=tpl, threads=2), one)
+    one = reconstruct(feats, template=tpl, threads=1, solver=solver)
+    assert np.array_equal(reconstruct(feats, template=tpl, threads=2, solver=solver), one)
     assert np.allclose(one[4] - one[4].mean(axis=0), stretched[4] - stretched[4].mean(axis=0), atol=1e-3)
     with pytest.raises(InvalidInputError, match="threads must be >= 1; got 0"):
-        reconstruct(feats, template=tpl, threads=0)
+        reconstruct(feats, template=tpl, threads=0, solver=solver)
+
+
+@pytest.mark.parametrize("res", ["4.8k", "19.2k"])
+def test_the_two_solvers_agree_to_rounding(res):
+    """The sine-transform solver (the default on the built-in templates) against SuperLU's factor, on a
+    batch of strongly deformed parts that spans two of its chunks."""
+    t = get_template(res)
+    x, y, z = t.vertices.T
+    rng = np.random.default_rng(4)
+    shapes = []
+    for _ in range(70 if res == "4.8k" else 3):
+        ang = rng.uniform(-3.0, 3.0) * y
+        shapes.append(np.stack([x * np.cos(ang) - z * np.sin(ang), rng.uniform(0.5, 3.0) * y + 0.2 * x ** 2,
+                                x * np.sin(ang) + z * np.cos(ang)], 1))
+    feats = extract_features(np.stack(shapes), template=t)
+    sine = reconstruct(feats, template=t, solver="sine")
+    assert np.array_equal(reconstruct(feats, template=t), sine)  # auto
+    lu = reconstruct(feats, template=t, solver="superlu")
+    assert np.abs(sine - lu).max() < 1e-10 * _size(lu[0])
+    assert np.abs(sine[-1] - _centred(shapes[-1])).max() < 1e-6 * _size(shapes[-1])
+
+
+def test_a_template_without_the_grid_stencil_is_solved_by_superlu():
+    """A template whose Laplacian is not the cube grid's (here: weights moved by 1 %) has no sine solver:
+    "auto" takes SuperLU, "sine" is refused by name."""
+    tpl = get_template("4.8k")
+    i, j = tpl.edges.T
+    w = tpl.cot_weights * (1.0 + 0.01 * np.cos(np.arange(len(i))))
+    n = tpl.n_vertices
+    adj = sp.csr_matrix((np.r_[w, w], (np.r_[i, j], np.r_[j, i])), shape=(n, n))
+    other = dataclasses.replace(tpl, laplacian=(sp.diags(np.asarray(adj.sum(axis=1)).ravel()) - adj).tocsr())
+    feats = extract_features(tpl.vertices * [2.0, 1.0, 0.5], template=tpl)
+    assert np.array_equal(reconstruct(feats, template=other), reconstruct(feats, template=other, solver="superlu"))
+    with pytest.raises(InvalidInputError, match="solver='sine' needs a template whose cube faces carry the grid's "
+                                                "5-point stencil; the 4.8k template does not"):
+        reconstruct(feats, template=other, solver="sine")
+    with pytest.raises(InvalidInputError, match="solver must be 'auto', 'sine' or 'superlu'; got 'cg'"):
+        reconstruct(feats, template=tpl, solver="cg")
