@@ -15,8 +15,10 @@ Writes the section "Generation" of benchmarks/RESULTS.md. Run:
 from __future__ import annotations
 
 import argparse
+import resource
 import sys
 import time
+import tracemalloc
 
 import numpy as np
 import torch
@@ -31,21 +33,34 @@ from sdm_core.geometry.reconstruction import bounds
 from sdm_core.nets import SPVAE, PartVAE, PartVAEConfig, SPVAEConfig
 from sdm_core.support.representation import decode_layout, decoded_existence, encode_layout
 
-#: what was tried on the reconstruction's solve (measured 2026-12-20, side by side, 24 right-hand sides at 19.2K)
+#: the reconstruction's solve: what was tried before (2026-12-20) and what is kept (2026-12-21)
 RECONSTRUCTION_NOTE = (
-    "Where the reconstruction's time goes (cProfile, 180 parts): the SuperLU solves with the cached factor "
-    "52 %, Rodrigues' formula for the deformation gradients 24 %, the rest copies and the sparse product. "
-    "Tried on the solve, none kept: (1) an exact fast Poisson solver for the template (inside each cube face "
-    "the cotangent Laplacian is the 5-point stencil, so the faces' interiors are diagonalized by the sine "
-    "transform and only the 475 skeleton vertices need a dense Schur complement): equal to SuperLU to 2e-14 "
-    "but 0.83x its speed in the reconstruction (the dense transforms cost O(cells) per vertex, 4x SuperLU's "
-    "flops, and the FFT form is slower still at 39 points); (2) CHOLMOD's supernodal Cholesky (cholespy): "
-    "1.2x in the reconstruction, not worth a dependency; (3) a float32 factor: 1.7x, but 5e-4 relative error "
-    "in the positions; (4) a nested-dissection ordering: fewer nonzeros, slower solves. Two threads do not "
-    "help (20 solves: 0.72 s in one thread, 0.68 s in two), and two processes solving side by side each run "
-    "at half speed: on this machine the solve is bound by memory traffic. So 36 ms per shape is out of reach "
-    "here with an exact float64 "
-    "reconstruction at 19.2K: the solves alone cost about 28 ms per chair.\n\n")
+    "The reconstruction's solve is the sine-transform solver (`sdm_core.geometry._poisson`, exact: it equals "
+    "SuperLU's solution to rounding, tested). Inside each cube face the template's cotangent Laplacian is the "
+    "5-point stencil, so with the cube's edges (the 475 skeleton vertices) eliminated by a dense Schur "
+    "complement, each face's interior is diagonalized by the orthonormal sine transform, applied as two "
+    "matrix products per face. SuperLU's sparse triangular solves do 1.4 MFlop per right-hand side at memory "
+    "speed (about 2 GFlop/s here); the transforms do about 3 MFlop as dense products. A first version of this "
+    "solver (2026-12-20) was 0.83x SuperLU's speed: it applied four transforms per solve and gathered the "
+    "faces out of the system. Now the skeleton's right-hand side reads only the rim of the faces' solution and "
+    "the skeleton's correction of the faces is a rank-4 term in the transformed basis (two transforms in all), "
+    "and the right-hand side is assembled in the solver's row order (no gather). Tried and not kept, "
+    "2026-12-20: CHOLMOD's supernodal Cholesky (cholespy; also through cvxopt, 2026-12-21: 1.0 ms per column "
+    "against SuperLU's 0.8), a float32 factor (5e-4 relative error in the positions), a nested-dissection "
+    "ordering (fewer nonzeros, slower solves); 2026-12-21: SuperLU's own factor as dense column blocks with "
+    "BLAS-3 products (exact, but the blocks of a surface mesh's factor are 4 columns wide on average: 2x "
+    "slower). Rodrigues' formula is now the largest part of the reconstruction (numpy's per-element floor; "
+    "scipy's Rotation and torch are slower here).\n\n")
+
+
+def traced_peak_mib(fn) -> float:
+    """Peak MiB that numpy allocates during one call of `fn` (tracemalloc; torch's allocations are not traced).
+    Run apart from the timings: tracing slows what it traces."""
+    tracemalloc.start()
+    fn()
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    return peak / 2 ** 20
 
 
 def timed(fn, repeats: int = 3) -> float:
@@ -92,6 +107,8 @@ def main(argv=None) -> int:
         rep[:, :2 * n + 1] = np.clip(rep[:, :2 * n + 1] + rng.normal(0.0, 0.15, (n, 2 * n + 1)), -0.2, 1.2)
         reps.append(rep)
     halves = np.ones((n, 3))
+    # SDMNet.decode hands the reconstruction a (B, V, 9) view of the decoders' channel-major (9, V, B) output
+    handed_over = np.ascontiguousarray(all_feats.transpose(2, 1, 0)).transpose(2, 1, 0)
 
     def structures():
         for rep in reps:
@@ -100,8 +117,8 @@ def main(argv=None) -> int:
     stages = {
         "SP-VAE decode": timed(lambda: spvae.decode(z)),
         "structure decoding (valid, per shape)": timed(structures),
-        "PartVAE decodes (one call per slot)": timed(lambda: [partvae.decode(lat) for lat in slot_latents]),
-        "reconstruction (all parts, batched)": timed(lambda: reconstruct(all_feats, template=tpl)),
+        "PartVAE decodes (one call per slot)": timed(lambda: [partvae.decode_channel_major(lat) for lat in slot_latents]),
+        "reconstruction (all parts, batched)": timed(lambda: reconstruct(handed_over, template=tpl)),
         "refinement (auto backend, per layout)": timed(lambda: [sdm_core.refine(lay) for lay in layouts]),
     }
     rebuilt = reconstruct(all_feats, template=tpl)
@@ -113,19 +130,27 @@ def main(argv=None) -> int:
             tpl.mesh(place_in_box(v, b, fit="scale"))
 
     stages["meshes into their boxes"] = timed(into_boxes)
-    # side by side in this run: the layouts the stages had before (2026-12-17) against today's
-    def permuting_decode(lat):  # the expand's output permuted to channel-major, a new tensor per layer
-        h = partvae.expand(lat).view(len(lat), tpl.n_vertices, -1).permute(2, 1, 0).contiguous()
-        h = torch.tanh(torch.addmm(torch.addmm(partvae.dec1.own.bias[:, None], partvae.dec1.own.weight,
-                                              h.reshape(h.shape[0], -1)),
-                                   partvae.dec1.ring.weight, partvae.dec1.ring_mean(h).reshape(h.shape[0], -1)))
-        h = h.view(-1, tpl.n_vertices, len(lat))
-        y = torch.addmm(torch.addmm(partvae.dec2.own.bias[:, None], partvae.dec2.own.weight, h.reshape(h.shape[0], -1)),
-                        partvae.dec2.ring.weight, partvae.dec2.ring_mean(h).reshape(h.shape[0], -1))
-        return y.view(-1, tpl.n_vertices, len(lat)).permute(2, 1, 0).contiguous()
+    # side by side in this run: the stages as they were at the start of 2026-12-21 against today's
+    c_dim, v_dim = partvae.config.channels, tpl.n_vertices
+    blocks64 = {}
+    for layer in (partvae.dec1, partvae.dec2):  # the ring means with 64-bit CSR indices, as they were
+        blk = layer.ring_mean.block
+        blocks64[id(layer)] = torch.sparse_csr_tensor(blk.crow_indices().long(), blk.col_indices().long(),
+                                                      blk.values(), blk.shape)
+
+    def previous_conv(layer, x):
+        b = x.shape[2]
+        ring = (blocks64[id(layer)] @ x.reshape(c_dim * v_dim, b)).view(c_dim, v_dim * b)
+        y = torch.addmm(layer.own.bias[:, None], layer.own.weight, x.reshape(c_dim, v_dim * b))
+        return y.addmm_(layer.ring.weight, ring).view(-1, v_dim, b)
+
+    def previous_decode(lat):  # torch's tanh_, 64-bit CSR indices, the transposing copy at the end
+        weight, bias = partvae._channel_major_expand()
+        h = previous_conv(partvae.dec1, torch.addmm(bias[:, None], weight, lat.t()).view(c_dim, v_dim, len(lat))).tanh_()
+        return previous_conv(partvae.dec2, h).permute(2, 1, 0).contiguous()
 
     check = slot_latents[0]
-    assert torch.allclose(permuting_decode(check), partvae.decode(check), atol=1e-5)
+    assert torch.allclose(previous_decode(check), partvae.decode(check), atol=1e-5)
 
     def row_wise_boxes():  # numpy's (n, 3) reductions and broadcasts, whose inner loop is a row of 3
         for v, b in zip(rebuilt, boxes):
@@ -134,18 +159,24 @@ def main(argv=None) -> int:
             half = 0.5 * (hi - lo)
             tpl.mesh((v - 0.5 * (lo + hi)) * np.divide(b.half_size, half, out=np.ones(3), where=half > 0) + b.center)
 
-    pairs = {"PartVAE decodes": (lambda: [permuting_decode(lat) for lat in slot_latents],
-                                 lambda: [partvae.decode(lat) for lat in slot_latents]),
+    pairs = {"PartVAE decodes": (lambda: [previous_decode(lat) for lat in slot_latents],
+                                 lambda: [partvae.decode_channel_major(lat) for lat in slot_latents]),
+             "reconstruction (SuperLU, then the sine transforms)": (
+                 lambda: reconstruct(all_feats, template=tpl, solver="superlu"),
+                 lambda: reconstruct(handed_over, template=tpl)),
              "meshes into their boxes": (row_wise_boxes, into_boxes)}
-    side = ["| stage | before (ms per shape) | now (ms per shape) | ratio |", "|---|---:|---:|---:|"]
+    side = ["| stage | before (ms per shape) | now (ms per shape) | ratio | numpy peak MiB before / now |",
+            "|---|---:|---:|---:|---:|"]
     for name, (before, now) in pairs.items():
         ratios, b_times, n_times = [], [], []
         before(), now()
         for _ in range(5):  # interleaved: both see the same machine
             b_times.append(timing(before, 1)), n_times.append(timing(now, 1))
             ratios.append(b_times[-1] / n_times[-1])
+        peaks = ("torch, not traced" if name == "PartVAE decodes"
+                 else f"{traced_peak_mib(before):.0f} / {traced_peak_mib(now):.0f}")
         side.append(f"| {name} | {1e3 * np.median(b_times) / args.batch:.2f} | {1e3 * np.median(n_times) / args.batch:.2f}"
-                    f" | {np.median(ratios):.2f}x |")
+                    f" | {np.median(ratios):.2f}x | {peaks} |")
     rows = ["| stage | ms per batch | ms per shape |", "|---|---:|---:|"]
     sizes = ", ".join(str(c) for c in slot_rows.values())
     for name, seconds in stages.items():
@@ -158,12 +189,16 @@ def main(argv=None) -> int:
             f"({len(slot_rows)} calls of {sizes} rows).\n\n" + "\n".join(rows) +
             f"\n\nTarget: <= 36 ms per shape (the paper on a GTX 1080Ti): {'met' if 1e3 * total <= 36 else 'not met'}"
             f" ({1e3 * total:.1f} ms). Largest stage: {max(stages, key=stages.get)}.\n\n"
-            "Side by side in this run (median of 5 interleaved pairs): the PartVAE decode as it was (the expand's "
-            "output permuted to channel-major, a new tensor per step) against the inference path (the expand's "
-            "rows reordered once, so its product is channel-major; in-place accumulation and tanh), and the "
-            "placement with numpy's row-wise (n, 3) reductions and broadcasts against column-wise ones:\n\n"
+            "Side by side in this run (median of 5 interleaved pairs): the PartVAE decode as it was at the start of "
+            "2026-12-21 (torch's tanh, 64-bit CSR indices, a transposing copy of the output) against now (numpy's "
+            "tanh in place, about 10x torch's CPU kernel here; 32-bit indices, which the CPU product does not "
+            "convert on every call; the output left channel-major for the reconstruction); the reconstruction "
+            "with SuperLU's factor (8 parts per chunk, a chunk per core) against the sine-transform solver on the "
+            "channel-major view (up to 32 parts per chunk, a chunk per core, each on one BLAS thread); the placement "
+            "with numpy's row-wise (n, 3) reductions against column-wise ones:\n\n"
             + "\n".join(side) + "\n\n" + RECONSTRUCTION_NOTE
-            + f"Total {time.time() - started:.0f} s.\n")
+            + f"Peak resident memory of the run {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB. "
+            f"Total {time.time() - started:.0f} s.\n")
     write_section("Generation", body)
     print(body)
     return 0

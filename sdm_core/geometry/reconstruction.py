@@ -11,12 +11,14 @@ about 3x faster than sparse LU); any other template by SuperLU's factor.
 
 from __future__ import annotations
 
+import contextlib
 import os
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
 from .._extras import require
+from .._threads import single_blas_thread
 from ..exceptions import InvalidInputError
 from ..structures.box import Box
 from ._operators import template_operators
@@ -29,8 +31,11 @@ __all__ = ["SOLVERS", "bounds", "carry_mesh", "map_between_boxes", "place_in_box
 SOLVERS = ("sine", "superlu")
 #: parts per solve: 24 right-hand sides is where SuperLU's multi-column solve is fastest per column
 _CHUNK = 8
-#: parts per solve with the sine-transform solver: its matrix products gain up to about 64 parts
-_CHUNK_SINE = 64
+#: parts per solve with the sine-transform solver: at most _CHUNK_SINE; a batch is split between the cores
+#: down to chunks of _CHUNK_SINE_MIN (smaller chunks cost more than the second core gives: 11 parts in two
+#: chunks 3.6 ms per part, in one 3.2)
+_CHUNK_SINE = 32
+_CHUNK_SINE_MIN = 16
 
 
 def reconstruct(features, *, template="19.2k", boxes=None, fit: str = "center", threads: int | None = None,
@@ -49,8 +54,9 @@ def reconstruct(features, *, template="19.2k", boxes=None, fit: str = "center", 
         ``"scale"`` also scales each axis so that the mesh fills the box exactly (after a refinement has
         changed the box).
     threads : int, optional
-        Chunks of parts solved at the same time. Default: one chunk at a time for ``"sine"`` (its matrix
-        products use every core), one per core for ``"superlu"``. The results do not depend on it.
+        Chunks of parts solved at the same time (default: one per core). The results do not depend on it:
+        with ``"sine"`` every chunk runs on one BLAS thread, whatever the BLAS's own setting (2 chunks on one
+        BLAS thread each are 1.9x one chunk on a 2-thread BLAS here, whose threads only compete).
     solver : {"auto", "sine", "superlu"}, default "auto"
         How the Laplacian system is solved; both are exact (they agree to rounding). ``"sine"``: the
         template's cube faces by sine transforms and its edges by a dense Schur complement, for the
@@ -95,7 +101,8 @@ def reconstruct(features, *, template="19.2k", boxes=None, fit: str = "center", 
     check_features(f)
     n_batch = len(f)
     pos = np.empty((n_batch, v_count, 3))
-    size = _CHUNK_SINE if sine else _CHUNK
+    n_cpu = os.cpu_count() or 1
+    size = min(_CHUNK_SINE, max(_CHUNK_SINE_MIN, -(-n_batch // n_cpu))) if sine else _CHUNK
 
     def solve(start: int) -> None:
         chunk = f[start:start + size]
@@ -121,18 +128,16 @@ def reconstruct(features, *, template="19.2k", boxes=None, fit: str = "center", 
         out[:, 0] = -centre.reshape(3, len(chunk)).T
 
     starts = range(0, n_batch, size)
-    if threads is None:
-        n_threads = 1 if sine else min(len(starts), os.cpu_count() or 1)
-    else:
-        n_threads = int(threads)
+    n_threads = min(len(starts), n_cpu) if threads is None else int(threads)
     if n_threads < 1:
         raise InvalidInputError(f"threads must be >= 1; got {threads}")
-    if n_threads == 1:
-        for start in starts:
-            solve(start)
-    else:  # the solves and numpy's array loops release the GIL: chunks solve side by side
-        with ThreadPoolExecutor(n_threads) as pool:
-            list(pool.map(solve, starts))
+    with single_blas_thread() if sine else contextlib.nullcontext():
+        if n_threads == 1:
+            for start in starts:
+                solve(start)
+        else:  # the solves and numpy's array loops release the GIL: chunks solve side by side
+            with ThreadPoolExecutor(n_threads) as pool:
+                list(pool.map(solve, starts))
     if boxes is not None:
         box_list = [boxes] if isinstance(boxes, Box) else list(boxes)
         if len(box_list) != n_batch:

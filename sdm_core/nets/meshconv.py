@@ -23,7 +23,7 @@ import numpy as np
 import torch
 from torch import nn
 
-__all__ = ["MeshConv", "RingMean", "neighbor_table", "ring_mean_matrix"]
+__all__ = ["MeshConv", "RingMean", "inplace_tanh", "neighbor_table", "ring_mean_matrix"]
 
 
 def neighbor_table(neighbors: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
@@ -56,9 +56,24 @@ def ring_mean_matrix(neighbors: np.ndarray, channels: int = 1) -> torch.Tensor:
 
 
 def _csr(coo: torch.Tensor) -> torch.Tensor:
+    """`coo` in CSR with 32-bit indices: the CPU product converts 64-bit ones on every call (1.34x faster
+    at 19.2K, 9 channels, 16 columns)."""
     with warnings.catch_warnings():  # "sparse CSR support is in beta": the product is all we use
         warnings.simplefilter("ignore", UserWarning)
-        return coo.to_sparse_csr()
+        csr = coo.to_sparse_csr()
+        return torch.sparse_csr_tensor(csr.crow_indices().to(torch.int32), csr.col_indices().to(torch.int32),
+                                       csr.values(), csr.shape)
+
+
+def inplace_tanh(x: torch.Tensor) -> torch.Tensor:
+    """``x.tanh_()``; with autograd off, a contiguous CPU tensor goes through numpy's vectorized tanh, which
+    is about 10x torch's CPU kernel here (0.32 against 3.4 ms for 1.4M float32 values). With autograd on
+    it is torch's (numpy would bypass the version counter that guards saved tensors)."""
+    if not torch.is_grad_enabled() and x.device.type == "cpu" and x.is_contiguous() and not x.requires_grad:
+        values = x.numpy()
+        np.tanh(values, out=values)
+        return x
+    return x.tanh_()
 
 
 class _SparseProduct(torch.autograd.Function):

@@ -359,10 +359,13 @@ class SDMNet:
                 continue
             with torch.no_grad():
                 vae = self.partvaes[label]
-                feats = to_numpy(vae.decode(to_model(reps[rows, s, vb.latent], vae)))
-            blocks.append(denormalize_features(feats, self.minimum[label], self.maximum[label]))
+                feats = to_numpy(vae.decode_channel_major(to_model(reps[rows, s, vb.latent], vae)))  # (9, V, b)
+            blocks.append(denormalize_features(feats, self.minimum[label].T[:, :, None],
+                                               self.maximum[label].T[:, :, None]))
             keys += [(b, s) for b in rows]
-        meshes = dict(zip(keys, reconstruct(np.concatenate(blocks), template=self.template))) if blocks else {}
+        # the reconstruction takes (B, V, 9); a view of the channel-major (9, V, B) saves two transposing copies
+        meshes = (dict(zip(keys, reconstruct(np.concatenate(blocks, axis=2).transpose(2, 1, 0),
+                                             template=self.template))) if blocks else {})
         out = []
         for b in range(len(reps)):
             if b in invalid:

@@ -18,7 +18,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from .meshconv import MeshConv, RingMean
+from .meshconv import MeshConv, RingMean, inplace_tanh
 from .spvae import VAEBase
 
 __all__ = ["PartVAE", "PartVAEConfig"]
@@ -79,11 +79,18 @@ class PartVAE(VAEBase):
     # between the layers the features are channel-major (C, V, B) (sdm_core.nets.meshconv); the flattened
     # vector keeps the batch-major order (B, V, C) the fully connected layers were always trained on
     def encode(self, x: torch.Tensor):
-        h = self.enc2.channel_major(torch.tanh(self.enc1.channel_major(x.permute(2, 1, 0).contiguous())))
+        h = self.enc1.channel_major(x.permute(2, 1, 0).contiguous())
+        h = self.enc2.channel_major(torch.tanh(h) if torch.is_grad_enabled() else inplace_tanh(h))
         h = h.permute(2, 1, 0).reshape(len(x), -1)
         return self.mu(h), self.logvar(h)
 
     def decode(self, z: torch.Tensor) -> torch.Tensor:
+        """``(B, V, 9)`` normalized features from latents ``(B, 64)``."""
+        return self.decode_channel_major(z).permute(2, 1, 0).contiguous()
+
+    def decode_channel_major(self, z: torch.Tensor) -> torch.Tensor:
+        """:meth:`decode` without the final transposing copy: ``(9, V, B)``, the layouts' own order (what
+        the reconstruction reads vertex block by vertex block)."""
         c, v = self.config.channels, self.config.n_vertices
         if torch.is_grad_enabled():
             h = self.expand(z).view(len(z), v, c).permute(2, 1, 0).contiguous()
@@ -91,8 +98,8 @@ class PartVAE(VAEBase):
         else:  # inference: the expand's rows reordered once (cached) make its product channel-major already,
             # and the layers work in place: 1.22x per decode at 19.2K, side by side (benchmarks/RESULTS.md, "Generation")
             weight, bias = self._channel_major_expand()
-            h = self.dec1.channel_major(torch.addmm(bias[:, None], weight, z.t()).view(c, v, len(z))).tanh_()
-        return self.dec2.channel_major(h).permute(2, 1, 0).contiguous()
+            h = inplace_tanh(self.dec1.channel_major(torch.addmm(bias[:, None], weight, z.t()).view(c, v, len(z))))
+        return self.dec2.channel_major(h)
 
     def _channel_major_expand(self) -> tuple[torch.Tensor, torch.Tensor]:
         """The expand layer's weight ``(C * V, latent)`` and bias with rows in channel-major order, rebuilt

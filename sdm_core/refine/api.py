@@ -11,10 +11,10 @@ import numpy as np
 
 from .._defaults import REFINE
 from .._executors import as_executor, progress_bar, run_tasks
+from .._threads import single_blas_thread
 from .._validation import check_array, check_positive
 from ..exceptions import InfeasibleError, InvalidInputError, RefinementFailedError, SolverTimeout
 from ..structures import Box, EqualLength, Layout, Part, Support, Symmetry
-from ._threads import single_blas_thread
 from .backends import get_backend
 from .finalize import finalize
 from .problem import build_problem

@@ -93,6 +93,7 @@ def test_bad_inputs():
 @pytest.mark.parametrize("solver", ["sine", "superlu"])
 def test_chunks_solved_in_threads_equal_one_thread(solver, monkeypatch):
     monkeypatch.setattr("sdm_core.geometry.reconstruction._CHUNK_SINE", 8)  # several chunks for both solvers
+    monkeypatch.setattr("sdm_core.geometry.reconstruction._CHUNK_SINE_MIN", 8)
     tpl = get_template("4.8k")
     rng = np.random.default_rng(3)
     stretched = np.stack([tpl.vertices * rng.uniform(0.2, 2.0, 3) + 0.01 * rng.normal(size=tpl.vertices.shape)
@@ -141,3 +142,34 @@ def test_a_template_without_the_grid_stencil_is_solved_by_superlu():
         reconstruct(feats, template=other, solver="sine")
     with pytest.raises(InvalidInputError, match="solver must be 'auto', 'sine' or 'superlu'; got 'cg'"):
         reconstruct(feats, template=tpl, solver="cg")
+
+
+def test_a_channel_major_view_is_read_in_place_with_the_same_result():
+    """The networks hand over (B, V, 9) features as a view of a (9, V, B) array; the result is the same."""
+    tpl = get_template("4.8k")
+    rng = np.random.default_rng(6)
+    feats = extract_features(np.stack([tpl.vertices * rng.uniform(0.5, 2.0, 3) for _ in range(5)]), template=tpl)
+    view = np.ascontiguousarray(feats.transpose(2, 1, 0)).transpose(2, 1, 0)
+    assert not view.flags.c_contiguous and np.array_equal(view, feats)
+    for solver in ("sine", "superlu"):
+        assert np.array_equal(reconstruct(view, template=tpl, solver=solver), reconstruct(feats, template=tpl, solver=solver))
+
+
+def test_the_sine_solves_run_on_one_blas_thread_and_the_setting_comes_back(monkeypatch):
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    from sdm_core.geometry._poisson import FacePoisson
+
+    def blas_threads():
+        return {lib["filepath"]: lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"}
+
+    seen = []
+    solve = FacePoisson.solve_ordered
+    monkeypatch.setattr(FacePoisson, "solve_ordered", lambda self, *a: (seen.append(blas_threads()), solve(self, *a))[1])
+    tpl = get_template("4.8k")
+    feats = extract_features(np.stack([tpl.vertices * [2.0, 1.0, 0.5]] * 3), template=tpl)
+    with threadpool_limits(2, user_api="blas"):
+        before = blas_threads()
+        reconstruct(feats, template=tpl)
+        assert blas_threads() == before
+    assert seen and all(set(s.values()) == {1} for s in seen)

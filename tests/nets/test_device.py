@@ -40,8 +40,12 @@ def _checking_partvae(monkeypatch):
         assert z.device == device_of(self), f"PartVAE.decode got a tensor on {z.device}, the network is on {device_of(self)}"
         return torch.zeros(len(z), self.config.n_vertices, 9, device=z.device)
 
+    def decode_channel_major(self, z):
+        return decode(self, z).permute(2, 1, 0)
+
     monkeypatch.setattr(PartVAE, "encode", encode)
     monkeypatch.setattr(PartVAE, "decode", decode)
+    monkeypatch.setattr(PartVAE, "decode_channel_major", decode_channel_major)
 
 
 def _fake_numpy(expected):

@@ -125,6 +125,38 @@ def test_partvae_inference_decode_equals_the_training_decode_through_updates_and
             assert torch.allclose(loaded, ref, atol=1e-6) and torch.allclose(loaded, other.decode(z), atol=1e-6)
 
 
+def test_channel_major_decode_and_encode_under_no_grad_equal_the_autograd_path(tpl):
+    """decode_channel_major is decode without its final transpose; the inference paths (numpy's tanh in
+    place, the 32-bit CSR product) give the autograd path's numbers."""
+    torch.manual_seed(1)
+    vae = PartVAE(PartVAEConfig(n_vertices=tpl.n_vertices), tpl.neighbors)
+    z, x = torch.randn(4, 64), torch.randn(3, tpl.n_vertices, 9)
+    with torch.no_grad():
+        cm = vae.decode_channel_major(z)
+        mu, logvar = vae.encode(x)
+    assert cm.shape == (9, tpl.n_vertices, 4)
+    assert torch.allclose(cm.permute(2, 1, 0), vae.decode(z).detach(), atol=1e-6)
+    ref_mu, ref_logvar = vae.encode(x)
+    assert torch.allclose(mu, ref_mu.detach(), atol=1e-5) and torch.allclose(logvar, ref_logvar.detach(), atol=1e-5)
+    assert vae.dec1.ring_mean.block.crow_indices().dtype == torch.int32
+
+
+def test_inplace_tanh_is_tanh_in_place_and_leaves_autograd_to_torch():
+    from sdm_core.nets.meshconv import inplace_tanh
+
+    x = torch.linspace(-6.0, 6.0, 10001)
+    ref = torch.tanh(x)
+    with torch.no_grad():
+        y = x.clone()
+        assert inplace_tanh(y) is y and torch.allclose(y, ref, rtol=0, atol=2e-7)
+        strided = x.clone()[::2]  # not contiguous: torch's kernel, the same numbers
+        assert torch.allclose(inplace_tanh(strided), ref[::2], rtol=0, atol=2e-7)
+    leaf = torch.linspace(-2.0, 2.0, 7, requires_grad=True)
+    out = inplace_tanh(leaf * 1.0)  # autograd on: torch's tanh_, whose gradient is 1 - tanh^2
+    out.sum().backward()
+    assert torch.allclose(leaf.grad, 1 - torch.tanh(leaf.detach()) ** 2, atol=1e-6)
+
+
 def test_spvae_shapes_gradients_training_and_determinism():
     def make():
         torch.manual_seed(3)
