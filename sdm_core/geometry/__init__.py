@@ -2,7 +2,7 @@
 
 Every part is a deformed copy of one closed box mesh (:func:`get_template`), registered onto the part
 (:func:`register_part`), described by nine numbers per vertex (:func:`extract_features`) and rebuilt from
-them by one prefactored sparse solve (:func:`reconstruct`).
+them by one Laplacian solve with a solver built once per template (:func:`reconstruct`).
 """
 
 from .chamfer import chamfer_distance, sample_surface

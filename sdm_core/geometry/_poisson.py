@@ -15,7 +15,7 @@ skeleton's right-hand side needs the rim of the interior solution only, and the 
 interior by the skeleton's values is a rank-4 term in the transformed basis: neither needs a third
 transform.
 
-The solution agrees with SuperLU's to rounding (relative 1e-13, tested). A template whose face blocks
+The solution agrees with SuperLU's to rounding (about 1e-13 relative at 19.2K; the tests allow 1e-11). A template whose face blocks
 are not this stencil (any other mesh) gets ``None`` from :func:`build_face_poisson`, and the
 reconstruction keeps SuperLU.
 """
@@ -29,6 +29,8 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 
 from .template import Template
+
+__all__ = ["FacePoisson", "build_face_poisson"]
 
 #: the face blocks must equal ``w`` times the 5-point stencil to this relative tolerance
 _STENCIL_TOL = 1e-12
@@ -111,6 +113,8 @@ def build_face_poisson(template: Template, pinned: sp.spmatrix) -> FacePoisson |
     blocks are not a multiple of the 5-point stencil (then the caller keeps its sparse factor)."""
     c = template.cells
     m = c - 1
+    if m < 2:  # a face's first and last interior rows coincide: the rim layouts would count them twice
+        return None
     grid = template.grid[1:]
     a = sp.csr_matrix(pinned)
     faces = []
@@ -133,6 +137,10 @@ def build_face_poisson(template: Template, pinned: sp.spmatrix) -> FacePoisson |
     second = sp.diags([-np.ones(m - 1), 2.0 * np.ones(m), -np.ones(m - 1)], [-1, 0, 1])
     stencil = (sp.kron(second, sp.eye(m)) + sp.kron(sp.eye(m), second)).tocsr()
     weights = np.empty(6)
+    inner = a[interior][:, interior].tocoo()
+    across = (inner.row // (m * m)) != (inner.col // (m * m))
+    if across.any() and np.abs(inner.data[across]).max() > _STENCIL_TOL * np.abs(inner.data).max():
+        return None  # the faces' interiors couple to each other
     for f, face in enumerate(faces):
         block = a[face][:, face]
         weights[f] = block[0, 0] / 4.0

@@ -215,11 +215,12 @@ def gradient_columns(f: np.ndarray) -> np.ndarray:
     n_batch, v_count = f.shape[:2]
     out = np.empty((v_count, 3, 3, n_batch))  # [v, s, r, b]
     step = max(1, _mat3.BLOCK // n_batch)
-    channel_major = f.transpose(2, 1, 0)  # (9, V, B): a view, contiguous when f is a view of such an array
+    channel_major = f.transpose(2, 1, 0)  # (9, V, B): a view
+    in_place = channel_major.strides[-1] == channel_major.itemsize  # f views a channel-major array (or a slice)
     for v0 in range(0, v_count, step):
         # (9, step, B) per block: transposing all of f at once (41 MB at 60 parts) runs at a fifth of the speed
         comp = channel_major[:, v0:v0 + step]
-        if not channel_major.flags.c_contiguous:
+        if not in_place:
             comp = np.ascontiguousarray(comp)
         _rs_product(comp, out[v0:v0 + step], lambda r, s: (slice(None), s, r))
     return out.reshape(3 * v_count, 3 * n_batch)

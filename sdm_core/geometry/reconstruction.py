@@ -5,8 +5,9 @@ The positions ``q`` solve ``L q = b`` where ``L`` is the template's cotangent La
 from the features. ``L`` depends only on the template, so its solver (vertex 0 pinned: the solution is
 defined up to translation) is built once and reused for every part of every shape, with the parts of a
 batch as right-hand sides of one solve. The built-in templates are cubes whose faces are regular grids,
-and their system is solved by sine transforms on the faces (``sdm_core.geometry._poisson``, exact and
-about 3x faster than sparse LU); any other template by SuperLU's factor.
+and their system is solved by sine transforms on the faces (``sdm_core.geometry._poisson``, exact; with a
+chunk of parts per core, 2.4x SuperLU's path at 19.2K, RESULTS.md "Generation"); any other template by
+SuperLU's factor.
 """
 
 from __future__ import annotations
@@ -54,9 +55,10 @@ def reconstruct(features, *, template="19.2k", boxes=None, fit: str = "center", 
         ``"scale"`` also scales each axis so that the mesh fills the box exactly (after a refinement has
         changed the box).
     threads : int, optional
-        Chunks of parts solved at the same time (default: one per core). The results do not depend on it:
-        with ``"sine"`` every chunk runs on one BLAS thread, whatever the BLAS's own setting (2 chunks on one
-        BLAS thread each are 1.9x one chunk on a 2-thread BLAS here, whose threads only compete).
+        Chunks of parts solved at the same time (default: one per core this process may use). The results
+        do not depend on it: with ``"sine"`` every chunk runs on one BLAS thread, whatever the BLAS's own
+        setting (2 chunks on one BLAS thread each are 1.9x one chunk on a 2-thread BLAS here, whose threads
+        only compete). The limit is process-wide while the call runs (``sdm_core._threads``).
     solver : {"auto", "sine", "superlu"}, default "auto"
         How the Laplacian system is solved; both are exact (they agree to rounding). ``"sine"``: the
         template's cube faces by sine transforms and its edges by a dense Schur complement, for the
@@ -66,6 +68,12 @@ def reconstruct(features, *, template="19.2k", boxes=None, fit: str = "center", 
     Returns
     -------
     (V, 3) or (B, V, 3) float
+
+    Raises
+    ------
+    InvalidInputError
+        For features of another shape or with NaN or inf, boxes of another count, an unknown `solver`,
+        ``solver="sine"`` on a template without the grid's stencil, or `threads` below 1.
 
     Examples
     --------
@@ -82,10 +90,11 @@ def reconstruct(features, *, template="19.2k", boxes=None, fit: str = "center", 
     with the solver built once per template; at 19.2K triangles about 2-3 ms per part on 2 cores
     (RESULTS.md "Generation").
     """
+    if solver not in ("auto", *SOLVERS):
+        choices = ", ".join(repr(name) for name in ("auto", *SOLVERS))
+        raise InvalidInputError(f"solver must be one of {choices}; got {solver!r}")
     tpl = template if isinstance(template, Template) else get_template(template)
     ops = template_operators(tpl)
-    if solver not in ("auto", *SOLVERS):
-        raise InvalidInputError(f"solver must be 'auto', 'sine' or 'superlu'; got {solver!r}")
     if solver == "sine" and ops.poisson is None:
         raise InvalidInputError(f"solver='sine' needs a template whose cube faces carry the grid's 5-point "
                                 f"stencil; the {tpl.name} template does not: use solver='superlu' or 'auto'")
@@ -101,7 +110,7 @@ def reconstruct(features, *, template="19.2k", boxes=None, fit: str = "center", 
     check_features(f)
     n_batch = len(f)
     pos = np.empty((n_batch, v_count, 3))
-    n_cpu = os.cpu_count() or 1
+    n_cpu = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
     size = min(_CHUNK_SINE, max(_CHUNK_SINE_MIN, -(-n_batch // n_cpu))) if sine else _CHUNK
 
     def solve(start: int) -> None:
@@ -128,7 +137,7 @@ def reconstruct(features, *, template="19.2k", boxes=None, fit: str = "center", 
         out[:, 0] = -centre.reshape(3, len(chunk)).T
 
     starts = range(0, n_batch, size)
-    n_threads = min(len(starts), n_cpu) if threads is None else int(threads)
+    n_threads = max(1, min(len(starts), n_cpu)) if threads is None else int(threads)
     if n_threads < 1:
         raise InvalidInputError(f"threads must be >= 1; got {threads}")
     with single_blas_thread() if sine else contextlib.nullcontext():

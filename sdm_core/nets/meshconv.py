@@ -66,10 +66,14 @@ def _csr(coo: torch.Tensor) -> torch.Tensor:
 
 
 def inplace_tanh(x: torch.Tensor) -> torch.Tensor:
-    """``x.tanh_()``; with autograd off, a contiguous CPU tensor goes through numpy's vectorized tanh, which
-    is about 10x torch's CPU kernel here (0.32 against 3.4 ms for 1.4M float32 values). With autograd on
-    it is torch's (numpy would bypass the version counter that guards saved tensors)."""
-    if not torch.is_grad_enabled() and x.device.type == "cpu" and x.is_contiguous() and not x.requires_grad:
+    """``x.tanh_()``; with autograd off, a contiguous float32/float64 CPU tensor goes through numpy's
+    vectorized tanh, which is about 10x torch's CPU kernel here (0.32 against 3.4 ms for 1.4M float32
+    values). With autograd on it is torch's.
+
+    The numpy path does not bump the tensor's version counter: pass only a tensor nothing else holds (a
+    layer's fresh output), never one that autograd saved earlier."""
+    if (not torch.is_grad_enabled() and x.device.type == "cpu" and x.dtype in (torch.float32, torch.float64)
+            and x.is_contiguous() and not x.requires_grad):
         values = x.numpy()
         np.tanh(values, out=values)
         return x

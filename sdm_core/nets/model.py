@@ -3,7 +3,7 @@
 Decoding goes as the paper's "Shape Generation and Refinement" section: SP-VAE decode -> per-slot
 representation vectors (existence, support and symmetry read with a 0.5 threshold) -> each existing
 part's PartVAE decodes its latent into normalized features -> features in their units -> vertex
-positions by the prefactored Laplacian reconstruction -> part boxes (the meshes' bounding boxes around
+positions by the Laplacian reconstruction (its solver built once) -> part boxes (the meshes' bounding boxes around
 the decoded centers) -> the exact refinement -> each part mesh moved and scaled into its refined box.
 Batched where the work allows it (one SP-VAE pass, one PartVAE pass and one reconstruction per label).
 """

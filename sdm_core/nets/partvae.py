@@ -85,11 +85,14 @@ class PartVAE(VAEBase):
         return self.mu(h), self.logvar(h)
 
     def decode(self, z: torch.Tensor) -> torch.Tensor:
-        """``(B, V, 9)`` normalized features from latents ``(B, 64)``."""
+        """``(B, V, 9)`` normalized features from latents ``(B, latent)``.
+
+        Generation (``SDMNet.decode_vectors``) calls :meth:`decode_channel_major`, so a subclass that
+        changes decoding overrides that one."""
         return self.decode_channel_major(z).permute(2, 1, 0).contiguous()
 
     def decode_channel_major(self, z: torch.Tensor) -> torch.Tensor:
-        """:meth:`decode` without the final transposing copy: ``(9, V, B)``, the layouts' own order (what
+        """:meth:`decode` without the final transposing copy: ``(9, V, B)``, the layers' own order (what
         the reconstruction reads vertex block by vertex block)."""
         c, v = self.config.channels, self.config.n_vertices
         if torch.is_grad_enabled():

@@ -65,3 +65,15 @@ def test_a_template_that_is_not_the_grid_stencil_gets_no_solver():
     shuffled[1:] = np.random.default_rng(0).permutation(shuffled[1:])  # the faces' members are not their grid
     assert build_face_poisson(dataclasses.replace(tpl, grid=shuffled), tpl.laplacian.tocsr()[1:, 1:]) is None
     assert build_face_poisson(tpl, tpl.laplacian.tocsr()[1:, 1:]) is not None
+    coupled = tpl.laplacian.tolil()  # a weight between two vertices of different faces' interiors
+    interior = template_operators(tpl).poisson.order[:2] + 1
+    far = template_operators(tpl).poisson.order[template_operators(tpl).poisson.n_interior - 1] + 1
+    coupled[interior[0], far] = coupled[far, interior[0]] = -0.5
+    assert build_face_poisson(tpl, coupled.tocsr()[1:, 1:]) is None
+
+
+def test_a_template_with_one_interior_row_per_face_gets_no_solver():
+    from sdm_core.geometry.template import _build
+
+    tiny = _build(2)  # 2 cells per side: each face has one interior vertex, its first and last row at once
+    assert build_face_poisson(tiny, tiny.laplacian.tocsr()[1:, 1:]) is None

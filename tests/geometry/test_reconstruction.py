@@ -140,19 +140,38 @@ def test_a_template_without_the_grid_stencil_is_solved_by_superlu():
     with pytest.raises(InvalidInputError, match="solver='sine' needs a template whose cube faces carry the grid's "
                                                 "5-point stencil; the 4.8k template does not"):
         reconstruct(feats, template=other, solver="sine")
-    with pytest.raises(InvalidInputError, match="solver must be 'auto', 'sine' or 'superlu'; got 'cg'"):
+    with pytest.raises(InvalidInputError, match="solver must be one of 'auto', 'sine', 'superlu'; got 'cg'"):
         reconstruct(feats, template=tpl, solver="cg")
 
 
-def test_a_channel_major_view_is_read_in_place_with_the_same_result():
-    """The networks hand over (B, V, 9) features as a view of a (9, V, B) array; the result is the same."""
+@pytest.mark.parametrize("chunk", [32, 2])
+def test_a_channel_major_view_is_read_in_place_with_the_same_result(chunk, monkeypatch):
+    """The networks hand over (B, V, 9) features as a view of a (9, V, B) array, which is read block by block
+    without a copy, also when the batch is split into chunks (each a strided slice of it)."""
+    monkeypatch.setattr("sdm_core.geometry.reconstruction._CHUNK_SINE", chunk)
+    monkeypatch.setattr("sdm_core.geometry.reconstruction._CHUNK_SINE_MIN", chunk)
+    monkeypatch.setattr("sdm_core.geometry.reconstruction._CHUNK", chunk)
     tpl = get_template("4.8k")
     rng = np.random.default_rng(6)
     feats = extract_features(np.stack([tpl.vertices * rng.uniform(0.5, 2.0, 3) for _ in range(5)]), template=tpl)
     view = np.ascontiguousarray(feats.transpose(2, 1, 0)).transpose(2, 1, 0)
     assert not view.flags.c_contiguous and np.array_equal(view, feats)
+    copies = []
+    real = np.ascontiguousarray
+    monkeypatch.setattr("sdm_core.geometry.features.np.ascontiguousarray", lambda a: (copies.append(a.shape), real(a))[1])
     for solver in ("sine", "superlu"):
-        assert np.array_equal(reconstruct(view, template=tpl, solver=solver), reconstruct(feats, template=tpl, solver=solver))
+        from_view = reconstruct(view, template=tpl, solver=solver)
+        assert not copies  # no block of the view was copied
+        assert np.allclose(from_view, reconstruct(feats, template=tpl, solver=solver), rtol=0, atol=1e-13)
+        assert copies  # the C-ordered (B, V, 9) features are copied per block
+        copies.clear()
+
+
+def test_an_empty_batch_gives_an_empty_result():
+    tpl = get_template("4.8k")
+    for solver in ("sine", "superlu"):
+        out = reconstruct(np.zeros((0, tpl.n_vertices, 9)), template=tpl, solver=solver)
+        assert out.shape == (0, tpl.n_vertices, 3)
 
 
 def test_the_sine_solves_run_on_one_blas_thread_and_the_setting_comes_back(monkeypatch):
