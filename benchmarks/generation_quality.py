@@ -21,6 +21,8 @@ training, about an hour for both categories on 2 CPU cores):
   a generator that copies its training shapes scores far below the reference's figure;
 - **shapes that stand** (:func:`sdm_core.metrics.physical_stability`) and the largest constraint
   violation after refinement;
+- **the yardstick**: `--shapes` new procedural shapes (seeds 200000 on) against the same reference,
+  through the same metric code: what a generator indistinguishable from the data scores here;
 - a contact sheet per category and schedule, ``benchmarks/generation_quality_<category>_<schedule>.png``:
   the first 16 generated shapes, then reference shapes for comparison (``..._posterior.png`` for the
   posterior sampler).
@@ -28,14 +30,17 @@ training, about an hour for both categories on 2 CPU cores):
 Data and models are cached under ``--root`` (the demo-schedule data is the ablations' and the demo's);
 a re-run measures again without training. Writes the section "Generation quality" of RESULTS.md. Run:
     .venv/bin/python benchmarks/generation_quality.py [--schedules demo bench] [--categories chair table]
+        [--bench-shapes N]
 """
 
 from __future__ import annotations
 
 import argparse
 import resource
+import shutil
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -50,6 +55,7 @@ from sdm_core.metrics import evaluate_sets, physical_stability
 HERE = Path(__file__).parent
 ROOT = Path("/tmp/sdm_quality")
 REFERENCE_SEED = 100_000
+YARDSTICK_SEED = 200_000
 TARGETS = {"bench": {"validity": 0.98, "exact_parts": 0.9, "1nna_cd": 0.70, "cov_cd": 0.5},
            "demo": {"validity": 0.95}}
 
@@ -60,13 +66,35 @@ def schedule_of(name: str):
     return {"demo": DEMO, "bench": BENCH}[name]
 
 
-def data_of(root: Path, category: str, schedule: str):
-    """The schedule's prepared data: 40 shapes for ``demo`` (the demo's), ``BENCH_SHAPES`` for ``bench``."""
+def bench_shapes(args) -> int:
+    """How many shapes the ``bench`` data has: ``--bench-shapes``, by default ``BENCH_SHAPES``."""
     from sdm_core.nets.training import BENCH_SHAPES
 
-    n = 40 if schedule == "demo" else BENCH_SHAPES
+    return getattr(args, "bench_shapes", None) or BENCH_SHAPES
+
+
+def run_name(schedule: str, args) -> str:
+    """The model folder and picture suffix of a schedule: ``bench_<n>`` for bench data of another size."""
+    from sdm_core.nets.training import BENCH_SHAPES
+
+    n = bench_shapes(args)
+    name = schedule if schedule == "demo" or n == BENCH_SHAPES else f"{schedule}_{n}"
+    steps = getattr(args, "partvae_steps", None)
+    return name if steps is None or steps == schedule_of(schedule).partvae_steps else f"{name}_pv{steps}"
+
+
+def data_of(root: Path, category: str, schedule: str, args=None):
+    """The schedule's prepared data: 40 shapes for ``demo`` (the demo's), :func:`bench_shapes` for ``bench``."""
+    n = 40 if schedule == "demo" else bench_shapes(args)
     folder = root / f"{category}_{n}"
     if not (folder / "manifest.json").exists():
+        # a smaller set is a prefix of this one (seeds 0 on): its prepared shapes seed the cache
+        # (each record carries its cache key, so prepare checks them and takes them)
+        smaller = sorted((int(p.name.rsplit("_", 1)[1]), p) for p in root.glob(f"{category}_*")
+                         if p.name.rsplit("_", 1)[1].isdigit() and int(p.name.rsplit("_", 1)[1]) < n
+                         and (p / "shapes").is_dir())
+        if smaller and not (folder / "shapes").exists():
+            shutil.copytree(smaller[-1][1] / "shapes", folder / "shapes")
         prepare(procedural_sources(category, n, seed=0), folder, config=PrepareConfig(resolution="4.8k"), workers=2)
     return load(folder)
 
@@ -88,10 +116,13 @@ def measure(category: str, schedule: str, args) -> list:
     from sdm_core.support.validity import structure_violations
 
     t = time.perf_counter()
-    dataset = data_of(Path(args.root), category, schedule)
+    dataset = data_of(Path(args.root), category, schedule, args)
     prepare_s = time.perf_counter() - t
     t = time.perf_counter()
-    model = train_separate(dataset, Path(args.root) / "models" / category / schedule, schedule_of(schedule),
+    config = schedule_of(schedule)
+    if getattr(args, "partvae_steps", None) is not None:
+        config = replace(config, partvae_steps=args.partvae_steps)
+    model = train_separate(dataset, Path(args.root) / "models" / category / run_name(schedule, args), config,
                            resume=True, progress=True, workers=2)
     train_s = time.perf_counter() - t
     net = SDMNet.load(model)
@@ -122,7 +153,7 @@ def measure(category: str, schedule: str, args) -> list:
         panels += reference_meshes[:8]
         titles += [f"reference {k}" for k in range(min(8, len(reference_meshes)))]
         suffix = "" if sampler == "prior" else f"_{sampler}"
-        png = render_meshes_png(panels, HERE / f"generation_quality_{category}_{schedule}{suffix}.png",
+        png = render_meshes_png(panels, HERE / f"generation_quality_{category}_{run_name(schedule, args)}{suffix}.png",
                                 titles=titles, columns=8)
         first_broken = next((v for v in violations if v), None)
         results.append({
@@ -137,6 +168,19 @@ def measure(category: str, schedule: str, args) -> list:
             "seconds": {"prepare": prepare_s, "train": train_s, "generate": generate_s}, "png": png.name,
         })
     return results
+
+
+def yardstick(category: str, args) -> dict:
+    """New data against the reference: `args.shapes` procedural shapes from seeds no other set uses
+    (200000 on), through the same metric code. What a generator indistinguishable from the data scores
+    with this many shapes against this reference."""
+    from sdm_core.datasets.procedural_shapes import make_shape
+
+    reference, _ = reference_clouds(category, args.reference, args.points)
+    fresh = [cloud([p.mesh for p in make_shape(category, YARDSTICK_SEED + k).shape.parts], args.points, 20_000 + k)
+             for k in range(args.shapes)]
+    metrics = evaluate_sets(fresh, reference, emd="none", points=args.points, seed=args.seed)
+    return {"category": category, **{k: metrics[k] for k in ("mmd_cd", "cov_cd", "1nna_cd", "jsd")}}
 
 
 def _verdict(value: float, key: str, schedule: str) -> str:
@@ -186,6 +230,8 @@ def main(argv=None) -> int:
     parser.add_argument("--seed", type=int, default=7, help="seed of the latents")
     parser.add_argument("--samplers", nargs="+", default=["prior", "posterior"], choices=["prior", "posterior"],
                         help="where the generated latents come from (SDMNet.sample_latents)")
+    parser.add_argument("--bench-shapes", type=int, default=None,
+                        help="shapes of the bench data (default BENCH_SHAPES); another size trains models of its own")
     parser.add_argument("--no-write", action="store_true", help="print, do not write RESULTS.md")
     args = parser.parse_args(argv)
     started = time.time()
@@ -194,6 +240,10 @@ def main(argv=None) -> int:
         for category in args.categories:
             results += measure(category, schedule, args)
             print(results[-len(args.samplers):], flush=True)
+    sticks = [yardstick(category, args) for category in args.categories]
+    stick_rows = ["| new data, against the reference | MMD-CD | COV-CD | 1-NNA-CD | JSD |", "|---|---:|---:|---:|---:|"]
+    stick_rows += [f"| {PLURAL[y['category']]} | {y['mmd_cd']:.5f} | {y['cov_cd']:.3f} | {y['1nna_cd']:.3f} | {y['jsd']:.4f} |"
+                   for y in sticks]
     broken = [f"{PLURAL[r['category']]} ({r['schedule']}, {r['sampler']}): \"{r['first_violation']}\"" for r in results
               if r["first_violation"]]
     from sdm_core.nets.training import BENCH
@@ -205,6 +255,9 @@ def main(argv=None) -> int:
             f"`posterior`: the training shapes' aggregate posterior; valid decoding, refined under `contact`), and a reference of {args.reference} procedural shapes from seeds {REFERENCE_SEED} on "
             f"(never trained on; their input meshes); {args.points} points, unit sphere.\n\n"
             + "\n".join(table(results)) + "\n\n"
+            + f"The yardstick: {args.shapes} new procedural shapes (seeds {YARDSTICK_SEED} on) against the same reference, "
+            "through the same metric code (what a generator indistinguishable from the data scores here):\n\n"
+            + "\n".join(stick_rows) + "\n\n"
             + ("First rule broken, where any: " + "; ".join(broken) + ". " if broken else "")
             + "Pictures (looked at): " + ", ".join(f"`benchmarks/{r['png']}`" for r in results)
             + f". Peak memory {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB; total "
