@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import resource
 import sys
 import time
 from pathlib import Path
@@ -80,10 +79,7 @@ def main(argv=None) -> int:
             "on 120 and more procedural shapes per category (every cached run); "
             f"{args.shapes} shapes generated per sampler (latent seed {args.seed}) against the {args.reference}-shape "
             f"reference of `generation_quality.py`; {args.points} points. Seconds to prepare are 0 where the data "
-            "was cached.\n\n" + "\n".join(rows) + "\n\nPictures (looked at): "
-            + ", ".join(f"`benchmarks/{r['png']}`" for r in results)
-            + f". Peak memory {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB; total "
-            f"{time.time() - started:.0f} s.\n")
+            "was cached.\n\n" + "\n".join(rows) + "\n\n" + gq.closing_line(results, started))
     if not args.no_write:
         write_section("Training data size", body)
     print(body)

@@ -90,11 +90,11 @@ def data_of(root: Path, category: str, schedule: str, args=None):
     if not (folder / "manifest.json").exists():
         # a smaller set is a prefix of this one (seeds 0 on): its prepared shapes seed the cache
         # (each record carries its cache key, so prepare checks them and takes them)
-        smaller = sorted((int(p.name.rsplit("_", 1)[1]), p) for p in root.glob(f"{category}_*")
-                         if p.name.rsplit("_", 1)[1].isdigit() and int(p.name.rsplit("_", 1)[1]) < n
-                         and (p / "shapes").is_dir())
+        sizes = {int(p.name[len(category) + 1:]): p for p in root.glob(f"{category}_*")
+                 if p.name[len(category) + 1:].isdigit() and (p / "shapes").is_dir()}
+        smaller = [k for k in sizes if k < n]
         if smaller and not (folder / "shapes").exists():
-            shutil.copytree(smaller[-1][1] / "shapes", folder / "shapes")
+            shutil.copytree(sizes[max(smaller)] / "shapes", folder / "shapes")
         prepare(procedural_sources(category, n, seed=0), folder, config=PrepareConfig(resolution="4.8k"), workers=2)
     return load(folder)
 
@@ -183,6 +183,13 @@ def yardstick(category: str, args) -> dict:
     return {"category": category, **{k: metrics[k] for k in ("mmd_cd", "cov_cd", "1nna_cd", "jsd")}}
 
 
+def closing_line(results: list, started: float) -> str:
+    """The sentence that ends a section: the pictures, looked at, and the run's peak memory and time."""
+    return ("Pictures (looked at): " + ", ".join(f"`benchmarks/{r['png']}`" for r in results)
+            + f". Peak memory {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB; total "
+            f"{time.time() - started:.0f} s.\n")
+
+
 def _verdict(value: float, key: str, schedule: str) -> str:
     target = TARGETS.get(schedule, {}).get(key)
     if target is None:
@@ -259,9 +266,7 @@ def main(argv=None) -> int:
             "through the same metric code (what a generator indistinguishable from the data scores here):\n\n"
             + "\n".join(stick_rows) + "\n\n"
             + ("First rule broken, where any: " + "; ".join(broken) + ". " if broken else "")
-            + "Pictures (looked at): " + ", ".join(f"`benchmarks/{r['png']}`" for r in results)
-            + f". Peak memory {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB; total "
-            f"{time.time() - started:.0f} s.\n")
+            + closing_line(results, started))
     if not args.no_write:
         write_section("Generation quality", body)
     print(body)

@@ -112,6 +112,7 @@ def reconstruct(features, *, template="19.2k", boxes=None, fit: str = "center", 
     pos = np.empty((n_batch, v_count, 3))
     n_cpu = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
     size = min(_CHUNK_SINE, max(_CHUNK_SINE_MIN, -(-n_batch // n_cpu))) if sine else _CHUNK
+    vertex = ops.poisson.order + 1 if sine else None  # the solver's rows as template vertices
 
     def solve(start: int) -> None:
         chunk = f[start:start + size]
@@ -131,7 +132,6 @@ def reconstruct(features, *, template="19.2k", boxes=None, fit: str = "center", 
         centre = 0.5 * (lo + hi)
         x_int -= centre
         x_skel -= centre
-        vertex = ops.poisson.order + 1
         out[:, vertex[:n_int]] = x_int.reshape(n_int, 3, len(chunk)).transpose(2, 0, 1)
         out[:, vertex[n_int:]] = x_skel.reshape(-1, 3, len(chunk)).transpose(2, 0, 1)
         out[:, 0] = -centre.reshape(3, len(chunk)).T
