@@ -113,6 +113,7 @@ def measure(category: str, schedule: str, args) -> list:
     from sdm_core.nets.evaluation import reconstruction_errors
     from sdm_core.nets.model import POSTERIOR_FILE, SDMNet
     from sdm_core.nets.separate import train_separate
+    from sdm_core.support.depth import edge_depths
     from sdm_core.support.validity import structure_violations
 
     t = time.perf_counter()
@@ -128,6 +129,8 @@ def measure(category: str, schedule: str, args) -> list:
     net = SDMNet.load(model)
     if not (model / POSTERIOR_FILE).is_file():  # a model cached from before the posterior file
         net.write_posterior(dataset)
+    if "support_depths" not in net.doc:  # a model cached from before the depth ranges
+        net.write_support_depths(dataset)
     reference, reference_meshes = reference_clouds(category, args.reference, args.points)
     train = data_clouds(dataset, args.points)[:len(dataset.train)]
     # how near new data lies to the training shapes: the yardstick of the generated shapes' distance
@@ -144,6 +147,8 @@ def measure(category: str, schedule: str, args) -> list:
         valid = [s for s, v in zip(ok, violations) if not v]
         refined = [s for s in ok if s.refinement is not None and s.refinement.layout is not None]
         stand = [physical_stability(s.layout, s.parts)["stable"] for s in ok]
+        # a part reaching more than half its size through its supporter: no training shape has one
+        sunk = [any(depth > 1.0 for _, depth in edge_depths(s.layout)) for s in ok]
         clouds = [cloud([m for _, _, m in s.parts], args.points, 100 + k) for k, s in enumerate(ok)]
         metrics = evaluate_sets(clouds, reference, emd="none", points=args.points, seed=args.seed)
         nearest = evaluate_sets(train, clouds, emd="none", points=args.points, seed=args.seed)["mmd_cd"]
@@ -162,6 +167,8 @@ def measure(category: str, schedule: str, args) -> list:
             "validity": len(valid) / len(shapes), "first_violation": first_broken[0] if first_broken else None,
             "exact_parts": len(exact) / len(rows) if rows else float("nan"),
             "stand": float(np.mean(stand)) if stand else float("nan"),
+            "sunk": float(np.mean(sunk)) if sunk else float("nan"),
+            "without_depths": sum(bool(s.message) for s in ok) / len(shapes),
             "violation_after": max((s.refinement.max_violation_after for s in refined), default=float("nan")),
             "refined": len(refined), **{k: metrics[k] for k in ("mmd_cd", "cov_cd", "1nna_cd", "jsd")},
             "nearest_train": nearest, "nearest_train_reference": novelty,
@@ -219,6 +226,9 @@ def table(results: list) -> list:
     rows.append("| mean CD to the nearest training shape: generated / reference | " + " | ".join(
         f"{r['nearest_train']:.5f} / {r['nearest_train_reference']:.5f}" for r in results) + " |")
     row("shapes that stand", ".0%", "stand")
+    row("shapes with a part sunk more than half its size into its supporter", ".0%", "sunk")
+    row("shapes refined without the training depth ranges (they collapse a part or admit no solution)", ".0%",
+        "without_depths")
     row("largest violation after refinement", ".2g", "violation_after")
     rows.append("| seconds: prepare / train / generate | " + " | ".join(
         f"{r['seconds']['prepare']:.0f} / {r['seconds']['train']:.0f} / {r['seconds']['generate']:.1f}"
@@ -259,7 +269,7 @@ def main(argv=None) -> int:
             f"schedule: the model trained on the schedule's data (demo: the demo's 40 procedural shapes; bench: "
             f"`BENCH` = {BENCH.partvae_steps} PartVAE / {BENCH.spvae_steps} SP-VAE steps, batches of "
             f"{BENCH.batch_size}), {args.shapes} shapes generated per sampler (latent seed {args.seed}; `prior`: N(0, I), the paper's; "
-            f"`posterior`: the training shapes' aggregate posterior; valid decoding, refined under `contact`), and a reference of {args.reference} procedural shapes from seeds {REFERENCE_SEED} on "
+            f"`posterior`: the training shapes' aggregate posterior; valid decoding, refined under `contact` with the training shapes' depth ranges), and a reference of {args.reference} procedural shapes from seeds {REFERENCE_SEED} on "
             f"(never trained on; their input meshes); {args.points} points, unit sphere.\n\n"
             + "\n".join(table(results)) + "\n\n"
             + f"The yardstick: {args.shapes} new procedural shapes (seeds {YARDSTICK_SEED} on) against the same reference, "

@@ -26,7 +26,7 @@ VERSION = 1
 
 _TOP = ("format", "version", "category", "up_axis", "parts", "support", "symmetry", "equal_length", "fixed")
 _PART = ("name", "label", "center", "half_size")
-_SUPPORT = ("supporter", "supported", "kind", "axis")
+_SUPPORT = ("supporter", "supported", "kind", "axis", "depth")
 _SYMMETRY = ("parts", "plane")
 _EQUAL = ("parts", "axis")
 
@@ -103,7 +103,7 @@ def layout_from_dict(doc: Any) -> Layout:
         raw = _object(raw, path)
         _require(raw, ("supporter", "supported", "kind"), path)
         support.append(Support.checked(raw["supporter"], raw["supported"], raw["kind"], raw.get("axis"),
-                                       _extra(raw, _SUPPORT), path=path, error=LayoutError))
+                                       _extra(raw, _SUPPORT), path=path, error=LayoutError, depth=raw.get("depth")))
     symmetry = []
     for k, raw in enumerate(_list(doc, "symmetry")):
         path = f"symmetry[{k}]"
@@ -155,6 +155,8 @@ def layout_to_dict(layout: Layout) -> dict:
         row = {"supporter": edge.supporter, "supported": edge.supported, "kind": edge.kind.value}
         if edge.axis is not None:
             row["axis"] = edge.axis
+        if edge.depth is not None:
+            row["depth"] = list(edge.depth)
         support.append({**row, **edge.extra})
     doc["support"] = support
     doc["symmetry"] = [{"parts": list(s.parts), "plane": s.plane.tolist(), **s.extra} for s in layout.symmetry]

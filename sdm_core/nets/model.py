@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import io
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from enum import Enum
 from os import PathLike
 from pathlib import Path
@@ -28,7 +28,7 @@ from .partvae import PartVAE, PartVAEConfig
 from .spvae import SPVAE, SPVAEConfig
 from .training import load_checkpoint
 
-__all__ = ["SAMPLERS", "GeneratedShape", "GenerationStatus", "SDMNet"]
+__all__ = ["SAMPLERS", "GeneratedShape", "GenerationStatus", "SDMNet", "training_support_depths"]
 
 
 DECODE_BATCH = 64
@@ -75,6 +75,11 @@ class SDMNet:
         self.partvaes, self.spvae = partvaes, spvae
         self.minimum, self.maximum = minimum, maximum
         self.spec = spec_of(doc, str(path / "model.json"))  # the dataset's category, slots included
+        from ..support.depth import depths_from_json
+
+        # the depth of each kind of support edge in the training shapes (sdm_core.support.depth); a model
+        # from before the field has none until write_support_depths
+        self.support_depths = depths_from_json(doc.get("support_depths"), f"{path / 'model.json'}: support_depths")
         self._steps = {}
         self.template = get_template(doc["resolution"])
 
@@ -253,6 +258,22 @@ class SDMNet:
         self.__dict__.pop("_posterior", None)
         return self.path / POSTERIOR_FILE
 
+    def write_support_depths(self, dataset) -> Path:
+        """Learn the depth ranges of the support edges from the training shapes of `dataset` (the data the
+        model was trained on; :func:`training_support_depths`) and write them into ``model.json``,
+        atomically. ``sdm train`` does this itself, so only model directories written before it need the
+        call; until then generated shapes are refined without depth ranges."""
+        from ..io._atomic import atomic_write_text
+        from ..support.depth import depths_to_json
+
+        if list(dataset.slots) != list(self.doc["slots"]):
+            raise InvalidInputError(f"dataset {str(dataset.path)!r} has slots {list(dataset.slots)}, the model "
+                                    f"{list(self.doc['slots'])}; give the dataset the model was trained on")
+        self.support_depths = training_support_depths(dataset)
+        self.doc = {**self.doc, "support_depths": depths_to_json(self.support_depths)}
+        atomic_write_text(self.path / "model.json", json.dumps(self.doc, indent=1, default=list))
+        return self.path / "model.json"
+
     def training_posterior(self) -> tuple[np.ndarray, np.ndarray]:
         """Means and log-variances ``(N, latent)`` of the training shapes' SP-VAE posterior, as
         :meth:`write_posterior` stored them."""
@@ -309,25 +330,34 @@ class SDMNet:
         return self.decode((1 - t) * a + t * b, refine=refine)
 
     def decode(self, z, *, refine: bool = True, threshold: float = 0.5, formulation: str = "contact",
-               valid: bool = True) -> list[GeneratedShape]:
+               valid: bool = True, depths: bool = True) -> list[GeneratedShape]:
         """Shapes from SP-VAE latents ``(B, 128)``; `formulation` is the refinement's (docs/refinement.md);
         `valid` decodes the most probable structure the category's rules allow
-        (:mod:`sdm_core.support.validity`) instead of thresholding every flag on its own."""
+        (:mod:`sdm_core.support.validity`) instead of thresholding every flag on its own; `depths` keeps
+        the support edges within the training shapes' depths (:meth:`decode_vectors`)."""
         z = torch.as_tensor(z, dtype=torch.float32)
         with torch.no_grad():
             reps = to_numpy(self.spvae.decode(to_model(z, self.spvae))).reshape(len(z), self.spec.n_slots, -1)
-        return self.decode_vectors(reps, refine=refine, threshold=threshold, formulation=formulation, valid=valid)
+        return self.decode_vectors(reps, refine=refine, threshold=threshold, formulation=formulation, valid=valid,
+                                   depths=depths)
 
     def decode_vectors(self, reps, *, refine: bool = True, threshold: float = 0.5,
-                       formulation: str = "contact", valid: bool = True) -> list[GeneratedShape]:
+                       formulation: str = "contact", valid: bool = True, depths: bool = True) -> list[GeneratedShape]:
         """Shapes from representation vectors ``(B, n_slots, 2n + 9 + 64)`` (what the SP-VAE decodes; a
-        pipeline with its own structure generator can hand them in directly)."""
+        pipeline with its own structure generator can hand them in directly).
+
+        With `depths` (the default) each decoded support edge gets the range of depths its kind of edge
+        has in the training shapes (:attr:`support_depths`, ``Support.depth``) before refinement: a part
+        decoded reaching through its supporter is refined back to the depth the data shows. A layout the
+        ranges make infeasible, or whose refinement under them collapses a part to zero size (no training
+        part has that), is refined without them (its ``message`` says so)."""
         from ..exceptions import InvalidInputError
         from ..geometry import place_in_box, reconstruct
         from ..geometry.reconstruction import bounds
+        from ..refine import Status
         from ..refine import refine as refine_layout
         from ..structures import Box
-        from ..support import decode_layout, vector_blocks
+        from ..support import decode_layout, vector_blocks, with_depths
         from ..support.representation import slot_names
 
         n = self.spec.n_slots
@@ -339,7 +369,8 @@ class SDMNet:
         if len(reps) > DECODE_BATCH:  # bounded memory: at 19.2K one shape's part vertices are about 2.5 MB
             return [shape for start in range(0, len(reps), DECODE_BATCH)
                     for shape in self.decode_vectors(reps[start:start + DECODE_BATCH], refine=refine,
-                                                     threshold=threshold, formulation=formulation, valid=valid)]
+                                                     threshold=threshold, formulation=formulation, valid=valid,
+                                                     depths=depths)]
         names = slot_names(self.spec)
         from ..support.representation import decoded_existence
 
@@ -390,7 +421,19 @@ class SDMNet:
                 out.append(GeneratedShape(None, [], None, GenerationStatus.INVALID_STRUCTURE,
                                           f"invalid decoded structure: {err}"))
                 continue
+            message = ""
+            if depths and self.support_depths:
+                layout = with_depths(layout, self.support_depths)
             result = refine_layout(layout, formulation=formulation) if refine else None
+            if result is not None and any(e.depth for e in layout.support) and (
+                    result.status is Status.INFEASIBLE or (result.layout is not None
+                                                           and (result.layout.half_sizes <= 0).any())):
+                # no training part has zero size: ranges that collapse a part (or admit no solution) are
+                # not what the data shows for this decoded structure
+                what = "infeasible" if result.status is Status.INFEASIBLE else "collapse a part"
+                layout = layout.replace(support=[replace(e, depth=None) for e in layout.support])
+                result = refine_layout(layout, formulation=formulation)
+                message = f"the training shapes' support depths make this refinement {what}; refined without them"
             final = result.layout if result is not None and result.layout is not None else layout
             parts = []
             for s in present:
@@ -398,5 +441,14 @@ class SDMNet:
                 part = final.part(name)
                 box = Box(part.center, np.maximum(part.half_size, 1e-9))
                 parts.append((name, part.label, self.template.mesh(place_in_box(meshes[(b, s)], box, fit="scale"))))
-            out.append(GeneratedShape(final, parts, result))
+            out.append(GeneratedShape(final, parts, result, message=message))
         return out
+
+
+def training_support_depths(dataset) -> dict:
+    """:func:`~sdm_core.support.support_depths` of the analyzed layouts of `dataset`'s training shapes
+    (what ``model.json`` keeps as ``support_depths``)."""
+    from ..io import layout_from_dict
+    from ..support import support_depths
+
+    return support_depths(layout_from_dict(dataset.record(i)["layout"]) for i in dataset.train.ids)

@@ -241,7 +241,8 @@ def train_separate(dataset, out_dir: str | PathLike, config: TrainConfig, *, res
 def write_model(out: Path, dataset, config: TrainConfig, mode: str, part_configs: dict, sp_cfg: SPVAEConfig, *,
                 extra: dict | None = None) -> Path:
     """Write ``normalization.npz``, ``posterior.npz`` (the training shapes' SP-VAE posterior) and
-    ``model.json`` (last, so a model directory with it is complete).
+    ``model.json`` (last, so a model directory with it is complete; it holds the depth ranges of the
+    training shapes' support edges, ``support_depths``).
     On several ranks, rank 0 calls it (:func:`~sdm_core.nets.distributed.on_main`)."""
     shutil.copyfile(dataset.path / "normalization.npz", out / "normalization.npz")
     doc = {"format": "sdm-model", "version": MODEL_FORMAT_VERSION, "mode": mode,
@@ -251,8 +252,10 @@ def write_model(out: Path, dataset, config: TrainConfig, mode: str, part_configs
            "train_config": asdict(config), "partvae_configs": part_configs, "spvae_config": asdict(sp_cfg),
            "prepare_config": dataset.manifest.get("config"), "train_shapes": list(dataset.train.ids),
            **(extra or {})}
-    from .model import SDMNet
+    from ..support.depth import depths_to_json
+    from .model import SDMNet, training_support_depths
 
+    doc["support_depths"] = depths_to_json(training_support_depths(dataset))
     # the training shapes' SP-VAE posterior, what sampler="posterior" draws from (before model.json: a
     # model directory with model.json is complete)
     text = json.dumps(doc, indent=1, default=list)

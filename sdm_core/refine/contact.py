@@ -11,6 +11,9 @@ formulation"):
   supporter: in the coordinate ``u = s·x[t]``, ``lo_j <= hi_i <= hi_j``. Touching is admitted and no
   band depth is asked for (``eps`` is not used); a part may pass through its supporter (a stretcher
   through a leg, a through-tenon) but not be swallowed by it.
+- **depth ranges** (either formulation): an edge with ``Support.depth = (a, b)`` keeps the overlap of the
+  two boxes along the support direction within ``[a q_j, b q_j]`` instead of the formulation's own range
+  (``[0, 2 q_j]`` under ``contact``, ``[eps q_j, 2 eps q_j]`` under ``paper``); :func:`depth_ranges`.
 - **containment** is not a disjunction: on each axis across the support direction the input says how
   the two footprints relate, and the refinement keeps it. When one interval lies within the other (up
   to :data:`NEST_TOLERANCE` of ``D``), that nesting is kept as a constraint; otherwise (a side-held
@@ -28,7 +31,7 @@ from .._defaults import REFINE
 from ..exceptions import InvalidInputError
 from ..structures import GROUND, Layout, SupportKind
 
-__all__ = ["FORMULATIONS", "DEFAULT_FORMULATION", "NEST_TOLERANCE", "check_formulation", "nesting",
+__all__ = ["FORMULATIONS", "DEFAULT_FORMULATION", "NEST_TOLERANCE", "check_formulation", "depth_ranges", "nesting",
            "stable_parts", "NEST_MODES"]
 
 FORMULATIONS = ("contact", "paper")
@@ -44,6 +47,22 @@ def check_formulation(value) -> str:
         raise InvalidInputError(f"`formulation` must be one of {list(FORMULATIONS)}; got {value!r}. 'contact' "
                                 "admits touching parts and keeps the input's nesting; 'paper' is the paper's MIQP")
     return value
+
+
+def depth_ranges(layout: Layout, formulation: str, eps: float) -> np.ndarray:
+    """``(E, 2)`` per support edge (layout order): the range ``[a, b]`` its overlap along the support
+    direction is kept in, in units of the supported part's half size: the edge's ``depth`` when it has
+    one, else ``[0, 2]`` (``contact``) or ``[eps, 2 eps]`` (``paper``). Ground edges get the default
+    (they have no overlap row).
+
+    >>> from sdm_core.structures import Box, Part, Support
+    >>> a, b = Part("a", "a", Box([0, 0.5, 0], [1, 0.5, 1])), Part("b", "b", Box([0, 1.1, 0], [1, 0.2, 1]))
+    >>> layout = Layout([a, b], [Support(GROUND, "a"), Support("a", "b", depth=(0.5, 0.5))])
+    >>> depth_ranges(layout, "contact", 0.1).tolist()
+    [[0.0, 2.0], [0.5, 0.5]]
+    """
+    default = (0.0, 2.0) if formulation == "contact" else (eps, 2.0 * eps)
+    return np.array([edge.depth or default for edge in layout.support], dtype=float).reshape(-1, 2)
 
 
 def nesting(layout: Layout) -> tuple[tuple[tuple[int, str], ...], ...]:

@@ -35,7 +35,7 @@ from .._defaults import REFINE
 from .._validation import check_nonnegative, check_open_interval, check_positive
 from ..exceptions import InvalidInputError, LayoutError
 from ..structures import GROUND, Layout, SupportKind, fixed_axes
-from .contact import DEFAULT_FORMULATION, NEST_MODES, check_formulation, nesting, stable_bounds
+from .contact import DEFAULT_FORMULATION, NEST_MODES, check_formulation, depth_ranges, nesting, stable_bounds
 from .tolerances import TOL
 
 __all__ = ["ProblemKind", "Relation", "ContainmentEdge", "RefinementProblem", "StructureCache", "STRUCTURES",
@@ -501,12 +501,15 @@ def _assemble(layout: Layout, centers, origin, scale, x0, eps, ground_rhs, formu
         rc = np.array(cont_relation, dtype=np.int64)
         # the two axes across the support direction, ascending
         other = np.array([[1, 2], [0, 2], [0, 1]], dtype=np.int64)[t]  # (E, 2)
+        low, high = depth_ranges(layout, formulation, eps)[k].T
+        low, high = low[:, None], high[:, None]
         if formulation == "contact":
             rows_per = 6
             key = rows_per * np.arange(E)
             # in u = s x[t]: lo_j <= hi_i <= hi_j (they meet, touching admitted; j ends beyond i)
-            ub_rows.add(key, cols4(j, i, t), np.hstack([s1, -ones, -s1, -ones]), 0.0, r)
-            ub_rows.add(key + 1, cols4(i, j, t), np.hstack([s1, ones, -s1, -ones]), 0.0, r)
+            # with a depth range [a, b] of the edge (Support.depth; default [0, 2]): a q_j <= hi_i - lo_j <= b q_j
+            ub_rows.add(key, cols4(j, i, t), np.hstack([s1, low - 1.0, -s1, -ones]), 0.0, r)
+            ub_rows.add(key + 1, cols4(i, j, t), np.hstack([s1, ones, -s1, 1.0 - high]), 0.0, r)
             nests = nesting(layout)
             modes = np.array([[NEST_MODES.index(mode) for _, mode in nests[kk]] for kk in k.tolist()], dtype=np.int64)
             for slot in range(2):
@@ -522,10 +525,11 @@ def _assemble(layout: Layout, centers, origin, scale, x0, eps, ground_rhs, formu
         else:
             rows_per = 2
             key = rows_per * np.arange(E)
-            # eps q_j <= s (f_i - g_j) <= 2 eps q_j, with f_i - g_j = s (p_i - p_j) + q_i + q_j
+            # eps q_j <= s (f_i - g_j) <= 2 eps q_j, with f_i - g_j = s (p_i - p_j) + q_i + q_j (an edge's
+            # depth range [a, b], Support.depth, in place of [eps, 2 eps])
             cols = cols4(i, j, t)
-            ub_rows.add(key, cols, np.hstack([-s1, -ones, s1, (eps - 1.0) * ones]), 0.0, r)
-            ub_rows.add(key + 1, cols, np.hstack([s1, ones, -s1, (1.0 - 2.0 * eps) * ones]), 0.0, r)
+            ub_rows.add(key, cols, np.hstack([-s1, -ones, s1, low - 1.0]), 0.0, r)
+            ub_rows.add(key + 1, cols, np.hstack([s1, ones, -s1, 1.0 - high]), 0.0, r)
             # branch 0: supporter inside (inner i, outer j); branch 1: supported inside; per axis two rows:
             # outer low face <= inner low face ; inner high face <= outer high face
             for b, (inner, outer) in enumerate(((i, j), (j, i))):
@@ -578,7 +582,7 @@ def _structure_key(layout: Layout, centers, halves, eps: float, formulation: str
         if edge.kind is SupportKind.SIDE:
             t = "xyz".index(edge.axis)
             s = 1 if centers[index[edge.supporter], t] < centers[index[edge.supported], t] else -1
-        edges.append((edge.supporter, edge.supported, edge.kind.value, edge.axis, s))
+        edges.append((edge.supporter, edge.supported, edge.kind.value, edge.axis, s, edge.depth))
     stable = stable_bounds(layout, formulation)
     key = (layout.names, tuple(edges), tuple(sorted(stable.items())),
            tuple((sym.parts, tuple(sym.normal.tolist())) for sym in layout.symmetry),

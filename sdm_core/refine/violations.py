@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..structures import GROUND, Layout, fixed_axes
-from .contact import DEFAULT_FORMULATION, check_formulation, nesting, stable_bounds
+from .contact import DEFAULT_FORMULATION, check_formulation, depth_ranges, nesting, stable_bounds
 
 __all__ = ["compute_violations", "violations_of_boxes", "max_violation"]
 
@@ -90,13 +90,14 @@ def violations_of_boxes(reference: Layout, boxes, *, eps: float = 0.1, ground_y:
     if len(plan["edge_i"]):
         i, j, t, s = plan["edge_i"], plan["edge_j"], plan["edge_t"], plan["edge_s"]
         ci, cj, hi, hj = c[:, i, t], c[:, j, t], h[:, i, t], h[:, j, t]
-        if formulation == "contact":  # in u = s x[t]: lo_j <= hi_i <= hi_j
-            top_i, lo_j, top_j = s * ci + hi, s * cj - hj, s * cj + hj
-            out["support"] = np.maximum(lo_j - top_i, top_i - top_j).max(axis=1)
+        # the overlap along the support direction in [a h_j, b h_j] (contact: [0, 2], lo_j <= hi_i <= hi_j
+        # in u = s x[t]; paper: [eps, 2 eps]; an edge's Support.depth in place of either)
+        depth = s * ((ci + s * hi) - (cj - s * hj))
+        low, high = (depth_ranges(reference, formulation, eps)[plan["edge_k"]]).T
+        out["support"] = np.maximum(low * hj - depth, depth - high * hj).max(axis=1)
+        if formulation == "contact":
             out["containment"] = _nest_violation(c, h, plan["nest"], B)
         else:
-            depth = s * ((ci + s * hi) - (cj - s * hj))
-            out["support"] = np.maximum(eps * hj - depth, depth - 2.0 * eps * hj).max(axis=1)
             other = plan["edge_other"]  # (E, 3) bool: the two axes orthogonal to t
             lo_i, up_i, lo_j, up_j = c[:, i] - h[:, i], c[:, i] + h[:, i], c[:, j] - h[:, j], c[:, j] + h[:, j]
             i_in_j = np.where(other, np.maximum(lo_j - lo_i, up_i - up_j), -np.inf).max(axis=2)
@@ -150,7 +151,7 @@ def _make_plan(ref: Layout, formulation: str) -> dict:
     plan["eq_members"] = np.array([idx[p] for g in groups for p in g.parts], dtype=np.int64)
     plan["eq_first"] = np.array([idx[g.parts[0]] for g in groups for _ in g.parts], dtype=np.int64)
     plan["eq_axis"] = np.array([_AX[g.axis] for g in groups for _ in g.parts], dtype=np.int64)
-    ground, ei, ej, et, es, nest = [], [], [], [], [], []
+    ground, ei, ej, et, es, ek, nest = [], [], [], [], [], [], []
     nests = nesting(ref) if formulation == "contact" else ()
     for k, edge in enumerate(ref.support):
         j = idx[edge.supported]
@@ -159,7 +160,7 @@ def _make_plan(ref: Layout, formulation: str) -> dict:
             continue
         i = idx[edge.supporter]
         t, s = ref.support_direction(edge)
-        ei.append(i), ej.append(j), et.append(t), es.append(s)
+        ei.append(i), ej.append(j), et.append(t), es.append(s), ek.append(k)
         for a, mode in (nests[k] if nests else ()):
             outer, inner = (j, i) if mode == "supporter_inside" else (i, j)
             nest.append((outer, inner, a, int(mode == "overlap")))
@@ -167,6 +168,7 @@ def _make_plan(ref: Layout, formulation: str) -> dict:
     plan["ground"] = np.array(ground, dtype=np.int64)
     plan["edge_i"], plan["edge_j"] = np.array(ei, dtype=np.int64), np.array(ej, dtype=np.int64)
     plan["edge_t"], plan["edge_s"] = np.array(et, dtype=np.int64), np.array(es, dtype=float)
+    plan["edge_k"] = np.array(ek, dtype=np.int64)
     plan["edge_other"] = np.arange(3)[None, :] != plan["edge_t"][:, None]
     sj, sa, sb, sx = [], [], [], []
     for j, rows in stable_bounds(ref, formulation).items():

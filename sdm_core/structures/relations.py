@@ -9,11 +9,11 @@ from typing import Any
 
 import numpy as np
 
-from .._validation import MAX_COORDINATE, check_array, check_in, check_name
+from .._validation import MAX_COORDINATE, check_array, check_in, check_name, short_repr
 from ..exceptions import InvalidInputError
-from .box import frozen_mapping
+from .box import GROUND, frozen_mapping
 
-__all__ = ["AXES", "SupportKind", "Support", "Symmetry", "EqualLength", "axis_index"]
+__all__ = ["AXES", "MAX_DEPTH", "SupportKind", "Support", "Symmetry", "EqualLength", "axis_index"]
 
 AXES = ("x", "y", "z")
 
@@ -47,6 +47,20 @@ class Support:
         Required for ``side``; ``below``/``above`` act along y (``axis="y"`` or None).
     extra : mapping, optional
         Unknown JSON fields, preserved.
+    depth : (float, float), optional
+        How far the supported part reaches into its supporter along the support direction, as the
+        range ``[low, high]`` in units of the supported part's half size along that axis (``0 <= low <=
+        high <= 2``): the refinement keeps the overlap of the two boxes in it, under either formulation,
+        instead of the formulation's own range (``contact``: ``[0, 2]``, touching up to passing through;
+        ``paper``: ``[eps, 2 eps]``). Generated shapes get the range their model's training shapes show
+        (docs/refinement.md, "Depth ranges"). Not for ground edges (they are exact).
+
+    >>> Support("seat", "arm", depth=(0.15, 0.15)).depth
+    (0.15, 0.15)
+    >>> Support("seat", "arm", depth=(0.3, 0.1))
+    Traceback (most recent call last):
+    ...
+    sdm_core.exceptions.InvalidInputError: `depth` must be [low, high] with 0 <= low <= high <= 2 (in units of the supported part's half size); got [0.3, 0.1]. Give the range in increasing order
     """
 
     supporter: str
@@ -54,6 +68,7 @@ class Support:
     kind: SupportKind = SupportKind.BELOW
     axis: str | None = None
     extra: Mapping[str, Any] = field(default_factory=dict, compare=False)
+    depth: tuple[float, float] | None = None
 
     def __post_init__(self):
         self._check("", InvalidInputError)
@@ -71,12 +86,14 @@ class Support:
         elif self.axis is not None:
             check_in(self.axis, f"{path}axis", options=("y",), error=error)
         object.__setattr__(self, "extra", frozen_mapping(self.extra, f"{path}extra", error))
+        if self.depth is not None:
+            object.__setattr__(self, "depth", _check_depth(self.depth, f"{path}depth", self.supporter, error))
 
     @classmethod
-    def checked(cls, supporter, supported, kind, axis, extra, *, path: str, error) -> Support:
+    def checked(cls, supporter, supported, kind, axis, extra, *, path: str, error, depth=None) -> Support:
         obj = object.__new__(cls)
-        for key, value in zip(("supporter", "supported", "kind", "axis", "extra"),
-                              (supporter, supported, kind, axis, extra)):
+        for key, value in zip(("supporter", "supported", "kind", "axis", "extra", "depth"),
+                              (supporter, supported, kind, axis, extra, depth)):
             object.__setattr__(obj, key, value)
         obj._check(f"{path}.", error)
         return obj
@@ -85,6 +102,22 @@ class Support:
     def axis_name(self) -> str:
         """The axis the support acts along: y for below/above, `axis` for side."""
         return "y" if self.kind is not SupportKind.SIDE else self.axis
+
+
+MAX_DEPTH = 2.0
+"""Largest depth of a support (in units of the supported part's half size): it passes right through."""
+
+
+def _check_depth(value, name: str, supporter: str, error) -> tuple[float, float]:
+    if supporter == GROUND:
+        raise error(f"`{name}` is not for a ground edge (a part on the floor touches it exactly); got "
+                    f"{short_repr(value)}. Remove it")
+    low, high = check_array(value, name, shape=(2,), error=error).tolist()
+    if not 0.0 <= low <= high <= MAX_DEPTH:
+        raise error(f"`{name}` must be [low, high] with 0 <= low <= high <= {MAX_DEPTH:g} (in units of the "
+                    f"supported part's half size); got [{low:g}, {high:g}]. "
+                    + ("Give the range in increasing order" if low > high >= 0 else "Keep both ends in that range"))
+    return (low, high)
 
 
 @dataclass(frozen=True, eq=False)

@@ -54,7 +54,12 @@ def violations(layout, *, eps=0.1, ground_y=None, formulation="paper"):
             # along s x[t]: they meet and the supported part ends beyond the supporter
             lo_i, hi_i = sorted((s * (i.center[t] - i.half_size[t]), s * (i.center[t] + i.half_size[t])))
             lo_j, hi_j = sorted((s * (j.center[t] - j.half_size[t]), s * (j.center[t] + j.half_size[t])))
-            out["support"] = max(out["support"], lo_j - hi_i, hi_i - hi_j)
+            if edge.depth is None:
+                out["support"] = max(out["support"], lo_j - hi_i, hi_i - hi_j)
+            else:  # the overlap hi_i - lo_j within depth x the supported part's half size
+                low, high = edge.depth
+                out["support"] = max(out["support"], low * j.half_size[t] - (hi_i - lo_j),
+                                     (hi_i - lo_j) - high * j.half_size[t])
             for a in range(3):
                 if a == t:
                     continue
@@ -67,7 +72,8 @@ def violations(layout, *, eps=0.1, ground_y=None, formulation="paper"):
         f = i.center[t] + s * i.half_size[t]
         g = j.center[t] - s * j.half_size[t]
         pen = s * (f - g)
-        out["support"] = max(out["support"], eps * j.half_size[t] - pen, pen - 2 * eps * j.half_size[t])
+        low, high = edge.depth if edge.depth is not None else (eps, 2 * eps)
+        out["support"] = max(out["support"], low * j.half_size[t] - pen, pen - high * j.half_size[t])
         worst = []
         for inner, outer in ((i, j), (j, i)):
             v = 0.0

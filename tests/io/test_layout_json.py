@@ -24,6 +24,14 @@ def test_round_trip_is_exact_for_procedural_layouts(tmp_path):
         assert (back.centers == layout.centers).all() and (back.half_sizes == layout.half_sizes).all()
 
 
+def test_a_support_depth_round_trips(table_doc):
+    doc = copy.deepcopy(table_doc)
+    doc["support"][4]["depth"] = [0.1, 0.25]
+    layout = layout_from_dict(doc)
+    assert layout.support[4].depth == (0.1, 0.25) and layout.support[3].depth is None
+    assert layout_to_dict(layout) == doc and "depth" not in layout_to_dict(layout)["support"][3]
+
+
 def test_unknown_fields_survive_at_every_level(table_doc):
     doc = copy.deepcopy(table_doc)
     doc["generator"] = {"name": "my-diffusion", "step": 3}
@@ -112,6 +120,9 @@ BAD = [
     (("support", 4, "axis"), "x", False, r"`support\[4\].axis` must be one of 'y'; got 'x'"),
     (("support", 4), {"supporter": "leg_front_left", "supported": "top", "kind": "side", "axis": "y"}, False,
      r"`support\[4\].axis` must be one of 'x', 'z'; got 'y'"),
+    (("support", 4, "depth"), [0.3, 0.1], False, r"`support\[4\].depth` must be \[low, high\] with 0 <= low <= high <= 2"),
+    (("support", 4, "depth"), 0.2, False, r"`support\[4\].depth` must have shape \(2,\); got \(\)"),
+    (("support", 0, "depth"), [0.1, 0.2], False, r"`support\[0\].depth` is not for a ground edge"),
     (("support", 0, "kind"), None, True, r"`support\[0\].kind` is missing"),
     (("support", 0, "supported"), "ground", False, r"`support\[0\].supported` must name a part of the layout; got 'ground'"),
     (("support", 0), {"supporter": "ground", "supported": "top", "kind": "above"}, False,

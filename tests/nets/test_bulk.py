@@ -173,3 +173,54 @@ def test_posterior_sampler_errors(tmp_path, tiny_model, mug_data):
     with pytest.raises(InvalidInputError, match="has slots .*'handle_2'\\], the model .*; give the dataset the "
                                                 "model was trained on"):
         net.write_posterior(widened)
+
+
+def test_generated_shapes_reach_their_supporters_as_the_training_shapes_do(tmp_path, tiny_model, mug_data):
+    import shutil
+
+    from sdm_core.datasets import load
+    from sdm_core.exceptions import CheckpointError
+    from sdm_core.io import layout_from_dict
+    from sdm_core.nets.model import training_support_depths
+    from sdm_core.support import support_depths
+    from sdm_core.support.depth import depths_to_json, edge_depths
+
+    net = SDMNet.load(tiny_model)
+    # model.json keeps the depths of the analyzed training layouts (an independent recomputation)
+    layouts = [layout_from_dict(mug_data.record(i)["layout"]) for i in mug_data.train.ids]
+    assert net.support_depths == support_depths(layouts) and net.support_depths
+    assert json.loads((tiny_model / "model.json").read_text())["support_depths"] == json.loads(
+        json.dumps(depths_to_json(net.support_depths)))
+    ranged = net.generate(6, seed=3)
+    plain = net.decode(net.sample_latents(6, seed=3), depths=False)
+    assert any(s.status == "ok" for s in ranged)
+    for shape, other in zip(ranged, plain):
+        if shape.status != "ok":
+            continue
+        assert all(e.depth is None for e in other.layout.support)
+        if shape.message:  # refined without the ranges, and it says so
+            assert "refined without them" in shape.message and all(e.depth is None for e in shape.layout.support)
+            continue
+        assert shape.refinement.status.value == "optimal"
+        for kind, depth in edge_depths(shape.layout):
+            r = net.support_depths[kind]
+            assert r.low - 1e-6 <= depth <= r.high + 1e-6
+    # a model directory from before the field: no ranges until write_support_depths
+    model = tmp_path / "model"
+    shutil.copytree(tiny_model, model)
+    doc = json.loads((model / "model.json").read_text())
+    del doc["support_depths"]
+    (model / "model.json").write_text(json.dumps(doc))
+    assert SDMNet.load(model).support_depths == {}
+    SDMNet.load(model).write_support_depths(mug_data)
+    assert SDMNet.load(model).support_depths == training_support_depths(mug_data) == net.support_depths
+    widened = load(mug_data.path)
+    widened.manifest = {**widened.manifest, "slots": widened.slots + ["handle_2"]}
+    with pytest.raises(InvalidInputError, match="has slots .*'handle_2'\\], the model .*; give the dataset the "
+                                                "model was trained on"):
+        net.write_support_depths(widened)
+    doc["support_depths"] = [{"depth": [1, 0]}]
+    (model / "model.json").write_text(json.dumps(doc))
+    with pytest.raises(CheckpointError, match=r"model.json is damaged or not written by `sdm train` \(InvalidInputError: "
+                                              r"`.*model.json: support_depths\[0\]` must hold supporter"):
+        SDMNet.load(model)

@@ -131,3 +131,49 @@ def test_the_formulation_is_checked():
         refine(make_chair_layout(0), formulation="exact")
     with pytest.raises(InvalidInputError, match=r"`formulation` must be one of"):
         compute_violations(make_chair_layout(0), formulation=None)
+
+
+def _stack_with_depth(depth, sink=0.0):
+    """A block on the floor and a slab on it, the slab sunk `sink` into the block, its edge of range `depth`."""
+    parts = [Part("block", "block", Box([0, 0.5, 0], [0.4, 0.5, 0.4])),
+             Part("slab", "slab", Box([0, 1.0 + 0.2 - sink, 0], [0.3, 0.2, 0.3]))]
+    return Layout(parts, [Support("ground", "block"), Support("block", "slab", depth=depth)])
+
+
+@pytest.mark.parametrize("formulation", ["contact", "paper"])
+def test_a_depth_range_replaces_the_formulations_own(formulation):
+    # the slab reaches 0.3 into the block: 1.5 of its half height; contact admits that, paper does not,
+    # and a range of [0.5, 0.5] asks for exactly 0.1
+    deep = _stack_with_depth(None, sink=0.3)
+    assert compute_violations(deep)["support"] == 0.0
+    ranged = _stack_with_depth((0.5, 0.5), sink=0.3)
+    expected = 0.3 - 0.5 * 0.2
+    for f in ("contact", "paper"):
+        assert compute_violations(ranged, formulation=f)["support"] == pytest.approx(expected, abs=1e-12)
+        assert oracle(ranged, formulation=f)["support"] == pytest.approx(expected, abs=1e-12)
+    result = refine(ranged, formulation=formulation)
+    assert result.status is Status.OPTIMAL, result.message
+    block, slab = result.layout.part("block"), result.layout.part("slab")
+    overlap = (block.center[1] + block.half_size[1]) - (slab.center[1] - slab.half_size[1])
+    assert overlap == pytest.approx(0.5 * slab.half_size[1], abs=1e-9)
+    assert result.layout.support[1].depth == (0.5, 0.5)  # the refined layout keeps the range
+    assert oracle(result.layout, formulation=formulation)["support"] <= 1e-9
+    # the range is part of the problem's structure: the same boxes without it are another problem
+    assert build_problem(ranged).A_ub.toarray().tolist() != build_problem(deep).A_ub.toarray().tolist()
+
+
+@pytest.mark.parametrize("name", registered_backends())
+def test_every_backend_keeps_a_depth_range(name):
+    solver = backend_or_skip(name)
+    from sdm_core.support import support_depths, with_depths
+
+    chair = make_chair_layout(2, base="legs", arms=True, stretchers="box")
+    ranges = support_depths([chair])  # 0.15 on every edge, as the procedural shapes sink their parts
+    layout = with_depths(perturb(chair, 2, strength=2.0), ranges)
+    assert all(e.depth == (0.15, 0.15) for e in layout.support if e.supporter != "ground")
+    expected = refine(layout, backend=get_backend("enumerate"))
+    got = refine(layout, backend=solver)
+    assert expected.status is Status.OPTIMAL and got.status is Status.OPTIMAL, got.message
+    assert got.objective == pytest.approx(expected.objective, rel=1e-6, abs=1e-12)
+    assert max(compute_violations(got.layout, reference=layout).values()) <= 1e-6 * layout.size
+    assert oracle(got.layout, formulation="contact")["support"] <= 1e-6 * layout.size  # the ranges, independently

@@ -52,3 +52,28 @@ def test_symmetry_errors(parts, plane, match):
 def test_equal_length_errors(parts, axis, match):
     with pytest.raises(InvalidInputError, match=match):
         EqualLength(parts, axis)
+
+
+def test_a_support_depth_is_a_checked_pair():
+    assert Support("a", "b", depth=[0, 2]).depth == (0.0, 2.0)
+    assert Support("a", "b", depth=(0.15, 0.15)) != Support("a", "b")  # the range is part of the relation
+
+
+@pytest.mark.parametrize(("kwargs", "match"), [
+    ({"depth": (0.3, 0.1)}, r"`depth` must be \[low, high\] with 0 <= low <= high <= 2 \(in units of the supported "
+                            r"part's half size\); got \[0.3, 0.1\]. Give the range in increasing order"),
+    ({"depth": (-0.1, 0.5)}, r"`depth` must be \[low, high\] .*got \[-0.1, 0.5\]. Keep both ends in that range"),
+    ({"depth": (0.5, 2.5)}, r"got \[0.5, 2.5\]. Keep both ends in that range"),
+    ({"depth": (0.5,)}, r"`depth` must have shape \(2,\); got \(1,\)"),
+    ({"depth": ("a", 1)}, r"`depth` must be an array of numbers with shape \(2,\)"),
+    ({"depth": (0.0, float("nan"))}, r"`depth` must be finite"),
+])
+def test_support_depth_errors(kwargs, match):
+    with pytest.raises(InvalidInputError, match=match):
+        Support("a", "b", **kwargs)
+
+
+def test_a_ground_edge_has_no_depth():
+    with pytest.raises(InvalidInputError, match=r"`depth` is not for a ground edge \(a part on the floor touches it "
+                                                r"exactly\); got \(0.1, 0.2\). Remove it"):
+        Support("ground", "b", depth=(0.1, 0.2))
