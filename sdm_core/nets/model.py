@@ -319,15 +319,17 @@ class SDMNet:
         """Encode a shape and decode it again (the network's reconstruction of it)."""
         return self.decode(self.encode(source)[None], refine=refine)[0]
 
-    def generate(self, n: int, *, seed: int = 0, refine: bool = True, sampler: str = "prior") -> list[GeneratedShape]:
-        """`n` shapes from latents drawn with `seed` by `sampler` (:meth:`sample_latents`)."""
-        return self.decode(self.sample_latents(n, seed=seed, sampler=sampler), refine=refine)
+    def generate(self, n: int, *, seed: int = 0, refine: bool = True, sampler: str = "prior",
+                 depths: bool = True) -> list[GeneratedShape]:
+        """`n` shapes from latents drawn with `seed` by `sampler` (:meth:`sample_latents`); `depths` as
+        in :meth:`decode_vectors`."""
+        return self.decode(self.sample_latents(n, seed=seed, sampler=sampler), refine=refine, depths=depths)
 
-    def interpolate(self, z_a, z_b, steps: int, *, refine: bool = True) -> list[GeneratedShape]:
+    def interpolate(self, z_a, z_b, steps: int, *, refine: bool = True, depths: bool = True) -> list[GeneratedShape]:
         """Shapes along the straight line between two latents (both ends included)."""
         a, b = torch.as_tensor(z_a, dtype=torch.float32), torch.as_tensor(z_b, dtype=torch.float32)
         t = torch.linspace(0.0, 1.0, steps)[:, None]
-        return self.decode((1 - t) * a + t * b, refine=refine)
+        return self.decode((1 - t) * a + t * b, refine=refine, depths=depths)
 
     def decode(self, z, *, refine: bool = True, threshold: float = 0.5, formulation: str = "contact",
                valid: bool = True, depths: bool = True) -> list[GeneratedShape]:
@@ -346,11 +348,14 @@ class SDMNet:
         """Shapes from representation vectors ``(B, n_slots, 2n + 9 + 64)`` (what the SP-VAE decodes; a
         pipeline with its own structure generator can hand them in directly).
 
-        With `depths` (the default) each decoded support edge gets the range of depths its kind of edge
-        has in the training shapes (:attr:`support_depths`, ``Support.depth``) before refinement: a part
-        decoded reaching through its supporter is refined back to the depth the data shows. A layout the
-        ranges make infeasible, or whose refinement under them collapses a part to zero size (no training
-        part has that), is refined without them (its ``message`` says so)."""
+        With `depths` (the default) and the ``contact`` formulation, each decoded support edge gets the
+        range of depths its kind of edge has in the training shapes (:attr:`support_depths`,
+        ``Support.depth``) for its refinement: a part decoded reaching through its supporter is refined
+        back to the depth the data shows (``paper`` keeps the paper's own band). A layout the ranges make
+        infeasible, or whose refinement under them collapses a part to zero size (no training part has
+        that), is refined without them when that refines it (its ``message`` says so). The shape's
+        ``layout`` does not keep the ranges (they are generation's prior: an edit refines it freely);
+        its ``refinement.layout`` does."""
         from ..exceptions import InvalidInputError
         from ..geometry import place_in_box, reconstruct
         from ..geometry.reconstruction import bounds
@@ -422,19 +427,21 @@ class SDMNet:
                                           f"invalid decoded structure: {err}"))
                 continue
             message = ""
-            if depths and self.support_depths:
-                layout = with_depths(layout, self.support_depths)
-            result = refine_layout(layout, formulation=formulation) if refine else None
-            if result is not None and any(e.depth for e in layout.support) and (
-                    result.status is Status.INFEASIBLE or (result.layout is not None
-                                                           and (result.layout.half_sizes <= 0).any())):
-                # no training part has zero size: ranges that collapse a part (or admit no solution) are
-                # not what the data shows for this decoded structure
-                what = "infeasible" if result.status is Status.INFEASIBLE else "collapse a part"
-                layout = layout.replace(support=[replace(e, depth=None) for e in layout.support])
-                result = refine_layout(layout, formulation=formulation)
-                message = f"the training shapes' support depths make this refinement {what}; refined without them"
+            result = None
+            if refine:
+                ranged = with_depths(layout, self.support_depths) if depths and formulation == "contact" else layout
+                result = refine_layout(ranged, formulation=formulation)
+                if ranged is not layout and _broken(result):
+                    # no training part has zero size: ranges that collapse a part (or admit no solution) are
+                    # not what the data shows for this decoded structure, if the layout refines without them
+                    plain = refine_layout(layout, formulation=formulation)
+                    if not _broken(plain):
+                        what = "infeasible" if result.status is Status.INFEASIBLE else "collapse a part"
+                        result = plain
+                        message = f"the training shapes' support depths make this refinement {what}; refined without them"
             final = result.layout if result is not None and result.layout is not None else layout
+            # the ranges are generation's prior, not part of the shape: its layout is free to be edited
+            final = final.replace(support=[replace(e, depth=None) if e.depth else e for e in final.support])
             parts = []
             for s in present:
                 name = names[s]
@@ -452,3 +459,10 @@ def training_support_depths(dataset) -> dict:
     from ..support import support_depths
 
     return support_depths(layout_from_dict(dataset.record(i)["layout"]) for i in dataset.train.ids)
+
+
+def _broken(result) -> bool:
+    """An infeasible refinement, or one that collapsed a part to zero size."""
+    from ..refine import Status
+
+    return result.status is Status.INFEASIBLE or (result.layout is not None and bool((result.layout.half_sizes <= 0).any()))

@@ -36,7 +36,8 @@ def refine(layout: Layout, *, backend=REFINE.backend, alpha: float = REFINE.alph
     alpha : float, default=10.0
         Weight of size changes against position changes.
     eps : float, default=0.1
-        Contact depth band, in units of the supported part's half size (``formulation="paper"`` only).
+        Contact depth band, in units of the supported part's half size (``formulation="paper"`` only;
+        an edge with a ``Support.depth`` range keeps that range instead, under either formulation).
     ground_y : float, optional
         Floor height (default: the lowest bottom face of the input).
     time_limit : float, default=60.0

@@ -116,7 +116,7 @@ def _check_depth(value, name: str, supporter: str, error) -> tuple[float, float]
     if not 0.0 <= low <= high <= MAX_DEPTH:
         raise error(f"`{name}` must be [low, high] with 0 <= low <= high <= {MAX_DEPTH:g} (in units of the "
                     f"supported part's half size); got [{low:g}, {high:g}]. "
-                    + ("Give the range in increasing order" if low > high >= 0 else "Keep both ends in that range"))
+                    + ("Give the range in increasing order" if 0 <= high < low <= MAX_DEPTH else "Keep both ends in that range"))
     return (low, high)
 
 

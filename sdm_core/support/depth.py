@@ -23,7 +23,8 @@ import numpy as np
 from ..exceptions import InvalidInputError
 from ..structures import GROUND, MAX_DEPTH, Layout
 
-__all__ = ["DepthRange", "depths_from_json", "depths_to_json", "edge_depths", "support_depths", "with_depths"]
+__all__ = ["DepthRange", "depths_from_json", "depths_to_json", "edge_depths", "edge_kind", "support_depths",
+           "with_depths"]
 
 EdgeKind = tuple  # (supporter label, supported label, kind, axis or None)
 
@@ -36,6 +37,12 @@ class DepthRange:
     low: float
     high: float
     edges: int
+
+
+def edge_kind(supporter_label: str, supported_label: str, edge) -> EdgeKind:
+    """The key of an edge's kind: the two labels, the support kind and the axis of a ``side`` support
+    (None for ``below``/``above``, which act along y whether or not the edge says ``axis: "y"``)."""
+    return (supporter_label, supported_label, edge.kind.value, edge.axis if edge.kind.value == "side" else None)
 
 
 def edge_depths(layout: Layout) -> list[tuple[EdgeKind, float]]:
@@ -59,7 +66,7 @@ def edge_depths(layout: Layout) -> list[tuple[EdgeKind, float]]:
         if h[j, t] <= 0.0:
             continue
         overlap = s * ((c[i, t] + s * h[i, t]) - (c[j, t] - s * h[j, t]))
-        kind = (layout.parts[i].label, layout.parts[j].label, edge.kind.value, edge.axis)
+        kind = edge_kind(layout.parts[i].label, layout.parts[j].label, edge)
         out.append((kind, round(float(overlap / h[j, t]), 12)))
     return out
 
@@ -87,7 +94,7 @@ def with_depths(layout: Layout, ranges: Mapping[EdgeKind, DepthRange]) -> Layout
     for edge in layout.support:
         found = None
         if edge.supporter != GROUND and edge.depth is None:
-            found = ranges.get((labels[edge.supporter], labels[edge.supported], edge.kind.value, edge.axis))
+            found = ranges.get(edge_kind(labels[edge.supporter], labels[edge.supported], edge))
         if found is not None:
             edge = replace(edge, depth=(found.low, found.high))
             changed = True
@@ -113,7 +120,8 @@ def depths_from_json(rows, where: str = "support_depths") -> dict[EdgeKind, Dept
     for k, row in enumerate(rows):
         try:
             low, high = (float(v) for v in row["depth"])
-            kind = (str(row["supporter"]), str(row["supported"]), str(row["kind"]), row["axis"])
+            kind = (str(row["supporter"]), str(row["supported"]), str(row["kind"]),
+                    row["axis"] if row["kind"] == "side" else None)
             edges = int(row["edges"])
         except (KeyError, TypeError, ValueError):
             raise InvalidInputError(f"`{where}[{k}]` must hold supporter, supported, kind, axis, depth [low, high] "

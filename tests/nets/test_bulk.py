@@ -198,10 +198,13 @@ def test_generated_shapes_reach_their_supporters_as_the_training_shapes_do(tmp_p
         if shape.status != "ok":
             continue
         assert all(e.depth is None for e in other.layout.support)
+        # the shape's layout is free of generation's prior; its refinement's layout has the ranges
+        assert all(e.depth is None for e in shape.layout.support)
         if shape.message:  # refined without the ranges, and it says so
             assert "refined without them" in shape.message and all(e.depth is None for e in shape.layout.support)
             continue
         assert shape.refinement.status.value == "optimal"
+        assert any(e.depth for e in shape.refinement.layout.support)
         for kind, depth in edge_depths(shape.layout):
             r = net.support_depths[kind]
             assert r.low - 1e-6 <= depth <= r.high + 1e-6
@@ -224,3 +227,27 @@ def test_generated_shapes_reach_their_supporters_as_the_training_shapes_do(tmp_p
     with pytest.raises(CheckpointError, match=r"model.json is damaged or not written by `sdm train` \(InvalidInputError: "
                                               r"`.*model.json: support_depths\[0\]` must hold supporter"):
         SDMNet.load(model)
+
+
+def test_a_layout_the_depth_ranges_break_is_refined_without_them(tiny_model, monkeypatch):
+    net = SDMNet.load(tiny_model)
+    z = net.sample_latents(3, seed=3)
+    expected = net.decode(z, depths=False)
+    # every ranged refinement counts as broken (infeasible or collapsing a part); the plain ones do not
+    monkeypatch.setattr("sdm_core.nets.model._broken", lambda r: any(e.depth for e in r.layout.support))
+    shapes = net.decode(z)
+    assert [s.status for s in shapes] == [s.status for s in expected]
+    for shape, plain in zip(shapes, expected):
+        if shape.status == "ok":
+            assert shape.message == ("the training shapes' support depths make this refinement collapse a part; "
+                                     "refined without them")
+            assert np.array_equal(shape.layout.centers, plain.layout.centers)
+            assert not any(e.depth for e in shape.refinement.layout.support)
+    # a layout that is broken without the ranges too keeps its ranged refinement, without a message
+    monkeypatch.setattr("sdm_core.nets.model._broken", lambda r: True)
+    assert all(not s.message for s in net.decode(z))
+    # the paper's formulation keeps its own band
+    monkeypatch.undo()
+    for shape in net.decode(z, formulation="paper"):
+        if shape.status == "ok":
+            assert not any(e.depth for e in shape.refinement.layout.support)

@@ -64,6 +64,7 @@ def test_a_support_depth_is_a_checked_pair():
                             r"part's half size\); got \[0.3, 0.1\]. Give the range in increasing order"),
     ({"depth": (-0.1, 0.5)}, r"`depth` must be \[low, high\] .*got \[-0.1, 0.5\]. Keep both ends in that range"),
     ({"depth": (0.5, 2.5)}, r"got \[0.5, 2.5\]. Keep both ends in that range"),
+    ({"depth": (3, 1)}, r"got \[3, 1\]. Keep both ends in that range"),  # reordered it is still out
     ({"depth": (0.5,)}, r"`depth` must have shape \(2,\); got \(1,\)"),
     ({"depth": ("a", 1)}, r"`depth` must be an array of numbers with shape \(2,\)"),
     ({"depth": (0.0, float("nan"))}, r"`depth` must be finite"),

@@ -73,3 +73,11 @@ def test_json_rows_round_trip_and_bad_rows_are_named():
         depths_from_json([row], "m.json: support_depths")
     with pytest.raises(InvalidInputError, match=r"`layouts` must hold Layout objects; got dict"):
         support_depths([{}])
+
+
+def test_below_edges_with_an_explicit_y_axis_are_the_same_kind():
+    parts = [Part("a", "block", Box([0, 0.5, 0], [0.5, 0.5, 0.5])), Part("b", "slab", Box([0, 1.05, 0], [0.4, 0.1, 0.4]))]
+    with_y = Layout(parts, [Support("ground", "a"), Support("a", "b", "below", "y")])
+    without = Layout(parts, [Support("ground", "a"), Support("a", "b")])
+    assert support_depths([with_y]) == support_depths([without])
+    assert with_depths(without, support_depths([with_y])).support[1].depth == (0.5, 0.5)
