@@ -19,6 +19,8 @@ def add_parser(sub) -> None:
                    help="latents from N(0, I) (prior, the paper's; default) or from the training shapes' "
                         "aggregate posterior (posterior: closer to the data, benchmarks/RESULTS.md)")
     p.add_argument("--no-refine", action="store_true", help="skip the structure refinement")
+    p.add_argument("--no-depths", action="store_true",
+                   help="refine without the training shapes' support depth ranges (docs/refinement.md, \"Depth ranges\")")
     p.add_argument("--device", type=_args.device, default="cpu", help="cpu (default), cuda or cuda:N")
     p.add_argument("--watertight", action="store_true", help="also write watertight.obj (the union of the parts)")
     p.add_argument("--workers", type=_args.count(1, 256), default=1,
@@ -50,7 +52,7 @@ def run(args) -> int:
     client = _args.dask_client(args)
     try:
         rows = generate_many(args.model, args.n, out, seed=args.seed, sampler=args.sampler, refine=not args.no_refine,
-                             watertight=args.watertight, device=args.device, workers=args.workers,
+                             depths=not args.no_depths, watertight=args.watertight, device=args.device, workers=args.workers,
                              executor=client, progress=args.n > 1 and (args.workers > 1 or client is not None))
     finally:
         if client is not None:

@@ -54,7 +54,7 @@ def _generate_chunk(payload: tuple, model: str, out: str, options: dict) -> list
         torch.set_num_threads(threads)
     net = _model(model, options["device"])
     rows = []
-    for k, shape in enumerate(net.decode(z, refine=options["refine"]), start=start):
+    for k, shape in enumerate(net.decode(z, refine=options["refine"], depths=options.get("depths", True)), start=start):
         row = {"index": k, "name": shape_name(k), "status": shape.status.value, "message": shape.message,
                "refinement": shape.refinement.status.value if shape.refinement is not None else None}
         if shape.status.value == "ok":
@@ -66,7 +66,8 @@ def _generate_chunk(payload: tuple, model: str, out: str, options: dict) -> list
 
 def generate_many(model_dir: str | PathLike, n: int, out_dir: str | PathLike, *, seed: int = 0,
                   sampler: str = "prior", refine: bool = True, watertight: bool = False, preview: bool = True, device: str = "cpu",
-                  workers: int = 1, executor=None, chunksize: int = 16, progress: bool = False) -> list[dict]:
+                  workers: int = 1, executor=None, chunksize: int = 16, progress: bool = False,
+                  depths: bool = True) -> list[dict]:
     """`n` shapes of the model in `model_dir` from latents drawn with `seed` by `sampler` (``prior``:
     N(0, I); ``posterior``: the training shapes' aggregate posterior, :meth:`SDMNet.sample_latents
     <sdm_core.nets.model.SDMNet.sample_latents>`), each written to
@@ -78,7 +79,9 @@ def generate_many(model_dir: str | PathLike, n: int, out_dir: str | PathLike, *,
     :class:`~sdm_core.nets.model.GenerationStatus` value, or ``"failed"`` when its task failed twice),
     ``message`` and ``refinement`` (the refinement's status). Shapes whose status is a GenerationStatus
     other than ``ok`` have no folder; a ``failed`` chunk may have written some of its folders before its
-    task was lost (a re-run into the same folder writes them again).
+    task was lost (a re-run into the same folder writes them again). `depths` refines each shape with
+    its training shapes' support depth ranges (:meth:`SDMNet.decode_vectors
+    <sdm_core.nets.model.SDMNet.decode_vectors>`; ``sdm generate --no-depths`` turns it off).
     """
     from .._extras import require
 
@@ -98,7 +101,7 @@ def generate_many(model_dir: str | PathLike, n: int, out_dir: str | PathLike, *,
     out = Path(out_dir).resolve()
     out.mkdir(parents=True, exist_ok=True)
     chunks = [(lo, z[lo:lo + chunksize]) for lo in range(0, n, chunksize)]
-    options = {"device": device, "refine": refine, "preview": preview, "watertight": watertight}
+    options = {"device": device, "refine": refine, "preview": preview, "watertight": watertight, "depths": depths}
     tqdm = require("tqdm.auto").tqdm
     bar = tqdm(total=n, desc="generate", unit="shape", disable=not progress)
     try:

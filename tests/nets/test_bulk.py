@@ -15,7 +15,7 @@ torch = need("torch")
 from sdm_core.cli.main import main  # noqa: E402
 from sdm_core.exceptions import InvalidInputError  # noqa: E402
 from sdm_core.io.shape_folder import read_shape_folder  # noqa: E402
-from sdm_core.nets.bulk import generate_many  # noqa: E402
+from sdm_core.nets.bulk import generate_many, shape_name  # noqa: E402
 from sdm_core.nets.model import SDMNet  # noqa: E402
 
 
@@ -251,3 +251,20 @@ def test_a_layout_the_depth_ranges_break_is_refined_without_them(tiny_model, mon
     for shape in net.decode(z, formulation="paper"):
         if shape.status == "ok":
             assert not any(e.depth for e in shape.refinement.layout.support)
+
+
+def test_sdm_generate_no_depths_refines_without_the_ranges(tmp_path, tiny_model):
+    net = SDMNet.load(tiny_model)
+    z = net.sample_latents(3, seed=4)
+    assert main(["generate", str(tiny_model), "-n", "3", "--seed", "4", "--no-depths", "-o", str(tmp_path / "off")]) == 0
+    assert main(["generate", str(tiny_model), "-n", "3", "--seed", "4", "-o", str(tmp_path / "on")]) == 0
+    for folder, shapes in (("off", net.decode(z, depths=False)), ("on", net.decode(z))):
+        for k, shape in enumerate(shapes):
+            if shape.status != "ok":
+                continue
+            layout, _ = read_shape_folder(tmp_path / folder / shape_name(k))
+            assert np.allclose(layout.centers, shape.layout.centers, atol=1e-6), (folder, k)
+    # the two differ: the ranges moved some part
+    on, off = net.decode(z), net.decode(z, depths=False)
+    assert any(a.status == "ok" and not np.allclose(a.layout.centers, b.layout.centers, atol=1e-6)
+               for a, b in zip(on, off))
