@@ -244,9 +244,7 @@ class SDMNet:
         if not ids:
             raise InvalidInputError(f"dataset {str(dataset.path)!r} has no training shapes to take the posterior of; "
                                     "give the dataset the model was trained on")
-        if list(dataset.slots) != list(self.doc["slots"]):
-            raise InvalidInputError(f"dataset {str(dataset.path)!r} has slots {list(dataset.slots)}, the model "
-                                    f"{list(self.doc['slots'])}; give the dataset the model was trained on")
+        self._check_slots(dataset)
         mu, logvar = [], []
         for lo in range(0, len(ids), DECODE_BATCH):
             m, v = self.posterior_of_arrays([dataset.arrays(i) for i in ids[lo:lo + DECODE_BATCH]])
@@ -258,6 +256,12 @@ class SDMNet:
         self.__dict__.pop("_posterior", None)
         return self.path / POSTERIOR_FILE
 
+    def _check_slots(self, dataset) -> None:
+        """The dataset the model was trained on has the model's slots (what the training data writers check)."""
+        if list(dataset.slots) != list(self.doc["slots"]):
+            raise InvalidInputError(f"dataset {str(dataset.path)!r} has slots {list(dataset.slots)}, the model "
+                                    f"{list(self.doc['slots'])}; give the dataset the model was trained on")
+
     def write_support_depths(self, dataset) -> Path:
         """Learn the depth ranges of the support edges from the training shapes of `dataset` (the data the
         model was trained on; :func:`training_support_depths`) and write them into ``model.json``,
@@ -266,9 +270,7 @@ class SDMNet:
         from ..io._atomic import atomic_write_text
         from ..support.depth import depths_to_json
 
-        if list(dataset.slots) != list(self.doc["slots"]):
-            raise InvalidInputError(f"dataset {str(dataset.path)!r} has slots {list(dataset.slots)}, the model "
-                                    f"{list(self.doc['slots'])}; give the dataset the model was trained on")
+        self._check_slots(dataset)
         self.support_depths = training_support_depths(dataset)
         self.doc = {**self.doc, "support_depths": depths_to_json(self.support_depths)}
         atomic_write_text(self.path / "model.json", json.dumps(self.doc, indent=1, default=list))
@@ -441,7 +443,8 @@ class SDMNet:
                         message = f"the training shapes' support depths make this refinement {what}; refined without them"
             final = result.layout if result is not None and result.layout is not None else layout
             # the ranges are generation's prior, not part of the shape: its layout is free to be edited
-            final = final.replace(support=[replace(e, depth=None) if e.depth else e for e in final.support])
+            if any(e.depth for e in final.support):
+                final = final.replace(support=[replace(e, depth=None) if e.depth else e for e in final.support])
             parts = []
             for s in present:
                 name = names[s]

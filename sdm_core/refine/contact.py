@@ -31,7 +31,7 @@ from .._defaults import REFINE
 from ..exceptions import InvalidInputError
 from ..structures import GROUND, Layout, SupportKind
 
-__all__ = ["FORMULATIONS", "DEFAULT_FORMULATION", "NEST_TOLERANCE", "check_formulation", "depth_ranges", "nesting",
+__all__ = ["FORMULATIONS", "DEFAULT_FORMULATION", "NEST_TOLERANCE", "check_formulation", "default_depth", "depth_ranges", "nesting",
            "stable_parts", "NEST_MODES"]
 
 FORMULATIONS = ("contact", "paper")
@@ -61,8 +61,14 @@ def depth_ranges(layout: Layout, formulation: str, eps: float) -> np.ndarray:
     >>> depth_ranges(layout, "contact", 0.1).tolist()
     [[0.0, 2.0], [0.5, 0.5]]
     """
-    default = (0.0, 2.0) if formulation == "contact" else (eps, 2.0 * eps)
+    default = default_depth(formulation, eps)
     return np.array([edge.depth or default for edge in layout.support], dtype=float).reshape(-1, 2)
+
+
+def default_depth(formulation: str, eps: float) -> tuple[float, float]:
+    """The formulation's own depth range of an edge without ``Support.depth``: ``contact`` ``[0, 2]``,
+    ``paper`` ``[eps, 2 eps]`` (in units of the supported part's half size)."""
+    return (0.0, 2.0) if formulation == "contact" else (eps, 2.0 * eps)
 
 
 def nesting(layout: Layout) -> tuple[tuple[tuple[int, str], ...], ...]:

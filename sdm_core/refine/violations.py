@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..structures import GROUND, Layout, fixed_axes
-from .contact import DEFAULT_FORMULATION, check_formulation, depth_ranges, nesting, stable_bounds
+from .contact import DEFAULT_FORMULATION, check_formulation, default_depth, nesting, stable_bounds
 
 __all__ = ["compute_violations", "violations_of_boxes", "max_violation"]
 
@@ -93,7 +93,8 @@ def violations_of_boxes(reference: Layout, boxes, *, eps: float = 0.1, ground_y:
         # the overlap along the support direction in [a h_j, b h_j] (contact: [0, 2], lo_j <= hi_i <= hi_j
         # in u = s x[t]; paper: [eps, 2 eps]; an edge's Support.depth in place of either)
         depth = s * ((ci + s * hi) - (cj - s * hj))
-        low, high = (depth_ranges(reference, formulation, eps)[plan["edge_k"]]).T
+        own = plan["edge_depth"]  # (E, 2): an edge's Support.depth, NaN where the formulation's range holds
+        low, high = np.where(np.isnan(own), np.array(default_depth(formulation, eps)), own).T
         out["support"] = np.maximum(low * hj - depth, depth - high * hj).max(axis=1)
         if formulation == "contact":
             out["containment"] = _nest_violation(c, h, plan["nest"], B)
@@ -168,7 +169,7 @@ def _make_plan(ref: Layout, formulation: str) -> dict:
     plan["ground"] = np.array(ground, dtype=np.int64)
     plan["edge_i"], plan["edge_j"] = np.array(ei, dtype=np.int64), np.array(ej, dtype=np.int64)
     plan["edge_t"], plan["edge_s"] = np.array(et, dtype=np.int64), np.array(es, dtype=float)
-    plan["edge_k"] = np.array(ek, dtype=np.int64)
+    plan["edge_depth"] = np.array([ref.support[k].depth or (np.nan, np.nan) for k in ek], dtype=float).reshape(-1, 2)
     plan["edge_other"] = np.arange(3)[None, :] != plan["edge_t"][:, None]
     sj, sa, sb, sx = [], [], [], []
     for j, rows in stable_bounds(ref, formulation).items():
