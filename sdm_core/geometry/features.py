@@ -188,8 +188,16 @@ def features_to_gradients(features) -> np.ndarray:
     return np.moveaxis(_gradients_soa(f), (0, 1), (-2, -1))
 
 
+def feature_array(features) -> np.ndarray:
+    """`features` as a float array without a copy where it is one: float32 (a network's output) is kept as
+    it is, anything else becomes float64."""
+    f = np.asarray(features)
+    return f if f.dtype == np.float32 else np.asarray(f, dtype=float)
+
+
 def check_features(features) -> np.ndarray:
-    f = np.asarray(features, dtype=float)
+    """:func:`feature_array` of `features`, checked for its shape and for NaN and inf."""
+    f = feature_array(features)
     if f.ndim < 2 or f.shape[-1] != N_FEATURES:
         raise InvalidInputError(f"features must have shape (V, 9) or (B, V, 9); got {np.shape(features)}")
     if not np.isfinite(f).all():
@@ -198,11 +206,15 @@ def check_features(features) -> np.ndarray:
 
 
 def _gradients_soa(f: np.ndarray) -> np.ndarray:
-    """(3, 3, *lead) gradients from (*lead, 9) features."""
+    """(3, 3, *lead) gradients from (*lead, 9) features, :data:`_RS_BLOCK` entries at a time."""
     lead = f.shape[:-1]
     comp = np.ascontiguousarray(f.reshape(-1, N_FEATURES).T)
-    out = np.empty((3, 3, comp.shape[1]))
-    _rs_product(comp, out, lambda r, s: (r, s))
+    n = comp.shape[1]
+    out = np.empty((3, 3, n))
+    work = _RodriguesWork(min(n, _RS_BLOCK))
+    for start in range(0, n, _RS_BLOCK):
+        block = out[:, :, start:start + _RS_BLOCK]
+        _rs_product(comp[:, start:start + _RS_BLOCK], block, lambda r, s, block=block: block[r, s], work)
     return out.reshape(3, 3, *lead)
 
 
@@ -210,36 +222,91 @@ def gradient_columns(f: np.ndarray) -> np.ndarray:
     """(3V, 3B) array whose row ``3v + s``, column ``r B + b`` is ``T_b[v][r, s]``, from (B, V, 9) features.
 
     Columns are grouped by coordinate ``r`` so that, for each entry of ``T``, the parts of the batch are
-    contiguous; vertices go in blocks that keep the temporaries of Rodrigues' formula in cache.
+    contiguous; vertices go in blocks of about :data:`_RS_BLOCK` entries.
     """
     n_batch, v_count = f.shape[:2]
     out = np.empty((v_count, 3, 3, n_batch))  # [v, s, r, b]
-    step = max(1, _mat3.BLOCK // n_batch)
+    step = max(1, _RS_BLOCK // n_batch)
     channel_major = f.transpose(2, 1, 0)  # (9, V, B): a view
-    in_place = channel_major.strides[-1] == channel_major.itemsize  # f views a channel-major array (or a slice)
+    # f views a channel-major float64 array (or a slice): its blocks are read in place; otherwise each block is
+    # copied (and float32 converted) in cache
+    in_place = channel_major.strides[-1] == channel_major.itemsize and f.dtype == np.float64
+    work = _RodriguesWork(min(v_count, step) * n_batch)
     for v0 in range(0, v_count, step):
         # (9, step, B) per block: transposing all of f at once (41 MB at 60 parts) runs at a fifth of the speed
         comp = channel_major[:, v0:v0 + step]
         if not in_place:
-            comp = np.ascontiguousarray(comp)
-        _rs_product(comp, out[v0:v0 + step], lambda r, s: (slice(None), s, r))
+            comp = np.ascontiguousarray(comp, dtype=np.float64)
+        block = out[v0:v0 + step]
+        _rs_product(comp, block, lambda r, s, block=block: block[:, s, r], work)
     return out.reshape(3 * v_count, 3 * n_batch)
 
 
-def _rs_product(comp, out, where) -> None:
-    """Write ``R(w) S`` entry by entry (Rodrigues' formula) into ``out[where(r, s)]``."""
+#: entries per block of Rodrigues' formula. Its 26 buffers of this size (6.8 MB) stay in the last-level cache, and
+#: each numpy call is long enough that two threads do not wait on each other's interpreter lock: at 32 parts of
+#: 19.2K, 0.36 ms per part on one thread and 0.25 on two, against 0.49 and 0.84 with blocks of 4096
+_RS_BLOCK = 32768
+
+
+class _RodriguesWork:
+    """Buffers for :func:`_rs_product`, reused from block to block: a fresh temporary of every step would be
+    a fresh allocation (the large ones straight from the kernel, paying a page fault per 4 KiB)."""
+
+    def __init__(self, size: int):
+        self.buffers = np.empty((26, max(size, 1)))
+
+    def views(self, shape: tuple) -> list:
+        n = int(np.prod(shape))
+        return [b.reshape(shape) for b in self.buffers[:, :n]]
+
+
+def _rs_product(comp, out, where, work: _RodriguesWork) -> None:
+    """Write ``R(w) S`` entry by entry into ``where(r, s)`` (an array of ``comp``'s shape without the first
+    axis) from features ``comp`` (9, ...), with Rodrigues' formula ``R = I + a [w]x + b [w]x^2``.
+
+    ``a = sin t / t`` and ``b = (1 - cos t) / t^2`` come from ``u = tan(t / 2)``: ``sin t = 2u / (1 + u^2)``
+    and ``1 - cos t = 2u^2 / (1 + u^2)``, exact identities without cancellation near ``t = 0`` (so no
+    series branch) and finite at ``t = pi`` (``tan`` of a double is never infinite). numpy's ``tan`` is
+    vectorized on this machine's CPUs and its ``sin`` and ``cos`` are not: one ``tan`` costs 1.5 ns per
+    entry, ``sin`` and ``cos`` 28 together. Where ``w`` is 0 ``t`` is raised to 1e-300: ``a`` and ``b`` then
+    only multiply zeros.
+    """
+    shape = comp.shape[1:]
     wx, wy, wz = comp[0], comp[1], comp[2]
-    theta2 = wx * wx + wy * wy + wz * wz
-    theta = np.sqrt(theta2)
-    small = theta < 1e-4
-    safe = np.where(small, 1.0, theta)
-    a = np.where(small, 1.0 - theta2 / 6.0, np.sin(safe) / safe)  # sin t / t
-    b = np.where(small, 0.5 - theta2 / 24.0, (1.0 - np.cos(safe)) / (safe * safe))  # (1 - cos t) / t^2
-    rot = ((1 - b * (wy * wy + wz * wz), b * wx * wy - a * wz, b * wx * wz + a * wy),
-           (b * wx * wy + a * wz, 1 - b * (wx * wx + wz * wz), b * wy * wz - a * wx),
-           (b * wx * wz - a * wy, b * wy * wz + a * wx, 1 - b * (wx * wx + wy * wy)))
-    sxx, sxy, sxz, syy, syz, szz = comp[3], comp[4], comp[5], comp[6], comp[7], comp[8]
-    stretch = ((sxx, sxy, sxz), (sxy, syy, syz), (sxz, syz, szz))
+    (t, u, a, b, tmp, bx, by, bz, ax, ay, az, pxx, pyy, pzz, pxy, pxz, pyz, *rot) = work.views(shape)
+    np.multiply(wx, wx, out=t)
+    np.multiply(wy, wy, out=tmp)
+    t += tmp
+    np.multiply(wz, wz, out=tmp)
+    t += tmp
+    np.sqrt(t, out=t)
+    np.maximum(t, 1e-300, out=t)
+    np.multiply(t, 0.5, out=u)
+    np.tan(u, out=u)
+    np.multiply(u, u, out=tmp)
+    tmp += 1.0
+    np.divide(u, tmp, out=a)
+    a *= 2.0
+    a /= t  # sin t / t
+    np.multiply(a, u, out=b)
+    b /= t  # (1 - cos t) / t^2
+    for coef, dst in ((b, (bx, by, bz)), (a, (ax, ay, az))):
+        for w, d in zip((wx, wy, wz), dst):
+            np.multiply(coef, w, out=d)
+    for x, y, d in ((bx, wx, pxx), (by, wy, pyy), (bz, wz, pzz), (bx, wy, pxy), (bx, wz, pxz), (by, wz, pyz)):
+        np.multiply(x, y, out=d)
+    # R = I + a [w]x + b (w w^T - t^2 I): the off-diagonal b w_i w_j +- a w_k, the diagonal 1 - b (w_j^2 + w_k^2)
+    for d, (x, y) in zip(rot[0:9:4], ((pyy, pzz), (pxx, pzz), (pxx, pyy))):
+        np.add(x, y, out=d)
+        np.subtract(1.0, d, out=d)
+    for d, x, y, op in ((rot[1], pxy, az, np.subtract), (rot[2], pxz, ay, np.add), (rot[3], pxy, az, np.add),
+                        (rot[5], pyz, ax, np.subtract), (rot[6], pxz, ay, np.subtract), (rot[7], pyz, ax, np.add)):
+        op(x, y, out=d)
+    stretch = (comp[3], comp[4], comp[5], comp[4], comp[6], comp[7], comp[5], comp[7], comp[8])  # S row-major
     for r in range(3):
         for s in range(3):
-            out[where(r, s)] = rot[r][0] * stretch[0][s] + rot[r][1] * stretch[1][s] + rot[r][2] * stretch[2][s]
+            np.multiply(rot[3 * r], stretch[s], out=u)
+            np.multiply(rot[3 * r + 1], stretch[3 + s], out=tmp)
+            u += tmp
+            np.multiply(rot[3 * r + 2], stretch[6 + s], out=tmp)
+            np.add(u, tmp, out=where(r, s))

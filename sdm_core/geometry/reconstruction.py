@@ -23,7 +23,7 @@ from .._threads import single_blas_thread
 from ..exceptions import InvalidInputError
 from ..structures.box import Box
 from ._operators import template_operators
-from .features import N_FEATURES, check_features, gradient_columns
+from .features import N_FEATURES, check_features, feature_array, gradient_columns
 from .template import Template, get_template
 
 __all__ = ["SOLVERS", "bounds", "carry_mesh", "map_between_boxes", "place_in_box", "reconstruct"]
@@ -99,7 +99,7 @@ def reconstruct(features, *, template="19.2k", boxes=None, fit: str = "center", 
         raise InvalidInputError(f"solver='sine' needs a template whose cube faces carry the grid's 5-point "
                                 f"stencil; the {tpl.name} template does not: use solver='superlu' or 'auto'")
     sine = ops.poisson is not None and solver != "superlu"
-    f = np.asarray(features, dtype=float)
+    f = feature_array(features)  # float32 stays float32: the solve converts it block by block
     single = f.ndim == 2
     if single:
         f = f[None]

@@ -165,6 +165,56 @@ class SDMNet:
                                                          default=list))
         return out
 
+    def decode_features(self, reps, exists) -> tuple[list[tuple[int, int]], np.ndarray]:
+        """The parts' deformation features from representation vectors ``(B, n_slots, width)``: ``(keys,
+        features)`` with ``keys[k] = (b, s)`` the shape and slot of column ``k`` of the float32 channel-major
+        ``(9, V, len(keys))`` features (denormalized: in the units of ``extract_features``), for every slot
+        ``s`` of shape ``b`` with ``exists[b, s]`` whose label has a PartVAE.
+
+        One PartVAE pass per network over the whole batch: slots that share a network (a chair's four
+        stretcher slots, its two arms) decode in one call, so the expand layer's weights are read once; each
+        slot's rows are then denormalized in place by its label's statistics."""
+        from ..geometry.features import N_FEATURES
+        from ..support import vector_blocks
+
+        n = self.spec.n_slots
+        latent = vector_blocks(n, self.spvae.config.input_dim // n - vector_blocks(n).structure_width).latent
+        by_network = {}
+        for s, (label, _) in enumerate(self.spec.slots):
+            rows = np.flatnonzero(exists[:, s])
+            if len(rows) and label in self.partvaes:
+                by_network.setdefault(id(self.partvaes[label]), []).append((s, label, rows))
+        keys, blocks = [], []
+        for members in by_network.values():
+            vae = self.partvaes[members[0][1]]
+            with torch.no_grad():
+                latents = np.concatenate([reps[rows, s, latent] for s, _, rows in members])
+                decoded = vae.decode_channel_major(to_model(latents, vae))  # (9, V, rows), a fresh tensor
+                start = 0
+                for s, label, rows in members:
+                    scale, offset = self._denormalization(label, decoded.device)
+                    decoded[:, :, start:start + len(rows)].mul_(scale).add_(offset)
+                    start += len(rows)
+                    keys += [(b, s) for b in rows]
+            blocks.append(to_numpy(decoded))
+        if not blocks:
+            return [], np.zeros((N_FEATURES, self.template.n_vertices, 0), dtype=np.float32)
+        return keys, np.concatenate(blocks, axis=2)
+
+    def _denormalization(self, label: str, device) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(scale, offset)``, float32 ``(9, V, 1)`` tensors on `device`, with ``x * scale + offset`` the
+        denormalized channel-major features of `label` (:func:`~sdm_core.datasets.dataset.denormalize_features`
+        in the decoder's own precision: one pass in place, where the float64 version writes 8 bytes per
+        number into a new array). Cached per label and device."""
+        cache = self.__dict__.setdefault("_denorm", {})
+        key = (label, str(device))
+        if key not in cache:  # the map is affine: its offset is the image of 0, its scale that of 1 minus it
+            lo, hi = self.minimum[label].T[:, :, None], self.maximum[label].T[:, :, None]
+            offset = denormalize_features(np.zeros(1), lo, hi)
+            scale = denormalize_features(np.ones(1), lo, hi) - offset
+            cache[key] = tuple(torch.as_tensor(a, dtype=torch.float32, device=device) for a in (scale, offset))
+        return cache[key]
+
     def to(self, device) -> SDMNet:
         """Move every network to `device` (inputs follow them: :mod:`sdm_core.nets.device`)."""
         for vae in {id(v): v for v in self.partvaes.values()}.values():
@@ -388,22 +438,10 @@ class SDMNet:
                 exists[b] = decoded_existence(reps[b], self.spec, threshold=threshold, valid=valid)
             except LayoutError as err:  # the category's rules allow no structure at all
                 invalid[b] = str(err)
-        # geometry: one PartVAE pass per slot over the whole batch, then one reconstruction of every part
-        # (full chunks of parts for the solver's threads)
-        keys, blocks = [], []
-        for s, (label, _) in enumerate(self.spec.slots):
-            rows = np.flatnonzero(exists[:, s])
-            if not len(rows) or label not in self.partvaes:
-                continue
-            with torch.no_grad():
-                vae = self.partvaes[label]
-                feats = to_numpy(vae.decode_channel_major(to_model(reps[rows, s, vb.latent], vae)))  # (9, V, b)
-            blocks.append(denormalize_features(feats, self.minimum[label].T[:, :, None],
-                                               self.maximum[label].T[:, :, None]))
-            keys += [(b, s) for b in rows]
-        # the reconstruction takes (B, V, 9); a view of the channel-major (9, V, B) saves two transposing copies
-        meshes = (dict(zip(keys, reconstruct(np.concatenate(blocks, axis=2).transpose(2, 1, 0),
-                                             template=self.template))) if blocks else {})
+        keys, feats = self.decode_features(reps, exists)
+        # the reconstruction takes (B, V, 9): a view of the channel-major (9, V, B) saves two transposing copies,
+        # and float32 features are converted to float64 block by block inside it
+        meshes = dict(zip(keys, reconstruct(feats.transpose(2, 1, 0), template=self.template))) if keys else {}
         out = []
         for b in range(len(reps)):
             if b in invalid:

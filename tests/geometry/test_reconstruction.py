@@ -158,13 +158,30 @@ def test_a_channel_major_view_is_read_in_place_with_the_same_result(chunk, monke
     assert not view.flags.c_contiguous and np.array_equal(view, feats)
     copies = []
     real = np.ascontiguousarray
-    monkeypatch.setattr("sdm_core.geometry.features.np.ascontiguousarray", lambda a: (copies.append(a.shape), real(a))[1])
+    monkeypatch.setattr("sdm_core.geometry.features.np.ascontiguousarray", lambda a, **kw: (copies.append(a.shape), real(a, **kw))[1])
     for solver in ("sine", "superlu"):
         from_view = reconstruct(view, template=tpl, solver=solver)
         assert not copies  # no block of the view was copied
         assert np.allclose(from_view, reconstruct(feats, template=tpl, solver=solver), rtol=0, atol=1e-13)
         assert copies  # the C-ordered (B, V, 9) features are copied per block
         copies.clear()
+
+
+def test_float32_features_are_converted_block_by_block_with_the_result_of_float64():
+    """A network's float32 output is reconstructed as its float64 conversion is, without a float64 copy of
+    the whole batch (the channel-major view's blocks are converted one at a time)."""
+    tpl = get_template("4.8k")
+    rng = np.random.default_rng(8)
+    feats = extract_features(np.stack([tpl.vertices * rng.uniform(0.5, 2.0, 3) for _ in range(3)]), template=tpl)
+    single = np.ascontiguousarray(feats.transpose(2, 1, 0), dtype=np.float32).transpose(2, 1, 0)
+    for solver in ("sine", "superlu"):
+        got = reconstruct(single, template=tpl, solver=solver)
+        assert got.dtype == np.float64
+        assert np.allclose(got, reconstruct(single.astype(np.float64), template=tpl, solver=solver), rtol=0, atol=1e-13)
+    with pytest.raises(InvalidInputError, match="features contains NaN or inf"):
+        bad = single.copy()
+        bad[0, 5, 3] = np.nan
+        reconstruct(bad, template=tpl)
 
 
 def test_an_empty_batch_gives_an_empty_result():
