@@ -127,8 +127,8 @@ def measure(category: str, schedule: str, args) -> list:
                            resume=True, progress=True, workers=2)
     train_s = time.perf_counter() - t
     net = SDMNet.load(model)
-    if not (model / POSTERIOR_FILE).is_file():  # a model cached from before the posterior file
-        net.write_posterior(dataset)
+    if not (model / POSTERIOR_FILE).is_file() or not net.latent_calibration("prior"):
+        net.write_posterior(dataset)  # a model cached from before the posterior file or its part latents
     if "support_depths" not in net.doc:  # a model cached from before the depth ranges
         net.write_support_depths(dataset)
     reference, reference_meshes = reference_clouds(category, args.reference, args.points)
@@ -142,6 +142,12 @@ def measure(category: str, schedule: str, args) -> list:
         t = time.perf_counter()
         shapes = net.generate(args.shapes, seed=args.seed, sampler=sampler)
         generate_s = time.perf_counter() - t
+        # the decoded part latents' spread against the training parts' (what the calibration undoes), and the
+        # same draws decoded as the paper decodes them
+        spread = float(np.mean([np.mean(1.0 / scale) for scale, _ in net.latent_calibration(sampler).values()]))
+        plain = [s for s in net.generate(args.shapes, seed=args.seed, sampler=sampler, calibrate=False) if s.status == "ok"]
+        paper = evaluate_sets([cloud([m for _, _, m in s.parts], args.points, 100 + k) for k, s in enumerate(plain)],
+                              reference, emd="none", points=args.points, seed=args.seed)
         ok = [s for s in shapes if s.status == "ok"]
         violations = [structure_violations(s.layout, net.spec) for s in ok]
         valid = [s for s, v in zip(ok, violations) if not v]
@@ -171,7 +177,8 @@ def measure(category: str, schedule: str, args) -> list:
             "without_depths": sum(bool(s.message) for s in ok) / len(shapes),
             "violation_after": max((s.refinement.max_violation_after for s in refined), default=float("nan")),
             "refined": len(refined), **{k: metrics[k] for k in ("mmd_cd", "cov_cd", "1nna_cd", "jsd")},
-            "nearest_train": nearest, "nearest_train_reference": novelty,
+            "nearest_train": nearest, "nearest_train_reference": novelty, "spread": spread,
+            "uncalibrated": {k: paper[k] for k in ("mmd_cd", "cov_cd", "1nna_cd", "jsd")},
             "seconds": {"prepare": prepare_s, "train": train_s, "generate": generate_s}, "png": png.name,
         })
     return results
@@ -225,6 +232,11 @@ def table(results: list) -> list:
     row("JSD", ".4f", "jsd")
     rows.append("| mean CD to the nearest training shape: generated / reference | " + " | ".join(
         f"{r['nearest_train']:.5f} / {r['nearest_train_reference']:.5f}" for r in results) + " |")
+    rows.append("| decoded part latents' spread, share of the training parts' (before the calibration) | " + " | ".join(
+        f"{r['spread']:.2f}" for r in results) + " |")
+    for key, label in (("cov_cd", "COV-CD"), ("1nna_cd", "1-NNA-CD"), ("jsd", "JSD")):
+        rows.append(f"| {label} of the same draws decoded as the paper (uncalibrated) | " + " | ".join(
+            f"{r['uncalibrated'][key]:.4f}" if key == "jsd" else f"{r['uncalibrated'][key]:.3f}" for r in results) + " |")
     row("shapes that stand", ".0%", "stand")
     row("shapes with a part sunk more than half its size into its supporter", ".0%", "sunk")
     row("shapes refined without the training depth ranges (they collapse a part or admit no solution)", ".0%",
@@ -269,7 +281,7 @@ def main(argv=None) -> int:
             f"schedule: the model trained on the schedule's data (demo: the demo's 40 procedural shapes; bench: "
             f"`BENCH` = {BENCH.partvae_steps} PartVAE / {BENCH.spvae_steps} SP-VAE steps, batches of "
             f"{BENCH.batch_size}), {args.shapes} shapes generated per sampler (latent seed {args.seed}; `prior`: N(0, I), the paper's; "
-            f"`posterior`: the training shapes' aggregate posterior; valid decoding, refined under `contact` with the training shapes' depth ranges), and a reference of {args.reference} procedural shapes from seeds {REFERENCE_SEED} on "
+            f"`posterior`: the training shapes' aggregate posterior; the decoded part latents calibrated to the training parts' moments, `SDMNet.latent_calibration`; valid decoding, refined under `contact` with the training shapes' depth ranges), and a reference of {args.reference} procedural shapes from seeds {REFERENCE_SEED} on "
             f"(never trained on; their input meshes); {args.points} points, unit sphere.\n\n"
             + "\n".join(table(results)) + "\n\n"
             + f"The yardstick: {args.shapes} new procedural shapes (seeds {YARDSTICK_SEED} on) against the same reference, "

@@ -21,6 +21,9 @@ def add_parser(sub) -> None:
     p.add_argument("--no-refine", action="store_true", help="skip the structure refinement")
     p.add_argument("--no-depths", action="store_true",
                    help="refine without the training shapes' support depth ranges (docs/refinement.md, \"Depth ranges\")")
+    p.add_argument("--no-calibration", action="store_true",
+                   help="decode the latent draws as the paper does, without mapping the decoded part latents onto "
+                        "the training parts' moments (SDMNet.latent_calibration)")
     p.add_argument("--device", type=_args.device, default="cpu", help="cpu (default), cuda or cuda:N")
     p.add_argument("--watertight", action="store_true", help="also write watertight.obj (the union of the parts)")
     p.add_argument("--workers", type=_args.count(1, 256), default=1,
@@ -52,7 +55,7 @@ def run(args) -> int:
     client = _args.dask_client(args)
     try:
         rows = generate_many(args.model, args.n, out, seed=args.seed, sampler=args.sampler, refine=not args.no_refine,
-                             depths=not args.no_depths, watertight=args.watertight, device=args.device, workers=args.workers,
+                             depths=not args.no_depths, calibrate=not args.no_calibration, watertight=args.watertight, device=args.device, workers=args.workers,
                              executor=client, progress=args.n > 1 and (args.workers > 1 or client is not None))
     finally:
         if client is not None:

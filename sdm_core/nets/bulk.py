@@ -54,7 +54,9 @@ def _generate_chunk(payload: tuple, model: str, out: str, options: dict) -> list
         torch.set_num_threads(threads)
     net = _model(model, options["device"])
     rows = []
-    for k, shape in enumerate(net.decode(z, refine=options["refine"], depths=options.get("depths", True)), start=start):
+    shapes = net.decode(z, refine=options["refine"], depths=options.get("depths", True),
+                        calibration=options.get("calibration"))
+    for k, shape in enumerate(shapes, start=start):
         row = {"index": k, "name": shape_name(k), "status": shape.status.value, "message": shape.message,
                "refinement": shape.refinement.status.value if shape.refinement is not None else None}
         if shape.status.value == "ok":
@@ -67,7 +69,7 @@ def _generate_chunk(payload: tuple, model: str, out: str, options: dict) -> list
 def generate_many(model_dir: str | PathLike, n: int, out_dir: str | PathLike, *, seed: int = 0,
                   sampler: str = "prior", refine: bool = True, watertight: bool = False, preview: bool = True, device: str = "cpu",
                   workers: int = 1, executor=None, chunksize: int = 16, progress: bool = False,
-                  depths: bool = True) -> list[dict]:
+                  depths: bool = True, calibrate: bool = True) -> list[dict]:
     """`n` shapes of the model in `model_dir` from latents drawn with `seed` by `sampler` (``prior``:
     N(0, I); ``posterior``: the training shapes' aggregate posterior, :meth:`SDMNet.sample_latents
     <sdm_core.nets.model.SDMNet.sample_latents>`), each written to
@@ -81,7 +83,9 @@ def generate_many(model_dir: str | PathLike, n: int, out_dir: str | PathLike, *,
     other than ``ok`` have no folder; a ``failed`` chunk may have written some of its folders before its
     task was lost (a re-run into the same folder writes them again). `depths` refines each shape with
     its training shapes' support depth ranges (:meth:`SDMNet.decode_vectors
-    <sdm_core.nets.model.SDMNet.decode_vectors>`; ``sdm generate --no-depths`` turns it off).
+    <sdm_core.nets.model.SDMNet.decode_vectors>`; ``sdm generate --no-depths`` turns it off). `calibrate`
+    maps the decoded part latents onto the training parts' moments, as :meth:`SDMNet.generate
+    <sdm_core.nets.model.SDMNet.generate>` does (``sdm generate --no-calibration`` decodes as the paper).
     """
     from .._extras import require
 
@@ -101,7 +105,8 @@ def generate_many(model_dir: str | PathLike, n: int, out_dir: str | PathLike, *,
     out = Path(out_dir).resolve()
     out.mkdir(parents=True, exist_ok=True)
     chunks = [(lo, z[lo:lo + chunksize]) for lo in range(0, n, chunksize)]
-    options = {"device": device, "refine": refine, "preview": preview, "watertight": watertight, "depths": depths}
+    options = {"device": device, "refine": refine, "preview": preview, "watertight": watertight, "depths": depths,
+               "calibration": sampler if calibrate else None}
     tqdm = require("tqdm.auto").tqdm
     bar = tqdm(total=n, desc="generate", unit="shape", disable=not progress)
     try:

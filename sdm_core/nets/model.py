@@ -40,6 +40,10 @@ POSTERIOR_FILE = "posterior.npz"
 SAMPLERS = ("prior", "posterior")
 """Where generated latents come from: N(0, I) (the paper's), or the training shapes' aggregate posterior."""
 
+CALIBRATION_DRAWS = 4096
+"""SP-VAE latents per sampler whose decoded part latents give the calibration's moments (:meth:`SDMNet.latent_calibration`)."""
+CALIBRATION_SEED = 7919
+
 
 class GenerationStatus(str, Enum):
     """Whether a decoded vector became a shape (a str: ``status == "ok"`` holds)."""
@@ -262,12 +266,19 @@ class SDMNet:
     def posterior_of_arrays(self, shapes) -> tuple[torch.Tensor, torch.Tensor]:
         """The SP-VAE posterior of prepared shapes (as :meth:`encode_arrays` takes them): means and
         log-variances ``(N, 128)`` on the CPU."""
+        mu, logvar, _, _ = self._encode_arrays(shapes)
+        return mu, logvar
+
+    def _encode_arrays(self, shapes) -> tuple[torch.Tensor, torch.Tensor, np.ndarray, np.ndarray]:
+        """:meth:`posterior_of_arrays` and the parts' PartVAE latent means ``(N, n_slots, d)`` with the mask of
+        the slots that hold a part ``(N, n_slots)``."""
         from .separate import spvae_inputs
 
         shapes = list(shapes)
         n = self.spec.n_slots
         latent = self.partvaes[next(iter(self.partvaes))].config.latent
         latents = np.zeros((len(shapes), n, latent), dtype=np.float32)
+        filled = np.zeros((len(shapes), n), dtype=bool)
         rows = {}
         for b, arrays in enumerate(shapes):
             for feats, label, slot in zip(arrays["features"], arrays["part_labels"], arrays["slots"]):
@@ -279,10 +290,12 @@ class SDMNet:
                 mu, _ = self.partvaes[label].encode(to_model(x, self.partvaes[label]))
             for (b, slot, _), m in zip(items, to_numpy(mu)):
                 latents[b, slot] = m
+                filled[b, slot] = True
         structure = np.stack([np.asarray(a["structure"], dtype=np.float32) for a in shapes])
         with torch.no_grad():
             mu, logvar = self.spvae.encode(to_model(spvae_inputs(structure, latents), self.spvae))
-        return torch.as_tensor(to_numpy(mu)), torch.as_tensor(to_numpy(logvar))  # on the CPU, wherever the networks are
+        # on the CPU, wherever the networks are
+        return torch.as_tensor(to_numpy(mu)), torch.as_tensor(to_numpy(logvar)), latents, filled
 
     def write_posterior(self, dataset) -> Path:
         """Encode the training shapes of `dataset` (the data the model was trained on) and write their
@@ -295,15 +308,18 @@ class SDMNet:
             raise InvalidInputError(f"dataset {str(dataset.path)!r} has no training shapes to take the posterior of; "
                                     "give the dataset the model was trained on")
         self._check_slots(dataset)
-        mu, logvar = [], []
+        mu, logvar, latents, filled = [], [], [], []
         for lo in range(0, len(ids), DECODE_BATCH):
-            m, v = self.posterior_of_arrays([dataset.arrays(i) for i in ids[lo:lo + DECODE_BATCH]])
-            mu.append(m.numpy())
-            logvar.append(v.numpy())
+            for got, into in zip(self._encode_arrays([dataset.arrays(i) for i in ids[lo:lo + DECODE_BATCH]]),
+                                 (mu, logvar, latents, filled)):
+                into.append(np.asarray(got))
         buffer = io.BytesIO()
-        np.savez(buffer, ids=np.asarray(ids, dtype=str), mu=np.concatenate(mu), logvar=np.concatenate(logvar))
+        # the parts' PartVAE latents: the moments generated part latents are calibrated to (latent_calibration)
+        np.savez(buffer, ids=np.asarray(ids, dtype=str), mu=np.concatenate(mu), logvar=np.concatenate(logvar),
+                 part_latents=np.concatenate(latents), part_filled=np.concatenate(filled))
         atomic_write_bytes(self.path / POSTERIOR_FILE, buffer.getvalue())
-        self.__dict__.pop("_posterior", None)
+        for key in ("_posterior", "_calibration"):
+            self.__dict__.pop(key, None)
         return self.path / POSTERIOR_FILE
 
     def _check_slots(self, dataset) -> None:
@@ -367,15 +383,105 @@ class SDMNet:
         pick = torch.randint(len(mu), (n,), generator=generator)
         return mu[pick] + torch.exp(0.5 * logvar[pick]) * eps
 
+    def latent_calibration(self, sampler: str = "prior") -> dict:
+        """Per label ``(scale, offset)``, ``(d,)`` arrays: ``latent * scale + offset`` maps the PartVAE latents
+        the SP-VAE decodes from `sampler`'s draws onto the training parts' per-dimension mean and standard
+        deviation (empty for a model whose ``posterior.npz`` predates the stored part latents:
+        :meth:`write_posterior` adds them).
+
+        Why: the SP-VAE's decoder is trained to reproduce each training shape's part latents, and between
+        the training shapes it decodes something like their average. For prior draws the decoded part
+        latents have about half the training latents' spread (0.44-0.57 of their standard deviation per
+        label, chairs and tables at the bench schedule), so the PartVAEs decode parts near their mean part:
+        the smooth, blob-like parts of the contact sheets. The decoded moments are those of
+        :data:`CALIBRATION_DRAWS` draws of `sampler` (a fixed seed) in the slots decoded as existing; a label
+        with fewer than two training or decoded parts is left as it is, and so is a dimension whose decoded
+        spread is below 1e-6. For ``posterior`` draws the map is close to the identity (0.92-1.03 of the
+        spread)."""
+        if sampler not in SAMPLERS:
+            raise InvalidInputError(f"sampler must be one of {', '.join(SAMPLERS)}; got {sampler!r}")
+        cache = self.__dict__.setdefault("_calibration", {})
+        if sampler in cache:
+            return cache[sampler]
+        trained = self._training_part_latents()
+        table = {}
+        if trained:
+            from ..support import vector_blocks
+
+            n = self.spec.n_slots
+            vb = vector_blocks(n, self.spvae.config.input_dim // n - vector_blocks(n).structure_width)
+            z = self.sample_latents(CALIBRATION_DRAWS, seed=CALIBRATION_SEED, sampler=sampler)
+            with torch.no_grad():
+                reps = to_numpy(self.spvae.decode(to_model(z, self.spvae))).reshape(len(z), n, -1)
+            decoded = {}
+            for s, (label, _) in enumerate(self.spec.slots):
+                decoded.setdefault(label, []).append(reps[reps[:, s, vb.existence] > 0.5, s][:, vb.latent])
+            for label, parts in trained.items():
+                dec = np.concatenate(decoded.get(label, [np.zeros((0, parts.shape[1]))]))
+                if len(parts) < 2 or len(dec) < 2:
+                    continue
+                spread = dec.std(axis=0)
+                scale = np.divide(parts.std(axis=0), spread, out=np.ones_like(spread), where=spread > 1e-6)
+                table[label] = (scale, parts.mean(axis=0) - dec.mean(axis=0) * scale)
+        cache[sampler] = table
+        return table
+
+    def _training_part_latents(self) -> dict:
+        """label -> ``(count, d)`` PartVAE latents of the training shapes' parts, from ``posterior.npz`` (empty
+        when the file or its part latents are missing)."""
+        path = self.path / POSTERIOR_FILE
+        if not path.is_file():
+            return {}
+        try:
+            with np.load(path) as data:
+                if "part_latents" not in data.files:
+                    return {}
+                latents, filled = np.asarray(data["part_latents"], np.float64), np.asarray(data["part_filled"], bool)
+        except (OSError, ValueError, KeyError) as err:
+            raise CheckpointError(f"{path} is damaged ({type(err).__name__}: {err}); write it again with "
+                                  "`SDMNet.write_posterior`") from None
+        n = self.spec.n_slots
+        if latents.ndim != 3 or latents.shape[1] != n or filled.shape != latents.shape[:2] \
+                or not np.isfinite(latents).all():
+            raise CheckpointError(f"{path} holds part latents {latents.shape} and a mask {filled.shape}; the model "
+                                  f"needs (N, {n}, d) finite latents and an (N, {n}) mask: write it again with "
+                                  "`SDMNet.write_posterior`")
+        out = {}
+        for s, (label, _) in enumerate(self.spec.slots):
+            out.setdefault(label, []).append(latents[filled[:, s], s])
+        return {label: np.concatenate(parts) for label, parts in out.items()}
+
+    def calibrate_vectors(self, reps, sampler: str = "prior") -> np.ndarray:
+        """A copy of representation vectors ``(B, n_slots, width)`` decoded from `sampler`'s draws with each
+        slot's PartVAE latent mapped by its label's :meth:`latent_calibration` (the structure numbers are
+        left as they are)."""
+        from ..support import vector_blocks
+
+        n = self.spec.n_slots
+        width = self.spvae.config.input_dim // n
+        out = np.array(reps, dtype=np.float32)
+        if out.ndim != 3 or out.shape[1:] != (n, width):
+            raise InvalidInputError(f"representation vectors must have shape (B, {n}, {width}); got {out.shape}")
+        latent = vector_blocks(n, width - vector_blocks(n).structure_width).latent
+        table = self.latent_calibration(sampler)
+        for s, (label, _) in enumerate(self.spec.slots):
+            if label in table:
+                scale, offset = table[label]
+                out[:, s, latent] = out[:, s, latent] * scale + offset
+        return out
+
     def reconstruct(self, source, *, refine: bool = True) -> GeneratedShape:
         """Encode a shape and decode it again (the network's reconstruction of it)."""
         return self.decode(self.encode(source)[None], refine=refine)[0]
 
     def generate(self, n: int, *, seed: int = 0, refine: bool = True, sampler: str = "prior",
-                 depths: bool = True) -> list[GeneratedShape]:
+                 depths: bool = True, calibrate: bool = True) -> list[GeneratedShape]:
         """`n` shapes from latents drawn with `seed` by `sampler` (:meth:`sample_latents`); `depths` as
-        in :meth:`decode_vectors`."""
-        return self.decode(self.sample_latents(n, seed=seed, sampler=sampler), refine=refine, depths=depths)
+        in :meth:`decode_vectors`. With `calibrate` (the default) the decoded part latents are mapped onto
+        the training parts' moments (:meth:`latent_calibration`); ``calibrate=False`` decodes the draws as
+        the paper does."""
+        return self.decode(self.sample_latents(n, seed=seed, sampler=sampler), refine=refine, depths=depths,
+                           calibration=sampler if calibrate else None)
 
     def interpolate(self, z_a, z_b, steps: int, *, refine: bool = True, depths: bool = True) -> list[GeneratedShape]:
         """Shapes along the straight line between two latents (both ends included)."""
@@ -384,14 +490,18 @@ class SDMNet:
         return self.decode((1 - t) * a + t * b, refine=refine, depths=depths)
 
     def decode(self, z, *, refine: bool = True, threshold: float = 0.5, formulation: str = "contact",
-               valid: bool = True, depths: bool = True) -> list[GeneratedShape]:
+               valid: bool = True, depths: bool = True, calibration: str | None = None) -> list[GeneratedShape]:
         """Shapes from SP-VAE latents ``(B, 128)``; `formulation` is the refinement's (docs/refinement.md);
         `valid` decodes the most probable structure the category's rules allow
         (:mod:`sdm_core.support.validity`) instead of thresholding every flag on its own; `depths` keeps
-        the support edges within the training shapes' depths (:meth:`decode_vectors`)."""
+        the support edges within the training shapes' depths (:meth:`decode_vectors`). `calibration`, the
+        sampler `z` was drawn by, maps the decoded part latents by :meth:`latent_calibration` (what
+        :meth:`generate` does); by default `z` is decoded as it is (an encoded shape comes back as itself)."""
         z = torch.as_tensor(z, dtype=torch.float32)
         with torch.no_grad():
             reps = to_numpy(self.spvae.decode(to_model(z, self.spvae))).reshape(len(z), self.spec.n_slots, -1)
+        if calibration is not None:
+            reps = self.calibrate_vectors(reps, calibration)
         return self.decode_vectors(reps, refine=refine, threshold=threshold, formulation=formulation, valid=valid,
                                    depths=depths)
 

@@ -258,7 +258,8 @@ def test_sdm_generate_no_depths_refines_without_the_ranges(tmp_path, tiny_model)
     z = net.sample_latents(3, seed=4)
     assert main(["generate", str(tiny_model), "-n", "3", "--seed", "4", "--no-depths", "-o", str(tmp_path / "off")]) == 0
     assert main(["generate", str(tiny_model), "-n", "3", "--seed", "4", "-o", str(tmp_path / "on")]) == 0
-    for folder, shapes in (("off", net.decode(z, depths=False)), ("on", net.decode(z))):
+    for folder, shapes in (("off", net.decode(z, depths=False, calibration="prior")),
+                           ("on", net.decode(z, calibration="prior"))):
         for k, shape in enumerate(shapes):
             if shape.status != "ok":
                 continue
