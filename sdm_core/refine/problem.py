@@ -56,16 +56,17 @@ class Relation:
 
     ``key`` is the index in the layout's ``support``/``symmetry`` list or in
     ``layout.equal_length_groups()``, the part index for ``stable``, and ``(part index, attribute)``
-    for ``fixed``.
+    for ``fixed``. ``detail`` is what the relation asks beyond its family (a support edge's depth range).
     """
 
     family: str
     key: object
     parts: tuple[str, ...]
+    detail: str = ""
 
     def describe(self) -> str:
         if self.family in ("support", "containment", "ground"):
-            return f"{self.family} {self.parts[0]} -> {self.parts[1]}"
+            return f"{self.family} {self.parts[0]} -> {self.parts[1]}" + (f" ({self.detail})" if self.detail else "")
         if self.family == "symmetry":
             return f"symmetry {self.parts[0]} <-> {self.parts[1]}"
         if self.family == "fixed":
@@ -483,7 +484,9 @@ def _assemble(layout: Layout, centers, origin, scale, x0, eps, ground_rhs, formu
         if edge.kind is SupportKind.BELOW:
             below.setdefault(j, []).append(i)
         sup.append((i, j, t, s, len(relations), k))
-        relations.append(Relation("support", k, (edge.supporter, edge.supported)))
+        depth = (f"depth {edge.depth[0]:g} to {edge.depth[1]:g} of {edge.supported}'s half size" if edge.depth
+                 else "")
+        relations.append(Relation("support", k, (edge.supporter, edge.supported), depth))
         cont_relation.append(len(relations))
         relations.append(Relation("containment", k, (edge.supporter, edge.supported)))
         if formulation == "paper":

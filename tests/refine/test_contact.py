@@ -1,6 +1,8 @@
 """The contact formulation (docs/refinement.md, "Formulations"): exact answers on constructed layouts, the
 same optimum from every backend, and the paper's formulation unchanged beside it."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -160,6 +162,20 @@ def test_a_depth_range_replaces_the_formulations_own(formulation):
     assert oracle(result.layout, formulation=formulation)["support"] <= 1e-9
     # the range is part of the problem's structure: the same boxes without it are another problem
     assert build_problem(ranged).A_ub.toarray().tolist() != build_problem(deep).A_ub.toarray().tolist()
+
+
+def test_an_infeasible_refinement_names_the_depth_range_in_its_conflict():
+    # both boxes pinned where the slab reaches 1.5 of its half height into the block, and a range of [0.5, 0.5]
+    pinned = {"block": ("center", "half_size"), "slab": ("center", "half_size")}
+    layout = dataclasses.replace(_stack_with_depth((0.5, 0.5), sink=0.3), fixed=pinned)
+    result = refine(layout)
+    assert result.status is Status.INFEASIBLE
+    assert "support block -> slab (depth 0.5 to 0.5 of slab's half size)" in result.message
+    assert [r.detail for r in result.conflict if r.family == "support"] == ["depth 0.5 to 0.5 of slab's half size"]
+    # an edge without a range says nothing more
+    plain = dataclasses.replace(layout, support=[Support("ground", "block"), Support("block", "slab")],
+                                fixed={"slab": ("center",)})
+    assert all(r.detail == "" for r in build_problem(plain).relations)
 
 
 @pytest.mark.parametrize("name", registered_backends())
