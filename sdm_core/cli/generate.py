@@ -55,7 +55,8 @@ def run(args) -> int:
     client = _args.dask_client(args)
     try:
         rows = generate_many(args.model, args.n, out, seed=args.seed, sampler=args.sampler, refine=not args.no_refine,
-                             depths=not args.no_depths, calibrate=not args.no_calibration, watertight=args.watertight, device=args.device, workers=args.workers,
+                             depths=not args.no_depths, calibrate=not args.no_calibration, watertight=args.watertight,
+                             device=args.device, workers=args.workers,
                              executor=client, progress=args.n > 1 and (args.workers > 1 or client is not None))
     finally:
         if client is not None:

@@ -155,17 +155,10 @@ def normalize_features(features, minimum, maximum) -> np.ndarray:
     return (0.95 * (2.0 * (features - minimum) / np.maximum(maximum - minimum, _RANGE_FLOOR) - 1.0)).astype(np.float32)
 
 
-def denormalize_features(features, minimum, maximum, *, out: np.ndarray | None = None) -> np.ndarray:
-    """The inverse of :func:`normalize_features` (float64, in the units of ``extract_features``): ``x r / 1.9
-    + r / 2 + minimum`` with ``r`` the clamped range, in two passes over the features. With `out` (a float64
-    array or view of the broadcast shape) the result is written there and `out` is returned."""
-    span = np.maximum(np.asarray(maximum, dtype=np.float64) - minimum, _RANGE_FLOOR)
-    offset = 0.5 * span + minimum
-    if out is None:
-        out = np.empty(np.broadcast_shapes(np.shape(features), span.shape), dtype=np.float64)
-    np.multiply(features, span / 1.9, out=out)
-    out += offset
-    return out
+def denormalize_features(features, minimum, maximum) -> np.ndarray:
+    """The inverse of :func:`normalize_features` (float64, in the units of ``extract_features``)."""
+    return (np.asarray(features, dtype=np.float64) / 0.95 + 1.0) / 2.0 * np.maximum(maximum - minimum,
+                                                                                   _RANGE_FLOOR) + minimum
 
 
 def spec_of(doc: dict, where: str):

@@ -208,7 +208,7 @@ def check_features(features) -> np.ndarray:
 def _gradients_soa(f: np.ndarray) -> np.ndarray:
     """(3, 3, *lead) gradients from (*lead, 9) features, :data:`_RS_BLOCK` entries at a time."""
     lead = f.shape[:-1]
-    comp = np.ascontiguousarray(f.reshape(-1, N_FEATURES).T)
+    comp = np.ascontiguousarray(f.reshape(-1, N_FEATURES).T, dtype=np.float64)  # float32 features too
     n = comp.shape[1]
     out = np.empty((3, 3, n))
     work = _RodriguesWork(min(n, _RS_BLOCK))
@@ -244,7 +244,7 @@ def gradient_columns(f: np.ndarray) -> np.ndarray:
 
 #: entries per block of Rodrigues' formula. Its 26 buffers of this size (6.8 MB) stay in the last-level cache, and
 #: each numpy call is long enough that two threads do not wait on each other's interpreter lock: at 32 parts of
-#: 19.2K, 0.36 ms per part on one thread and 0.25 on two, against 0.49 and 0.84 with blocks of 4096
+#: 19.2K, 0.36 ms per part on one thread and 0.25 on two, against 0.49 and 0.84 for the same code in blocks of 4096
 _RS_BLOCK = 32768
 
 
@@ -268,7 +268,7 @@ def _rs_product(comp, out, where, work: _RodriguesWork) -> None:
     and ``1 - cos t = 2u^2 / (1 + u^2)``, exact identities without cancellation near ``t = 0`` (so no
     series branch) and finite at ``t = pi`` (``tan`` of a double is never infinite). numpy's ``tan`` is
     vectorized on this machine's CPUs and its ``sin`` and ``cos`` are not: one ``tan`` costs 1.5 ns per
-    entry, ``sin`` and ``cos`` 28 together. Where ``w`` is 0 ``t`` is raised to 1e-300: ``a`` and ``b`` then
+    entry, ``sin`` and ``cos`` 28 together. Where ``w`` is 0 ``t`` is raised to 1e-150: ``a`` and ``b`` then
     only multiply zeros.
     """
     shape = comp.shape[1:]
@@ -280,7 +280,7 @@ def _rs_product(comp, out, where, work: _RodriguesWork) -> None:
     np.multiply(wz, wz, out=tmp)
     t += tmp
     np.sqrt(t, out=t)
-    np.maximum(t, 1e-300, out=t)
+    np.maximum(t, 1e-150, out=t)
     np.multiply(t, 0.5, out=u)
     np.tan(u, out=u)
     np.multiply(u, u, out=tmp)

@@ -46,7 +46,9 @@ def reconstruct(features, *, template="19.2k", boxes=None, fit: str = "center", 
     Parameters
     ----------
     features : (V, 9) or (B, V, 9) float
-        As :func:`~sdm_core.geometry.features.extract_features` returns them.
+        As :func:`~sdm_core.geometry.features.extract_features` returns them. float32 (a network's output)
+        is converted to float64 block by block, without a float64 copy of the whole batch; a view of a
+        channel-major ``(9, V, B)`` array is read in place.
     template : Template or resolution, default "19.2k"
     boxes : Box or sequence of Box, optional
         Where to put each result (one per batch item). Without boxes the result is centred at the origin.
@@ -87,8 +89,8 @@ def reconstruct(features, *, template="19.2k", boxes=None, fit: str = "center", 
     Notes
     -----
     Per batch: Rodrigues' formula per vertex, one sparse product and the solve of ``3B`` right-hand sides
-    with the solver built once per template; at 19.2K triangles about 2-3 ms per part on 2 cores
-    (RESULTS.md "Generation").
+    with the solver built once per template; at 19.2K triangles about 0.6-1.0 ms per part on 2 cores, by the
+    machine's phase (RESULTS.md "Generation").
     """
     if solver not in ("auto", *SOLVERS):
         choices = ", ".join(repr(name) for name in ("auto", *SOLVERS))

@@ -20,7 +20,7 @@ from ..exceptions import InvalidInputError
 
 __all__ = ["generate_many", "shape_name"]
 
-_MODELS: dict = {}  # (model folder, device) -> (model.json's mtime, SDMNet), per worker process
+_MODELS: dict = {}  # (model folder, device) -> (model.json's and posterior.npz's mtimes, SDMNet), per worker process
 
 
 def shape_name(k: int) -> str:
@@ -31,7 +31,10 @@ def shape_name(k: int) -> str:
 def _model(path: str, device: str):
     from .model import SDMNet
 
-    stamp = os.stat(Path(path, "model.json")).st_mtime_ns
+    # a rewritten model.json or posterior.npz (write_posterior: the posterior sampler's and the calibration's
+    # data) loads the model again
+    posterior = Path(path, "posterior.npz")
+    stamp = (os.stat(Path(path, "model.json")).st_mtime_ns, posterior.stat().st_mtime_ns if posterior.is_file() else None)
     key = (path, device)
     if key not in _MODELS or _MODELS[key][0] != stamp:
         net = SDMNet.load(path, device=device)
@@ -102,6 +105,8 @@ def generate_many(model_dir: str | PathLike, n: int, out_dir: str | PathLike, *,
                                 "`sdm train`")
     net = _model(model, device)  # a broken model fails here, once, by name
     z = net.sample_latents(n, seed=seed, sampler=sampler).numpy()
+    if calibrate:
+        net.latent_calibration(sampler)  # a damaged posterior file too
     out = Path(out_dir).resolve()
     out.mkdir(parents=True, exist_ok=True)
     chunks = [(lo, z[lo:lo + chunksize]) for lo in range(0, n, chunksize)]

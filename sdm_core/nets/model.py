@@ -5,7 +5,8 @@ representation vectors (existence, support and symmetry read with a 0.5 threshol
 part's PartVAE decodes its latent into normalized features -> features in their units -> vertex
 positions by the Laplacian reconstruction (its solver built once) -> part boxes (the meshes' bounding boxes around
 the decoded centers) -> the exact refinement -> each part mesh moved and scaled into its refined box.
-Batched where the work allows it (one SP-VAE pass, one PartVAE pass and one reconstruction per label).
+Batched where the work allows it (one SP-VAE pass, one PartVAE pass per network, one reconstruction of
+every part). Generated shapes' part latents are calibrated first (:mod:`sdm_core.nets.calibration`).
 """
 
 from __future__ import annotations
@@ -39,10 +40,6 @@ POSTERIOR_FILE = "posterior.npz"
 
 SAMPLERS = ("prior", "posterior")
 """Where generated latents come from: N(0, I) (the paper's), or the training shapes' aggregate posterior."""
-
-CALIBRATION_DRAWS = 4096
-"""SP-VAE latents per sampler whose decoded part latents give the calibration's moments (:meth:`SDMNet.latent_calibration`)."""
-CALIBRATION_SEED = 7919
 
 
 class GenerationStatus(str, Enum):
@@ -179,10 +176,8 @@ class SDMNet:
         stretcher slots, its two arms) decode in one call, so the expand layer's weights are read once; each
         slot's rows are then denormalized in place by its label's statistics."""
         from ..geometry.features import N_FEATURES
-        from ..support import vector_blocks
 
-        n = self.spec.n_slots
-        latent = vector_blocks(n, self.spvae.config.input_dim // n - vector_blocks(n).structure_width).latent
+        latent = self._blocks().latent
         by_network = {}
         for s, (label, _) in enumerate(self.spec.slots):
             rows = np.flatnonzero(exists[:, s])
@@ -386,89 +381,57 @@ class SDMNet:
     def latent_calibration(self, sampler: str = "prior") -> dict:
         """Per label ``(scale, offset)``, ``(d,)`` arrays: ``latent * scale + offset`` maps the PartVAE latents
         the SP-VAE decodes from `sampler`'s draws onto the training parts' per-dimension mean and standard
-        deviation (empty for a model whose ``posterior.npz`` predates the stored part latents:
-        :meth:`write_posterior` adds them).
+        deviation (:mod:`sdm_core.nets.calibration` says why). The decoded moments are those of
+        :data:`~sdm_core.nets.calibration.CALIBRATION_DRAWS` draws of `sampler` (a fixed seed), in the slots
+        whose existence number exceeds 0.5 (decode's default threshold). Empty for a model whose
+        ``posterior.npz`` predates the stored part latents (:meth:`write_posterior` adds them). Cached."""
+        from .calibration import CALIBRATION_DRAWS, CALIBRATION_SEED, calibration_table, training_part_latents
 
-        Why: the SP-VAE's decoder is trained to reproduce each training shape's part latents, and between
-        the training shapes it decodes something like their average. For prior draws the decoded part
-        latents have about half the training latents' spread (0.44-0.57 of their standard deviation per
-        label, chairs and tables at the bench schedule), so the PartVAEs decode parts near their mean part:
-        the smooth, blob-like parts of the contact sheets. The decoded moments are those of
-        :data:`CALIBRATION_DRAWS` draws of `sampler` (a fixed seed) in the slots decoded as existing; a label
-        with fewer than two training or decoded parts is left as it is, and so is a dimension whose decoded
-        spread is below 1e-6. For ``posterior`` draws the map is close to the identity (0.92-1.03 of the
-        spread)."""
         if sampler not in SAMPLERS:
             raise InvalidInputError(f"sampler must be one of {', '.join(SAMPLERS)}; got {sampler!r}")
         cache = self.__dict__.setdefault("_calibration", {})
-        if sampler in cache:
-            return cache[sampler]
-        trained = self._training_part_latents()
-        table = {}
-        if trained:
-            from ..support import vector_blocks
+        if sampler not in cache:
+            path = self.path / POSTERIOR_FILE
+            trained = training_part_latents(path, self.spec.slots)
+            width = self.partvaes[next(iter(self.partvaes))].config.latent if self.partvaes else 0
+            if any(parts.shape[1] != width for parts in trained.values()):
+                got = sorted({parts.shape[1] for parts in trained.values()})
+                raise CheckpointError(f"{path} holds part latents of width {got}; the model's PartVAEs have {width}: "
+                                      "write it again with `SDMNet.write_posterior`")
+            table = {}
+            if trained:
+                z = self.sample_latents(CALIBRATION_DRAWS, seed=CALIBRATION_SEED, sampler=sampler)
+                with torch.no_grad():
+                    reps = to_numpy(self.spvae.decode(to_model(z, self.spvae))).reshape(len(z), self.spec.n_slots, -1)
+                blocks = self._blocks()
+                table = calibration_table(trained, reps, reps[:, :, blocks.existence] > 0.5, self.spec.slots,
+                                          blocks.latent)
+            cache[sampler] = table
+        return cache[sampler]
 
-            n = self.spec.n_slots
-            vb = vector_blocks(n, self.spvae.config.input_dim // n - vector_blocks(n).structure_width)
-            z = self.sample_latents(CALIBRATION_DRAWS, seed=CALIBRATION_SEED, sampler=sampler)
-            with torch.no_grad():
-                reps = to_numpy(self.spvae.decode(to_model(z, self.spvae))).reshape(len(z), n, -1)
-            decoded = {}
-            for s, (label, _) in enumerate(self.spec.slots):
-                decoded.setdefault(label, []).append(reps[reps[:, s, vb.existence] > 0.5, s][:, vb.latent])
-            for label, parts in trained.items():
-                dec = np.concatenate(decoded.get(label, [np.zeros((0, parts.shape[1]))]))
-                if len(parts) < 2 or len(dec) < 2:
-                    continue
-                spread = dec.std(axis=0)
-                scale = np.divide(parts.std(axis=0), spread, out=np.ones_like(spread), where=spread > 1e-6)
-                table[label] = (scale, parts.mean(axis=0) - dec.mean(axis=0) * scale)
-        cache[sampler] = table
-        return table
-
-    def _training_part_latents(self) -> dict:
-        """label -> ``(count, d)`` PartVAE latents of the training shapes' parts, from ``posterior.npz`` (empty
-        when the file or its part latents are missing)."""
-        path = self.path / POSTERIOR_FILE
-        if not path.is_file():
-            return {}
-        try:
-            with np.load(path) as data:
-                if "part_latents" not in data.files:
-                    return {}
-                latents, filled = np.asarray(data["part_latents"], np.float64), np.asarray(data["part_filled"], bool)
-        except (OSError, ValueError, KeyError) as err:
-            raise CheckpointError(f"{path} is damaged ({type(err).__name__}: {err}); write it again with "
-                                  "`SDMNet.write_posterior`") from None
-        n = self.spec.n_slots
-        if latents.ndim != 3 or latents.shape[1] != n or filled.shape != latents.shape[:2] \
-                or not np.isfinite(latents).all():
-            raise CheckpointError(f"{path} holds part latents {latents.shape} and a mask {filled.shape}; the model "
-                                  f"needs (N, {n}, d) finite latents and an (N, {n}) mask: write it again with "
-                                  "`SDMNet.write_posterior`")
-        out = {}
-        for s, (label, _) in enumerate(self.spec.slots):
-            out.setdefault(label, []).append(latents[filled[:, s], s])
-        return {label: np.concatenate(parts) for label, parts in out.items()}
-
-    def calibrate_vectors(self, reps, sampler: str = "prior") -> np.ndarray:
+    def calibrate_vectors(self, reps, *, sampler: str = "prior") -> np.ndarray:
         """A copy of representation vectors ``(B, n_slots, width)`` decoded from `sampler`'s draws with each
         slot's PartVAE latent mapped by its label's :meth:`latent_calibration` (the structure numbers are
         left as they are)."""
-        from ..support import vector_blocks
-
         n = self.spec.n_slots
         width = self.spvae.config.input_dim // n
         out = np.array(reps, dtype=np.float32)
         if out.ndim != 3 or out.shape[1:] != (n, width):
             raise InvalidInputError(f"representation vectors must have shape (B, {n}, {width}); got {out.shape}")
-        latent = vector_blocks(n, width - vector_blocks(n).structure_width).latent
+        latent = self._blocks().latent
         table = self.latent_calibration(sampler)
         for s, (label, _) in enumerate(self.spec.slots):
             if label in table:
                 scale, offset = table[label]
                 out[:, s, latent] = out[:, s, latent] * scale + offset
         return out
+
+    def _blocks(self):
+        """The :class:`~sdm_core.support.representation.VectorBlocks` of this model's representation vectors."""
+        from ..support import vector_blocks
+
+        n = self.spec.n_slots
+        return vector_blocks(n, self.spvae.config.input_dim // n - vector_blocks(n).structure_width)
 
     def reconstruct(self, source, *, refine: bool = True) -> GeneratedShape:
         """Encode a shape and decode it again (the network's reconstruction of it)."""
@@ -497,11 +460,14 @@ class SDMNet:
         the support edges within the training shapes' depths (:meth:`decode_vectors`). `calibration`, the
         sampler `z` was drawn by, maps the decoded part latents by :meth:`latent_calibration` (what
         :meth:`generate` does); by default `z` is decoded as it is (an encoded shape comes back as itself)."""
+        if calibration is not None and calibration not in SAMPLERS:
+            raise InvalidInputError(f"calibration must be None or a sampler ({', '.join(SAMPLERS)}), the one the "
+                                    f"latents were drawn by; got {calibration!r}")
         z = torch.as_tensor(z, dtype=torch.float32)
         with torch.no_grad():
             reps = to_numpy(self.spvae.decode(to_model(z, self.spvae))).reshape(len(z), self.spec.n_slots, -1)
         if calibration is not None:
-            reps = self.calibrate_vectors(reps, calibration)
+            reps = self.calibrate_vectors(reps, sampler=calibration)
         return self.decode_vectors(reps, refine=refine, threshold=threshold, formulation=formulation, valid=valid,
                                    depths=depths)
 

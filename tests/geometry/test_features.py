@@ -5,10 +5,12 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from sdm_core.exceptions import InvalidInputError
+from sdm_core.geometry import features as features_module
 from sdm_core.geometry.features import (
     deformation_gradients,
     extract_features,
     features_to_gradients,
+    gradient_columns,
     polar_decompose,
 )
 from sdm_core.geometry.template import get_template
@@ -86,6 +88,33 @@ def test_features_to_gradients_inverts_the_feature_map():
     bent = np.stack([x + 0.3 * y ** 2, y * 1.5, z + 0.2 * x * y], 1)
     f = extract_features(bent, template=t)
     assert np.allclose(features_to_gradients(f), deformation_gradients(bent, template=t), atol=1e-12)
+
+
+def test_rodrigues_formula_against_scipy_over_several_blocks_and_at_its_edge_angles():
+    """R S from features by the tan(t/2) form, against scipy's rotation matrices: angles 0 (exactly and
+    below any float's square), near and at pi, beyond 2 pi, huge; float32 features as their float64
+    conversion; two full blocks and a partial one."""
+    rng = np.random.default_rng(4)
+    n = 2 * features_module._RS_BLOCK + 5
+    f = np.empty((n, 9))
+    axis = rng.normal(size=(n, 3))
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    angles = rng.uniform(0.0, 7.0, n)
+    edges = [0.0, 1e-200, 1e-12, 1e-4, np.pi - 1e-9, np.pi, np.pi + 1e-9, 2 * np.pi, 10.0, 1e6]
+    angles[:len(edges)] = edges
+    angles[-len(edges):] = edges  # in the partial last block too
+    f[:, :3] = axis * angles[:, None]
+    f[:, 3:] = rng.normal(size=(n, 6))
+    upper = [0, 1, 2, 1, 3, 4, 2, 4, 5]
+    expected = Rotation.from_rotvec(f[:, :3]).as_matrix() @ f[:, 3:][:, upper].reshape(n, 3, 3)
+    assert np.abs(features_to_gradients(f) - expected).max() <= 1e-12 * max(1.0, np.abs(expected).max())
+    single = f.astype(np.float32)
+    assert np.array_equal(features_to_gradients(single), features_to_gradients(single.astype(np.float64)))
+    # the reconstruction's layout of the same products: row 3v + s, column r B + b
+    batch = f[:3 * 20000].reshape(3, 20000, 9)
+    cols = gradient_columns(batch)
+    want = features_to_gradients(batch).transpose(1, 3, 2, 0).reshape(3 * 20000, 9)
+    assert np.array_equal(cols, want)
 
 
 def test_bad_inputs():

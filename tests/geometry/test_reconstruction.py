@@ -167,16 +167,25 @@ def test_a_channel_major_view_is_read_in_place_with_the_same_result(chunk, monke
         copies.clear()
 
 
-def test_float32_features_are_converted_block_by_block_with_the_result_of_float64():
+def test_float32_features_are_converted_block_by_block_with_the_result_of_float64(monkeypatch):
     """A network's float32 output is reconstructed as its float64 conversion is, without a float64 copy of
     the whole batch (the channel-major view's blocks are converted one at a time)."""
     tpl = get_template("4.8k")
     rng = np.random.default_rng(8)
     feats = extract_features(np.stack([tpl.vertices * rng.uniform(0.5, 2.0, 3) for _ in range(3)]), template=tpl)
     single = np.ascontiguousarray(feats.transpose(2, 1, 0), dtype=np.float32).transpose(2, 1, 0)
+    converted = []
+    real = np.ascontiguousarray
+    monkeypatch.setattr("sdm_core.geometry.features._RS_BLOCK", 2048)  # blocks of 682 of the 2402 vertices
+    monkeypatch.setattr("sdm_core.geometry.features.np.ascontiguousarray",
+                        lambda a, **kw: (converted.append((a.shape, a.dtype)), real(a, **kw))[1])
     for solver in ("sine", "superlu"):
         got = reconstruct(single, template=tpl, solver=solver)
         assert got.dtype == np.float64
+        # block by block: (9, step, B) float32 blocks, never the whole batch at once
+        assert converted and all(shape[0] == 9 and shape[1] < tpl.n_vertices and dtype == np.float32
+                                 for shape, dtype in converted)
+        converted.clear()
         assert np.allclose(got, reconstruct(single.astype(np.float64), template=tpl, solver=solver), rtol=0, atol=1e-13)
     with pytest.raises(InvalidInputError, match="features contains NaN or inf"):
         bad = single.copy()
