@@ -393,7 +393,8 @@ class SDMNet:
         if sampler not in cache:
             path = self.path / POSTERIOR_FILE
             trained = training_part_latents(path, self.spec.slots)
-            width = self.partvaes[next(iter(self.partvaes))].config.latent if self.partvaes else 0
+            blocks = self._blocks()
+            width = blocks.latent.stop - blocks.latent.start
             if any(parts.shape[1] != width for parts in trained.values()):
                 got = sorted({parts.shape[1] for parts in trained.values()})
                 raise CheckpointError(f"{path} holds part latents of width {got}; the model's PartVAEs have {width}: "
@@ -403,7 +404,6 @@ class SDMNet:
                 z = self.sample_latents(CALIBRATION_DRAWS, seed=CALIBRATION_SEED, sampler=sampler)
                 with torch.no_grad():
                     reps = to_numpy(self.spvae.decode(to_model(z, self.spvae))).reshape(len(z), self.spec.n_slots, -1)
-                blocks = self._blocks()
                 table = calibration_table(trained, reps, reps[:, :, blocks.existence] > 0.5, self.spec.slots,
                                           blocks.latent)
             cache[sampler] = table
@@ -413,17 +413,23 @@ class SDMNet:
         """A copy of representation vectors ``(B, n_slots, width)`` decoded from `sampler`'s draws with each
         slot's PartVAE latent mapped by its label's :meth:`latent_calibration` (the structure numbers are
         left as they are)."""
-        n = self.spec.n_slots
-        width = self.spvae.config.input_dim // n
-        out = np.array(reps, dtype=np.float32)
-        if out.ndim != 3 or out.shape[1:] != (n, width):
-            raise InvalidInputError(f"representation vectors must have shape (B, {n}, {width}); got {out.shape}")
+        out = self._vectors(reps, copy=True)
         latent = self._blocks().latent
         table = self.latent_calibration(sampler)
         for s, (label, _) in enumerate(self.spec.slots):
             if label in table:
                 scale, offset = table[label]
                 out[:, s, latent] = out[:, s, latent] * scale + offset
+        return out
+
+    def _vectors(self, reps, *, copy: bool = False) -> np.ndarray:
+        """`reps` as float32 representation vectors ``(B, n_slots, width)`` of this model (a copy with `copy`),
+        else an InvalidInputError naming the shape it needs."""
+        n = self.spec.n_slots
+        width = self.spvae.config.input_dim // n  # the structure numbers + the PartVAE latent
+        out = np.array(reps, dtype=np.float32) if copy else np.asarray(reps, dtype=np.float32)
+        if out.ndim != 3 or out.shape[1:] != (n, width):
+            raise InvalidInputError(f"representation vectors must have shape (B, {n}, {width}); got {out.shape}")
         return out
 
     def _blocks(self):
@@ -484,21 +490,17 @@ class SDMNet:
         that), is refined without them when that refines it (its ``message`` says so). The shape's
         ``layout`` does not keep the ranges (they are generation's prior: an edit refines it freely);
         its ``refinement.layout`` does."""
-        from ..exceptions import InvalidInputError
         from ..geometry import place_in_box, reconstruct
         from ..geometry.reconstruction import bounds
         from ..refine import Status
         from ..refine import refine as refine_layout
         from ..structures import Box
-        from ..support import decode_layout, vector_blocks, with_depths
+        from ..support import decode_layout, with_depths
         from ..support.representation import slot_names
 
         n = self.spec.n_slots
-        reps = np.asarray(reps, dtype=np.float32)
-        width = self.spvae.config.input_dim // n  # the structure numbers + the PartVAE latent
-        vb = vector_blocks(n, width - vector_blocks(n).structure_width)
-        if reps.ndim != 3 or reps.shape[1:] != (n, width):
-            raise InvalidInputError(f"representation vectors must have shape (B, {n}, {width}); got {reps.shape}")
+        reps = self._vectors(reps)
+        vb = self._blocks()
         if len(reps) > DECODE_BATCH:  # bounded memory: at 19.2K one shape's part vertices are about 2.5 MB
             return [shape for start in range(0, len(reps), DECODE_BATCH)
                     for shape in self.decode_vectors(reps[start:start + DECODE_BATCH], refine=refine,
