@@ -19,6 +19,11 @@ training, about an hour for both categories on 2 CPU cores):
 - **distance to the training shapes**: the mean Chamfer distance from each generated shape to its
   nearest training shape, beside the same for the reference shapes (new data from the same source):
   a generator that copies its training shapes scores far below the reference's figure;
+- **noise and causes**: 1-NNA and COV averaged over three latent seeds (`--seed` and the next two; one
+  seed decides 1-NNA to about +-0.04); 1-NNA of the part boxes alone (every part of the generated and the
+  reference shapes replaced by its bounding box: the layout without the part geometry); and 1-NNA of
+  training shapes encoded and decoded, beside their input meshes (what the decoding reaches with the
+  right latents);
 - **shapes that stand** (:func:`sdm_core.metrics.physical_stability`) and the largest constraint
   violation after refinement;
 - **the yardstick**: `--shapes` new procedural shapes (seeds 200000 on) against the same reference,
@@ -56,6 +61,7 @@ HERE = Path(__file__).parent
 ROOT = Path("/tmp/sdm_quality")
 REFERENCE_SEED = 100_000
 YARDSTICK_SEED = 200_000
+SEEDS = [7, 8, 9]  # the latent seeds of the mean row: --seed and the next two
 TARGETS = {"bench": {"validity": 0.98, "exact_parts": 0.9, "1nna_cd": 0.70, "cov_cd": 0.5},
            "demo": {"validity": 0.95}}
 
@@ -135,6 +141,15 @@ def measure(category: str, schedule: str, args) -> list:
     train = data_clouds(dataset, args.points)[:len(dataset.train)]
     # how near new data lies to the training shapes: the yardstick of the generated shapes' distance
     novelty = evaluate_sets(train, reference, emd="none", points=args.points, seed=args.seed)["mmd_cd"]
+    reference_boxes = [cloud(part_boxes(m), args.points, 10_000 + k) for k, m in enumerate(reference_meshes)]
+    # what the decoding reaches with the right latents: training shapes (as many as are generated) encoded and
+    # decoded, against the reference, beside the same training shapes' input meshes
+    few = list(dataset.train.ids)[:args.shapes]
+    mu, _ = net.posterior_of_arrays([dataset.arrays(i) for i in few])
+    recon = evaluate_sets([cloud([m for _, _, m in s.parts], args.points, 100 + k) for k, s in enumerate(net.decode(mu))
+                           if s.status == "ok"], reference, emd="none", points=args.points, seed=args.seed)
+    train_vs_reference = evaluate_sets(train[:args.shapes], reference, emd="none", points=args.points,
+                                       seed=args.seed)["1nna_cd"]
     rows = reconstruction_errors(net, dataset, split="test")
     exact = [r for r in rows if r["status"] == "ok" and r["parts_in"] == r["parts_out"]]
     results = []
@@ -148,7 +163,14 @@ def measure(category: str, schedule: str, args) -> list:
         plain = [s for s in net.generate(args.shapes, seed=args.seed, sampler=sampler, calibrate=False) if s.status == "ok"]
         paper = evaluate_sets([cloud([m for _, _, m in s.parts], args.points, 100 + k) for k, s in enumerate(plain)],
                               reference, emd="none", points=args.points, seed=args.seed)
+        # one latent seed decides 1-NNA to about +-0.04 (128 classifications): the mean over three seeds beside it
+        seeds = [evaluate_sets([cloud([m for _, _, m in s.parts], args.points, 100 + k) for k, s in enumerate(
+            net.generate(args.shapes, seed=seed, sampler=sampler)) if s.status == "ok"], reference, emd="none",
+            points=args.points, seed=args.seed) for seed in SEEDS[1:]]
         ok = [s for s in shapes if s.status == "ok"]
+        # the layout alone: every part replaced by its bounding box, in the generated and the reference shapes
+        boxes = evaluate_sets([cloud(part_boxes([m for _, _, m in s.parts]), args.points, 100 + k) for k, s in enumerate(ok)],
+                              reference_boxes, emd="none", points=args.points, seed=args.seed)
         violations = [structure_violations(s.layout, net.spec) for s in ok]
         valid = [s for s, v in zip(ok, violations) if not v]
         refined = [s for s in ok if s.refinement is not None and s.refinement.layout is not None]
@@ -179,9 +201,19 @@ def measure(category: str, schedule: str, args) -> list:
             "refined": len(refined), **{k: metrics[k] for k in ("mmd_cd", "cov_cd", "1nna_cd", "jsd")},
             "nearest_train": nearest, "nearest_train_reference": novelty, "spread": spread,
             "uncalibrated": {k: paper[k] for k in ("mmd_cd", "cov_cd", "1nna_cd", "jsd")},
+            "seeds_1nna": float(np.mean([metrics["1nna_cd"]] + [m["1nna_cd"] for m in seeds])),
+            "seeds_cov": float(np.mean([metrics["cov_cd"]] + [m["cov_cd"] for m in seeds])),
+            "boxes_1nna": boxes["1nna_cd"], "recon_1nna": recon["1nna_cd"], "train_1nna": train_vs_reference,
             "seconds": {"prepare": prepare_s, "train": train_s, "generate": generate_s}, "png": png.name,
         })
     return results
+
+
+def part_boxes(meshes) -> list:
+    """Each mesh's axis-aligned bounding box as a mesh (the layout without the part geometry)."""
+    import trimesh
+
+    return [trimesh.creation.box(bounds=m.bounds) for m in meshes]
 
 
 def yardstick(category: str, args) -> dict:
@@ -230,6 +262,12 @@ def table(results: list) -> list:
     row("COV-CD", ".3f", "cov_cd")
     row("1-NNA-CD (0.5 ideal)", ".3f", "1nna_cd")
     row("JSD", ".4f", "jsd")
+    rows.append(f"| 1-NNA-CD / COV-CD, mean over latent seeds {', '.join(str(k) for k in SEEDS)} | " + " | ".join(
+        f"{r['seeds_1nna']:.3f} / {r['seeds_cov']:.3f}" for r in results) + " |")
+    row("1-NNA-CD of the part boxes alone (each part, generated and reference, replaced by its bounding box)", ".3f",
+        "boxes_1nna")
+    rows.append("| 1-NNA-CD of training shapes encoded and decoded / of their input meshes (the floor with the right "
+                "latents) | " + " | ".join(f"{r['recon_1nna']:.3f} / {r['train_1nna']:.3f}" for r in results) + " |")
     rows.append("| mean CD to the nearest training shape: generated / reference | " + " | ".join(
         f"{r['nearest_train']:.5f} / {r['nearest_train_reference']:.5f}" for r in results) + " |")
     rows.append("| decoded part latents' spread, share of the training parts' (before the calibration) | " + " | ".join(
@@ -263,6 +301,7 @@ def main(argv=None) -> int:
                         help="shapes of the bench data (default BENCH_SHAPES); another size trains models of its own")
     parser.add_argument("--no-write", action="store_true", help="print, do not write RESULTS.md")
     args = parser.parse_args(argv)
+    SEEDS[:] = [args.seed, args.seed + 1, args.seed + 2]
     started = time.time()
     results = []
     for schedule in args.schedules:

@@ -6,15 +6,14 @@ part's PartVAE decodes its latent into normalized features -> features in their 
 positions by the Laplacian reconstruction (its solver built once) -> part boxes (the meshes' bounding boxes around
 the decoded centers) -> the exact refinement -> each part mesh moved and scaled into its refined box.
 Batched where the work allows it (one SP-VAE pass, one PartVAE pass per network, one reconstruction of
-every part). Generated shapes' part latents are calibrated first (:mod:`sdm_core.nets.calibration`).
+every part; the per-shape half lives in :mod:`sdm_core.nets.decoding`). Generated shapes' part latents are
+calibrated first (:mod:`sdm_core.nets.calibration`).
 """
 
 from __future__ import annotations
 
 import io
 import json
-from dataclasses import dataclass, replace
-from enum import Enum
 from os import PathLike
 from pathlib import Path
 
@@ -23,7 +22,8 @@ import torch
 
 from .._json import read_json_file
 from ..datasets.dataset import denormalize_features, normalize_features
-from ..exceptions import CheckpointError, InvalidInputError, LayoutError
+from ..exceptions import CheckpointError, InvalidInputError
+from .decoding import GeneratedShape, GenerationStatus, decode_shapes, training_support_depths
 from .device import to_model, to_numpy
 from .partvae import PartVAE, PartVAEConfig
 from .spvae import SPVAE, SPVAEConfig
@@ -40,29 +40,6 @@ POSTERIOR_FILE = "posterior.npz"
 
 SAMPLERS = ("prior", "posterior")
 """Where generated latents come from: N(0, I) (the paper's), or the training shapes' aggregate posterior."""
-
-
-class GenerationStatus(str, Enum):
-    """Whether a decoded vector became a shape (a str: ``status == "ok"`` holds)."""
-
-    OK = "ok"
-    INVALID_STRUCTURE = "invalid_structure"  # the category's rules allow no structure for the decoded numbers
-    NO_PARTS = "no_parts"  # no slot exists (or none has geometry)
-
-
-@dataclass
-class GeneratedShape:
-    """One decoded shape: its layout (refined when asked), part meshes, and the refinement report.
-
-    ``status`` is a :class:`GenerationStatus` (as refine's results have a ``Status``); ``message`` says why
-    a shape that is not ``ok`` could not be made a layout.
-    """
-
-    layout: object | None
-    parts: list  # (name, label, trimesh.Trimesh)
-    refinement: object | None
-    status: GenerationStatus = GenerationStatus.OK
-    message: str = ""
 
 
 class SDMNet:
@@ -490,98 +467,11 @@ class SDMNet:
         that), is refined without them when that refines it (its ``message`` says so). The shape's
         ``layout`` does not keep the ranges (they are generation's prior: an edit refines it freely);
         its ``refinement.layout`` does."""
-        from ..geometry import place_in_box, reconstruct
-        from ..geometry.reconstruction import bounds
-        from ..refine import Status
-        from ..refine import refine as refine_layout
-        from ..structures import Box
-        from ..support import decode_layout, with_depths
-        from ..support.representation import slot_names
-
-        n = self.spec.n_slots
         reps = self._vectors(reps)
-        vb = self._blocks()
         if len(reps) > DECODE_BATCH:  # bounded memory: at 19.2K one shape's part vertices are about 2.5 MB
             return [shape for start in range(0, len(reps), DECODE_BATCH)
                     for shape in self.decode_vectors(reps[start:start + DECODE_BATCH], refine=refine,
                                                      threshold=threshold, formulation=formulation, valid=valid,
                                                      depths=depths)]
-        names = slot_names(self.spec)
-        from ..support.representation import decoded_existence
-
-        exists = np.zeros(reps.shape[:2], bool)
-        invalid = {}
-        for b in range(len(reps)):
-            try:
-                exists[b] = decoded_existence(reps[b], self.spec, threshold=threshold, valid=valid)
-            except LayoutError as err:  # the category's rules allow no structure at all
-                invalid[b] = str(err)
-        keys, feats = self.decode_features(reps, exists)
-        # the reconstruction takes (B, V, 9): a view of the channel-major (9, V, B) saves two transposing copies,
-        # and float32 features are converted to float64 block by block inside it
-        meshes = dict(zip(keys, reconstruct(feats.transpose(2, 1, 0), template=self.template))) if keys else {}
-        out = []
-        for b in range(len(reps)):
-            if b in invalid:
-                out.append(GeneratedShape(None, [], None, GenerationStatus.INVALID_STRUCTURE,
-                                          f"invalid decoded structure: {invalid[b]}"))
-                continue
-            present = [s for s in range(n) if (b, s) in meshes]
-            if not present:
-                out.append(GeneratedShape(None, [], None, GenerationStatus.NO_PARTS,
-                                          "no part exists in the decoded vector"))
-                continue
-            rep = reps[b].copy()
-            rep[[s for s in range(n) if s not in present], vb.existence] = 0.0  # no geometry: no part
-            half = np.ones((n, 3))
-            for s in present:
-                lo, hi = bounds(meshes[(b, s)])
-                half[s] = np.maximum((hi - lo) / 2.0, 1e-6)
-            try:
-                layout = decode_layout(rep, self.spec, half_sizes=half, threshold=threshold, valid=valid,
-                                       exists=np.isin(np.arange(n), present))
-            except LayoutError as err:
-                out.append(GeneratedShape(None, [], None, GenerationStatus.INVALID_STRUCTURE,
-                                          f"invalid decoded structure: {err}"))
-                continue
-            message = ""
-            result = None
-            if refine:
-                ranged = with_depths(layout, self.support_depths) if depths and formulation == "contact" else layout
-                result = refine_layout(ranged, formulation=formulation)
-                if ranged is not layout and _broken(result):
-                    # no training part has zero size: ranges that collapse a part (or admit no solution) are
-                    # not what the data shows for this decoded structure, if the layout refines without them
-                    plain = refine_layout(layout, formulation=formulation)
-                    if not _broken(plain):
-                        what = "infeasible" if result.status is Status.INFEASIBLE else "collapse a part"
-                        result = plain
-                        message = f"the training shapes' support depths make this refinement {what}; refined without them"
-            final = result.layout if result is not None and result.layout is not None else layout
-            # the ranges are generation's prior, not part of the shape: its layout is free to be edited
-            if any(e.depth for e in final.support):
-                final = final.replace(support=[replace(e, depth=None) if e.depth else e for e in final.support])
-            parts = []
-            for s in present:
-                name = names[s]
-                part = final.part(name)
-                box = Box(part.center, np.maximum(part.half_size, 1e-9))
-                parts.append((name, part.label, self.template.mesh(place_in_box(meshes[(b, s)], box, fit="scale"))))
-            out.append(GeneratedShape(final, parts, result, message=message))
-        return out
-
-
-def training_support_depths(dataset) -> dict:
-    """:func:`~sdm_core.support.support_depths` of the analyzed layouts of `dataset`'s training shapes
-    (what ``model.json`` keeps as ``support_depths``)."""
-    from ..io import layout_from_dict
-    from ..support import support_depths
-
-    return support_depths(layout_from_dict(dataset.record(i)["layout"]) for i in dataset.train.ids)
-
-
-def _broken(result) -> bool:
-    """An infeasible refinement, or one that collapsed a part to zero size."""
-    from ..refine import Status
-
-    return result.status is Status.INFEASIBLE or (result.layout is not None and bool((result.layout.half_sizes <= 0).any()))
+        return decode_shapes(self, reps, self._blocks(), refine=refine, threshold=threshold, formulation=formulation,
+                             valid=valid, depths=depths)

@@ -234,7 +234,7 @@ def test_a_layout_the_depth_ranges_break_is_refined_without_them(tiny_model, mon
     z = net.sample_latents(3, seed=3)
     expected = net.decode(z, depths=False)
     # every ranged refinement counts as broken (infeasible or collapsing a part); the plain ones do not
-    monkeypatch.setattr("sdm_core.nets.model._broken", lambda r: any(e.depth for e in r.layout.support))
+    monkeypatch.setattr("sdm_core.nets.decoding._broken", lambda r: any(e.depth for e in r.layout.support))
     shapes = net.decode(z)
     assert [s.status for s in shapes] == [s.status for s in expected]
     for shape, plain in zip(shapes, expected):
@@ -244,7 +244,7 @@ def test_a_layout_the_depth_ranges_break_is_refined_without_them(tiny_model, mon
             assert np.array_equal(shape.layout.centers, plain.layout.centers)
             assert not any(e.depth for e in shape.refinement.layout.support)
     # a layout that is broken without the ranges too keeps its ranged refinement, without a message
-    monkeypatch.setattr("sdm_core.nets.model._broken", lambda r: True)
+    monkeypatch.setattr("sdm_core.nets.decoding._broken", lambda r: True)
     assert all(not s.message for s in net.decode(z))
     # the paper's formulation keeps its own band
     monkeypatch.undo()
