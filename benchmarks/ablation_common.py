@@ -40,6 +40,13 @@ def cloud(meshes, points: int, seed: int) -> np.ndarray:
     return sample_surface(trimesh.util.concatenate(list(meshes)), points, seed=seed)[0]
 
 
+def shape_clouds(shapes, points: int) -> list:
+    """One cloud per decoded shape of `shapes` (``GeneratedShape``; those not ``ok`` are left out), the k-th
+    seeded with 100 + k: the generated side of the set metrics."""
+    return [cloud([m for _, _, m in s.parts], points, 100 + k)
+            for k, s in enumerate(s for s in shapes if s.status == "ok")]
+
+
 def data_clouds(dataset, points: int) -> list:
     """One cloud per shape of `dataset` (training, then held out): the reference set of the set metrics."""
     return [cloud([p.mesh for p in dataset.source_shape(i).parts], points, k)

@@ -40,11 +40,11 @@ from ablation_common import (
     PLURAL,
     ablation_dataset,
     add_arguments,
-    cloud,
     data_clouds,
     model_dir,
     run_categories,
     separate_model,
+    shape_clouds,
 )
 from refine_solvers import write_section
 
@@ -150,7 +150,7 @@ def run(category: str, args) -> tuple[list, str, Path]:
         spreads = [spread(s.parts) for s in ok]
         per_key = {k: [v[k] for v in spreads if k in v] for k in STYLE_KEYS}
         medians[name] = {k: float(np.median(v)) if v else None for k, v in per_key.items()}
-        clouds = [cloud([m for _, _, m in s.parts], args.points, 100 + k) for k, s in enumerate(ok)]
+        clouds = shape_clouds(ok, args.points)
         metrics = evaluate_sets(clouds, reference, emd="none", points=args.points, seed=args.seed)
         rows.append(f"| {category} | {name} | {len(ok)} of {args.shapes} | "
                     + " | ".join(cell(v) for v in per_key.values()) +

@@ -29,10 +29,10 @@ from ablation_common import (
     PLURAL,
     ablation_dataset,
     add_arguments,
-    cloud,
     data_clouds,
     run_categories,
     separate_model,
+    shape_clouds,
 )
 from refine_solvers import write_section
 
@@ -72,7 +72,7 @@ def run(category: str, args) -> tuple[list, str, Path]:
         violations = [constraint_violations(s.layout, formulation=formulation) for s in ok]
         gaps = [contact_gap(s.layout) for s in ok]
         stability = [physical_stability(s.layout, s.parts) for s in ok]
-        clouds = [cloud([m for _, _, m in s.parts], args.points, 100 + k) for k, s in enumerate(ok)]
+        clouds = shape_clouds(ok, args.points)
         metrics = evaluate_sets(clouds, reference, emd="none", points=args.points, seed=args.seed)
         runs[key] = {"shapes": shapes, "ok": ok, "violations": violations, "stability": stability,
                      "metrics": metrics, "seconds": seconds, "gaps": gaps}

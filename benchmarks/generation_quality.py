@@ -49,7 +49,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
-from ablation_common import PLURAL, cloud, data_clouds
+from ablation_common import PLURAL, cloud, data_clouds, shape_clouds
 from refine_solvers import write_section
 
 from sdm_core.datasets import load, prepare, procedural_sources
@@ -61,7 +61,6 @@ HERE = Path(__file__).parent
 ROOT = Path("/tmp/sdm_quality")
 REFERENCE_SEED = 100_000
 YARDSTICK_SEED = 200_000
-SEEDS = [7, 8, 9]  # the latent seeds of the mean row: --seed and the next two
 TARGETS = {"bench": {"validity": 0.98, "exact_parts": 0.9, "1nna_cd": 0.70, "cov_cd": 0.5},
            "demo": {"validity": 0.95}}
 
@@ -146,8 +145,8 @@ def measure(category: str, schedule: str, args) -> list:
     # decoded, against the reference, beside the same training shapes' input meshes
     few = list(dataset.train.ids)[:args.shapes]
     mu, _ = net.posterior_of_arrays([dataset.arrays(i) for i in few])
-    recon = evaluate_sets([cloud([m for _, _, m in s.parts], args.points, 100 + k) for k, s in enumerate(net.decode(mu))
-                           if s.status == "ok"], reference, emd="none", points=args.points, seed=args.seed)
+    recon = evaluate_sets(shape_clouds(net.decode(mu), args.points), reference, emd="none", points=args.points,
+                          seed=args.seed)
     train_vs_reference = evaluate_sets(train[:args.shapes], reference, emd="none", points=args.points,
                                        seed=args.seed)["1nna_cd"]
     rows = reconstruction_errors(net, dataset, split="test")
@@ -161,12 +160,10 @@ def measure(category: str, schedule: str, args) -> list:
         # same draws decoded as the paper decodes them
         spread = float(np.mean([np.mean(1.0 / scale) for scale, _ in net.latent_calibration(sampler).values()]))
         plain = [s for s in net.generate(args.shapes, seed=args.seed, sampler=sampler, calibrate=False) if s.status == "ok"]
-        paper = evaluate_sets([cloud([m for _, _, m in s.parts], args.points, 100 + k) for k, s in enumerate(plain)],
-                              reference, emd="none", points=args.points, seed=args.seed)
+        paper = evaluate_sets(shape_clouds(plain, args.points), reference, emd="none", points=args.points, seed=args.seed)
         # one latent seed decides 1-NNA to about +-0.04 (128 classifications): the mean over three seeds beside it
-        seeds = [evaluate_sets([cloud([m for _, _, m in s.parts], args.points, 100 + k) for k, s in enumerate(
-            net.generate(args.shapes, seed=seed, sampler=sampler)) if s.status == "ok"], reference, emd="none",
-            points=args.points, seed=args.seed) for seed in SEEDS[1:]]
+        seeds = [evaluate_sets(shape_clouds(net.generate(args.shapes, seed=seed, sampler=sampler), args.points),
+                               reference, emd="none", points=args.points, seed=args.seed) for seed in latent_seeds(args)[1:]]
         ok = [s for s in shapes if s.status == "ok"]
         # the layout alone: every part replaced by its bounding box, in the generated and the reference shapes
         boxes = evaluate_sets([cloud(part_boxes([m for _, _, m in s.parts]), args.points, 100 + k) for k, s in enumerate(ok)],
@@ -177,7 +174,7 @@ def measure(category: str, schedule: str, args) -> list:
         stand = [physical_stability(s.layout, s.parts)["stable"] for s in ok]
         # a part reaching more than half its size through its supporter: no training shape has one
         sunk = [any(depth > 1.0 for _, depth in edge_depths(s.layout)) for s in ok]
-        clouds = [cloud([m for _, _, m in s.parts], args.points, 100 + k) for k, s in enumerate(ok)]
+        clouds = shape_clouds(ok, args.points)
         metrics = evaluate_sets(clouds, reference, emd="none", points=args.points, seed=args.seed)
         nearest = evaluate_sets(train, clouds, emd="none", points=args.points, seed=args.seed)["mmd_cd"]
         panels = [[m for _, _, m in s.parts] for s in ok[:16]]
@@ -201,12 +198,17 @@ def measure(category: str, schedule: str, args) -> list:
             "refined": len(refined), **{k: metrics[k] for k in ("mmd_cd", "cov_cd", "1nna_cd", "jsd")},
             "nearest_train": nearest, "nearest_train_reference": novelty, "spread": spread,
             "uncalibrated": {k: paper[k] for k in ("mmd_cd", "cov_cd", "1nna_cd", "jsd")},
-            "seeds_1nna": float(np.mean([metrics["1nna_cd"]] + [m["1nna_cd"] for m in seeds])),
+            "latent_seeds": latent_seeds(args), "seeds_1nna": float(np.mean([metrics["1nna_cd"]] + [m["1nna_cd"] for m in seeds])),
             "seeds_cov": float(np.mean([metrics["cov_cd"]] + [m["cov_cd"] for m in seeds])),
             "boxes_1nna": boxes["1nna_cd"], "recon_1nna": recon["1nna_cd"], "train_1nna": train_vs_reference,
             "seconds": {"prepare": prepare_s, "train": train_s, "generate": generate_s}, "png": png.name,
         })
     return results
+
+
+def latent_seeds(args) -> list:
+    """The latent seeds of the three-seed mean: ``--seed`` and the next two."""
+    return [args.seed, args.seed + 1, args.seed + 2]
 
 
 def part_boxes(meshes) -> list:
@@ -262,7 +264,8 @@ def table(results: list) -> list:
     row("COV-CD", ".3f", "cov_cd")
     row("1-NNA-CD (0.5 ideal)", ".3f", "1nna_cd")
     row("JSD", ".4f", "jsd")
-    rows.append(f"| 1-NNA-CD / COV-CD, mean over latent seeds {', '.join(str(k) for k in SEEDS)} | " + " | ".join(
+    seeds = ", ".join(str(k) for k in results[0]["latent_seeds"])
+    rows.append(f"| 1-NNA-CD / COV-CD, mean over latent seeds {seeds} | " + " | ".join(
         f"{r['seeds_1nna']:.3f} / {r['seeds_cov']:.3f}" for r in results) + " |")
     row("1-NNA-CD of the part boxes alone (each part, generated and reference, replaced by its bounding box)", ".3f",
         "boxes_1nna")
@@ -301,7 +304,6 @@ def main(argv=None) -> int:
                         help="shapes of the bench data (default BENCH_SHAPES); another size trains models of its own")
     parser.add_argument("--no-write", action="store_true", help="print, do not write RESULTS.md")
     args = parser.parse_args(argv)
-    SEEDS[:] = [args.seed, args.seed + 1, args.seed + 2]
     started = time.time()
     results = []
     for schedule in args.schedules:

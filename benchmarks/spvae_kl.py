@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from ablation_common import PLURAL, cloud
+from ablation_common import PLURAL, shape_clouds
 from generation_quality import ROOT, data_of, reference_clouds
 from refine_solvers import write_section
 
@@ -83,7 +83,7 @@ def run(category: str, args, reference) -> list:
         shapes = net.decode(z)
         ok = [s for s in shapes if s.status == "ok"]
         valid = sum(not structure_violations(s.layout, net.spec) for s in ok) / len(shapes)
-        clouds = [cloud([m for _, _, m in s.parts], args.points, 100 + k) for k, s in enumerate(ok)]
+        clouds = shape_clouds(ok, args.points)
         metrics = evaluate_sets(clouds, reference[category], emd="none", points=args.points, seed=args.seed)
         rows.append({"category": category, "kl_weight": weight, "kl": history[-1]["kl"],
                      "exact_train": exact_share(net, dataset, "train"), "exact_held_out": exact_share(net, dataset, "test"),

@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from ablation_common import PLURAL, cloud
+from ablation_common import PLURAL, shape_clouds
 from generation_quality import ROOT, data_of, reference_clouds, schedule_of
 from refine_solvers import write_section
 from spvae_kl import training_inputs
@@ -78,7 +78,7 @@ def one_run(net, dataset, x, weight: float, seed: int, schedule, z, reference, a
     shapes = net.decode(z)
     ok = [s for s in shapes if s.status == "ok"]
     valid = sum(not structure_violations(s.layout, net.spec) for s in ok) / len(shapes)
-    clouds = [cloud([m for _, _, m in s.parts], args.points, 100 + k) for k, s in enumerate(ok)]
+    clouds = shape_clouds(ok, args.points)
     metrics = evaluate_sets(clouds, reference, emd="none", points=args.points, seed=args.latent_seed)
     held_out = reconstruction_errors(net, dataset, split="test", refine=False)
     chamfer = [r["chamfer"] for r in held_out if r["status"] == "ok" and r.get("chamfer") is not None]
